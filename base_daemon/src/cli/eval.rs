@@ -1,0 +1,10 @@
+//! `base_daemon eval` (under construction).
+use std::process::ExitCode;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+pub fn main(_args: Args) -> ExitCode {
+    eprintln!("base_daemon eval: not available in this build yet");
+    ExitCode::from(2)
+}

@@ -1,0 +1,10 @@
+//! `base_daemon validate` (under construction).
+use std::process::ExitCode;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {}
+
+pub fn main(_args: Args) -> ExitCode {
+    eprintln!("base_daemon validate: not available in this build yet");
+    ExitCode::from(2)
+}

@@ -1,0 +1,28 @@
+//! `base_daemon`: the operator's program. Subcommands live in `base_daemon::cli`.
+use clap::Parser;
+use std::process::ExitCode;
+
+use base_daemon::cli;
+
+#[derive(Parser)]
+#[command(
+    name = "base_daemon",
+    version,
+    about = "Outrider base station: plan and coordinate a robot team on a stochastic navigation graph"
+)]
+enum Command {
+    /// Check a mission file and print a summary.
+    Validate(cli::validate::Args),
+    /// Evaluate planners offline over sampled weathers.
+    Eval(cli::eval::Args),
+    /// Run a mission over real serial/UDP links.
+    Run(cli::run::Args),
+}
+
+fn main() -> ExitCode {
+    match Command::parse() {
+        Command::Validate(a) => cli::validate::main(a),
+        Command::Eval(a) => cli::eval::main(a),
+        Command::Run(a) => cli::run::main(a),
+    }
+}
