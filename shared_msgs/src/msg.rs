@@ -294,6 +294,10 @@ pub struct Control {
 }
 
 /// Any message.
+///
+/// Variants differ in size by design: without a heap, a `MacroAction` is carried
+/// inline (about 0.9 KiB); callers keep at most a few `Message`s alive.
+#[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
 pub enum Message {
     Hello(Hello),
