@@ -51,3 +51,42 @@ pub enum NavStatus {
     Reached,
     Failed(NavFailure),
 }
+
+/// Beams in one LIDAR scan buffer.
+pub const MAX_BEAMS: usize = 360;
+
+/// One IMU sample (body frame).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct ImuSample {
+    /// Sample time, ms on the caller's monotonic clock.
+    pub t_ms: u64,
+    /// Yaw rate, rad/s (CCW positive), bias included.
+    pub gyro_z: f32,
+    /// Forward acceleration, m/s².
+    pub accel_x: f32,
+    /// Lateral acceleration, m/s² (left positive).
+    pub accel_y: f32,
+}
+
+/// Wheel odometry: speeds measured at the wheels (slip included).
+#[derive(Clone, Copy, Debug, PartialEq, Default)]
+pub struct OdomSample {
+    pub t_ms: u64,
+    /// Forward speed, m/s.
+    pub v: f32,
+    /// Yaw rate from the wheel speed difference, rad/s.
+    pub omega: f32,
+}
+
+/// One 2-D LIDAR scan in the body frame: beam `i` points at
+/// `angle_min + i * angle_increment` (radians, CCW from the vehicle's forward axis).
+#[derive(Clone, Debug, PartialEq)]
+pub struct LidarScan {
+    pub t_ms: u64,
+    pub angle_min: f32,
+    pub angle_increment: f32,
+    /// Beyond this range a beam saw nothing (free space up to `range_max`).
+    pub range_max: f32,
+    /// Valid beams (`len` ≤ MAX_BEAMS); non-finite or ≥ range_max means no return.
+    pub ranges: heapless::Vec<f32, MAX_BEAMS>,
+}
