@@ -2,9 +2,24 @@
 //!
 //! - [`types`]: pose, motor command, navigation status, sensor samples.
 //! - [`primitives`]: the executor ↔ primitives interface.
+//! - [`gps`]: NMEA bytes → GPS fixes (quality, HDOP) → local ENU.
+//! - [`estimator`]: EKF pose estimate (IMU, odometry, GPS) with health flag.
+//! - [`hal`]: traits for link, GPS, IMU, odometry, LIDAR, motors, clock, NV store; mocks.
 #![cfg_attr(not(feature = "std"), no_std)]
 
+pub mod agent;
+pub mod estimator;
+pub mod executor;
+pub mod gps;
+pub mod gridplan;
+pub mod hal;
+#[cfg(feature = "std")]
+pub mod host;
+pub mod map;
+pub mod mppi;
+pub mod nav;
 pub mod primitives;
+pub mod sense;
 pub mod types;
 
 /// Identifies the firmware core build (linked by the no_std proof).

@@ -1,1 +1,20 @@
-//! Host-in-the-loop simulator.
+//! Outrider host-in-the-loop simulator.
+//!
+//! - [`world`]: the terrain raster built from the mission graph and one weather.
+//! - [`vehicle`]: skid-steer dynamics, the motors' stand-in.
+//! - [`sensors`]: GPS (NMEA bytes), IMU + odometry, LIDAR stand-ins.
+//! - [`setup`]: mission + scenario + weather → a world.
+//! - [`lockstep`]: the in-process lockstep runner (coordinator, agents, world on one clock).
+//! - [`demo`]: the README's main job (Table I, report.json, SVG).
+//! - [`svg`]: SVG plots of runs.
+//! - [`noise`]: seeded noise streams.
+//! - [`scenario`]: scenario files (weather, obstacles, radio, fault timeline).
+pub mod demo;
+pub mod lockstep;
+pub mod noise;
+pub mod scenario;
+pub mod sensors;
+pub mod setup;
+pub mod svg;
+pub mod vehicle;
+pub mod world;

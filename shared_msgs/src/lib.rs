@@ -4,13 +4,25 @@
 //! - [`ids`]: typed identifiers (agents, nodes, edges, commands, epochs).
 //! - [`geo`]: WGS84 positions in fixed point and local ENU metres.
 //! - [`msg`]: every message exchanged between an agent and the base.
+//! - [`frame`]: the authenticated wire codec (COBS, CRC-32C, ChaCha20-Poly1305).
+//! - [`schema`]: the schema hash and the Hello version check.
+//! - [`nvstore`]: the persisted boot counter that makes session ids (nonces) unique.
+//! - [`session`]: the sans-IO link session (selective repeat, telemetry, heartbeats).
+//! - [`fault`]: a seeded one-way faulty radio channel (loss, outages, 57600 baud…).
+//! - [`linksim`]: a deterministic two-peer link simulator over two faulty channels.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
 
+pub mod fault;
+pub mod frame;
 pub mod geo;
 pub mod ids;
 pub mod limits;
+pub mod linksim;
 pub mod msg;
+pub mod nvstore;
+pub mod schema;
+pub mod session;
 
 pub use geo::{Enu, GeoPoint};
 pub use ids::{AgentId, CommandId, EdgeId, Epoch, NodeId};

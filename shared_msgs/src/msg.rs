@@ -137,6 +137,8 @@ pub struct SenseTarget {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct PathNode {
     pub node: NodeId,
+    /// The edge driven from the previous path node to this one (`None` for the first node).
+    pub via: Option<EdgeId>,
     pub pos: GeoPoint,
     /// Unknown edges to sense on arrival at this node, in order.
     pub sense: Vec<SenseTarget, MAX_SENSE_PER_NODE>,

@@ -1,1 +1,5 @@
 //! Operator tools shared code.
+
+pub mod deploy;
+pub mod fwimage;
+pub mod linkdump;

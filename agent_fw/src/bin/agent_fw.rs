@@ -1,4 +1,127 @@
-fn main() {
-    eprintln!("agent_fw: onboard program not built yet");
-    std::process::exit(2);
+//! The onboard program for a Linux computer:
+//! `agent_fw --config agent.toml --link serial:/dev/ttyX@115200 | udp:HOST:PORT
+//! [--bind ADDR] --sensors sim:ADDR | none | devices [--key FILE] [--nv PATH]
+//! [--gps serial:/dev/ttyACM0@9600]`.
+//!
+//! Runs the sans-IO `Agent` against the link and the sensor source
+//! (`agent_fw::host::run`). Exit status: 0 after SIGINT/SIGTERM or a simulator
+//! shutdown, 1 on a runtime failure, 2 on a setup error (bad arguments, config,
+//! key file, missing serial port), each with a message naming what is wrong.
+
+use std::io::IsTerminal;
+use std::path::PathBuf;
+use std::process::ExitCode;
+
+use agent_fw::host::config;
+use agent_fw::host::gps::{GpsSpec, SerialGps};
+use agent_fw::host::key::load_key;
+use agent_fw::host::link::{HostLink, LinkSpec};
+use agent_fw::host::run::{HEALTH_FILE_ENV, RunOptions, run};
+use agent_fw::host::sensors::SensorSpec;
+use agent_fw::host::signals::stop_flag;
+use clap::Parser;
+
+/// Stack of the thread that owns the agent (the agent itself is boxed; this leaves
+/// room for debug builds' temporaries while it is constructed).
+const AGENT_THREAD_STACK: usize = 64 << 20;
+
+#[derive(Parser, Debug)]
+#[command(name = "agent_fw", about = "Outrider onboard agent", version)]
+struct Args {
+    /// Agent configuration file (TOML).
+    #[arg(long)]
+    config: PathBuf,
+    /// Radio link: serial:/dev/ttyX@BAUD or udp:HOST:PORT.
+    #[arg(long)]
+    link: String,
+    /// Local address to bind for a UDP link (default: any port).
+    #[arg(long)]
+    bind: Option<String>,
+    /// Sensor source: sim:HOST:PORT (hil_sim), none, or devices.
+    #[arg(long)]
+    sensors: String,
+    /// Link key file (overrides the config's key_file).
+    #[arg(long)]
+    key: Option<PathBuf>,
+    /// NV store directory (overrides the config's nv_path).
+    #[arg(long)]
+    nv: Option<PathBuf>,
+    /// A real NMEA GPS receiver, serial:/dev/ttyACM0@9600 (with --sensors none).
+    #[arg(long)]
+    gps: Option<String>,
+}
+
+fn setup(args: Args) -> Result<RunOptions, String> {
+    let mut cfg = config::load(&args.config).map_err(|e| e.to_string())?;
+    if let Some(k) = args.key {
+        cfg.key_file = k;
+    }
+    if let Some(nv) = args.nv {
+        cfg.nv_path = nv;
+    }
+    let sensors = SensorSpec::parse(&args.sensors).map_err(|e| e.to_string())?;
+    let key = load_key(&cfg.key_file).map_err(|e| e.to_string())?;
+    let spec = LinkSpec::parse(&args.link).map_err(|e| e.to_string())?;
+    let link = HostLink::open(&spec, args.bind.as_deref()).map_err(|e| e.to_string())?;
+    let gps = match args.gps.as_deref() {
+        None => None,
+        Some(_) if sensors != SensorSpec::None => {
+            return Err("--gps needs --sensors none (the simulator serves its own GPS)".into());
+        }
+        Some(spec) => {
+            let spec = GpsSpec::parse(spec).map_err(|e| e.to_string())?;
+            Some(SerialGps::open(&spec).map_err(|e| e.to_string())?)
+        }
+    };
+    let stop = stop_flag().map_err(|e| format!("installing signal handlers: {e}"))?;
+    Ok(RunOptions {
+        config: cfg,
+        key,
+        link,
+        sensors,
+        health_file: std::env::var_os(HEALTH_FILE_ENV).map(PathBuf::from),
+        stop,
+        gps,
+    })
+}
+
+fn main() -> ExitCode {
+    tracing_subscriber::fmt()
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::stderr().is_terminal())
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .init();
+    let args = Args::parse();
+    let opts = match setup(args) {
+        Ok(o) => o,
+        Err(msg) => {
+            eprintln!("agent_fw: {msg}");
+            return ExitCode::from(2);
+        }
+    };
+    let worker = std::thread::Builder::new()
+        .name("agent".into())
+        .stack_size(AGENT_THREAD_STACK)
+        .spawn(move || run(opts));
+    match worker.map(|h| h.join()) {
+        Ok(Ok(Ok(reason))) => {
+            tracing::info!("stopped: {reason:?}");
+            ExitCode::SUCCESS
+        }
+        Ok(Ok(Err(e))) => {
+            eprintln!("agent_fw: {e}");
+            ExitCode::from(1)
+        }
+        Ok(Err(_)) => {
+            eprintln!("agent_fw: the agent thread panicked");
+            ExitCode::from(1)
+        }
+        Err(e) => {
+            eprintln!("agent_fw: cannot start the agent thread: {e}");
+            ExitCode::from(1)
+        }
+    }
 }

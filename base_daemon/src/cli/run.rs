@@ -1,10 +1,118 @@
-//! `base_daemon run` (under construction).
+//! `base_daemon run`: a mission over real serial/UDP links (see
+//! [`crate::runtime`]). Prints status lines while running and the Table-I
+//! summary at the end.
+//!
+//! Exit status: 0 the mission completed, 1 a setup error (named), 3 the
+//! operator aborted, 4 the planner failed.
+
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
+
+use crate::coordinator::{CoordinatorConfig, MissionOutcome};
+use crate::runtime::{self, LinkSpec, OPERATOR_HELP, RunConfig};
+
+/// The text after the options in `--help`: links, keys, journal, operator commands.
+fn after_help() -> String {
+    format!(
+        "\
+Links: one --link per agent of the mission, AGENT=serial:DEVICE[@BAUD] (default 115200)
+or AGENT=udp:BIND_ADDR:PORT[,PEER_ADDR:PORT] (without a peer, replies go to the source of
+the latest datagram). Keys: KEY_DIR/AGENT.key, 64 hex characters (a pre-shared 256-bit key).
+
+Journal: with --journal FILE every plan, command and accepted result is fsync'd before it
+is acted on; restarting with the same FILE resumes the mission (same belief, same command
+ids). Logs: RUST_LOG (default info), on stderr.
+
+{OPERATOR_HELP}
+
+Exit status: 0 completed, 1 setup error, 3 aborted, 4 planner failed."
+    )
+}
 
 #[derive(clap::Args, Debug)]
-pub struct Args {}
+#[command(after_help = after_help())]
+pub struct Args {
+    /// Mission file (.toml).
+    #[arg(long)]
+    pub mission: PathBuf,
+    /// `AGENT=serial:DEVICE[@BAUD]` or `AGENT=udp:BIND[,PEER]`; one per agent.
+    #[arg(long = "link", required = true, value_name = "AGENT=TRANSPORT")]
+    pub links: Vec<LinkSpec>,
+    /// Directory holding AGENT.key files.
+    #[arg(long, default_value = "keys")]
+    pub key_dir: PathBuf,
+    /// Journal file (created if missing; resumed if it holds a mission).
+    #[arg(long)]
+    pub journal: Option<PathBuf>,
+    /// Create a Unix control socket here for operator commands.
+    #[arg(long)]
+    pub control: Option<PathBuf>,
+    /// Where the base's boot counter lives (default: the key directory).
+    #[arg(long)]
+    pub state_dir: Option<PathBuf>,
+    /// Planner overriding the mission's (collab, baseline, exact).
+    #[arg(long)]
+    pub planner: Option<String>,
+    /// Seconds a lost agent is waited for before the others are replanned without it.
+    #[arg(long, default_value_t = 20.0)]
+    pub link_timeout_s: f64,
+    /// Seconds a lost agent may stay lost before it is given up (0: never).
+    #[arg(long, default_value_t = 600.0)]
+    pub abandon_after_s: f64,
+    /// Seconds between status lines (0: only on `status`).
+    #[arg(long, default_value_t = 5.0)]
+    pub status_interval_s: f64,
+    /// Do not read operator commands from stdin.
+    #[arg(long)]
+    pub no_stdin: bool,
+}
 
-pub fn main(_args: Args) -> ExitCode {
-    eprintln!("base_daemon run: not available in this build yet");
-    ExitCode::from(2)
+fn secs(s: f64) -> Option<Duration> {
+    Duration::try_from_secs_f64(s).ok().filter(|d| !d.is_zero())
+}
+
+fn millis(d: Duration) -> u64 {
+    u64::try_from(d.as_millis()).unwrap_or(u64::MAX)
+}
+
+pub fn main(args: Args) -> ExitCode {
+    let _ = tracing_subscriber::fmt()
+        .with_env_filter(
+            tracing_subscriber::EnvFilter::try_from_default_env()
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+        )
+        .with_writer(std::io::stderr)
+        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
+        .try_init();
+    let cfg = RunConfig {
+        mission: args.mission,
+        links: args.links,
+        key_dir: args.key_dir,
+        journal: args.journal,
+        control: args.control,
+        state_dir: args.state_dir,
+        planner: args.planner,
+        coordinator: CoordinatorConfig {
+            link_timeout_ms: secs(args.link_timeout_s).map_or(0, millis),
+            abandon_after_ms: secs(args.abandon_after_s).map(millis),
+            ..CoordinatorConfig::default()
+        },
+        status_interval: secs(args.status_interval_s),
+        stdin: !args.no_stdin,
+    };
+    match runtime::run_blocking(cfg) {
+        Ok(summary) => {
+            print!("{summary}");
+            match summary.outcome {
+                MissionOutcome::Completed => ExitCode::SUCCESS,
+                MissionOutcome::Aborted => ExitCode::from(3),
+                MissionOutcome::PlannerFailed(_) => ExitCode::from(4),
+            }
+        }
+        Err(e) => {
+            eprintln!("base_daemon run: {e}");
+            ExitCode::from(1)
+        }
+    }
 }

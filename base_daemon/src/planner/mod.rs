@@ -4,10 +4,16 @@
 //! stands at graph nodes (the coordinator and the offline simulator guarantee
 //! that). The same trait serves `eval`, the live coordinator and the simulator.
 
+pub mod baseline;
+pub mod clairvoyant;
+pub mod collab;
+pub mod exact;
+pub mod route;
+
 use shared_msgs::{EdgeId, NodeId};
 
 use crate::belief::Belief;
-use crate::graph::{AgentSpec, Graph};
+use crate::graph::{AgentSpec, Graph, PlannerSettings};
 
 /// An agent as the planner sees it at a decision point.
 #[derive(Clone, Debug, PartialEq)]
@@ -70,4 +76,23 @@ pub trait TeamPlanner: Send {
     /// Decides one macro-action per agent. Deterministic given the planner's seed
     /// and the sequence of requests it has seen.
     fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, PlanError>;
+    /// Starts a new, independent trial (evaluation calls it before each one):
+    /// planners with random choices reseed from their own seed and `seed`, and
+    /// drop any search state. Planners without state ignore it.
+    fn new_trial(&mut self, _seed: u64) {}
+}
+
+/// Builds a planner by name (see [`KNOWN`]). `clairvoyant` needs the true
+/// weather, so it is built with [`clairvoyant::Clairvoyant::new`] instead.
+pub fn by_name(name: &str, settings: &PlannerSettings) -> Result<Box<dyn TeamPlanner>, PlanError> {
+    match name {
+        "collab" => Ok(Box::new(collab::Collab::new(settings))),
+        "baseline" => Ok(Box::new(baseline::Baseline)),
+        "exact" => Ok(Box::new(exact::Exact::new())),
+        "clairvoyant" => Err(PlanError::Unsupported {
+            planner: "clairvoyant",
+            why: "it needs the true weather: build it with Clairvoyant::new(weather) (eval does so per trial)".into(),
+        }),
+        other => Err(PlanError::UnknownPlanner(other.to_string())),
+    }
 }

@@ -1,0 +1,21 @@
+//! The onboard program's std side (feature `std`): configuration file, link IO,
+//! sensor sources and the simulator sensor protocol. The binary
+//! `src/bin/agent_fw.rs` wires these around the sans-IO [`crate::agent::Agent`].
+//!
+//! - [`config`]: the TOML configuration file → `AgentConfig` + host settings;
+//! - [`key`]: the link key file;
+//! - [`link`]: serial (`serialport`) or UDP link;
+//! - [`sensors`]: the `--sensors` choice;
+//! - [`gps`]: a real NMEA receiver on a serial port (`--gps`);
+//! - [`simproto`]: the simulator sensor protocol (TCP, length-prefixed postcard);
+//! - [`run`]: the main loop, health file, wrong-key warning, clean stop;
+//! - [`signals`]: SIGINT/SIGTERM → stop flag.
+
+pub mod config;
+pub mod gps;
+pub mod key;
+pub mod link;
+pub mod run;
+pub mod sensors;
+pub mod signals;
+pub mod simproto;

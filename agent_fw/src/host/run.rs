@@ -1,0 +1,344 @@
+//! The onboard program's main loop around the sans-IO [`Agent`]: a fixed-rate tick
+//! that reads the link, gathers sensor data, steps the agent, applies the motor
+//! command, writes the NV record when it changed and sends the agent's frames.
+//!
+//! Also: the health file (`OUTRIDER_HEALTH_FILE`, created once the base answered
+//! the Hello), the wrong-key warning (frames from the base that all fail
+//! authentication), and a clean stop on SIGINT/SIGTERM or a simulator `Shutdown`
+//! (motors stopped, NV record flushed).
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::time::{Duration, Instant};
+
+use shared_msgs::frame::LinkKey;
+use shared_msgs::limits::MAX_WIRE_FRAME;
+use shared_msgs::nvstore::{FileStore, FileStoreError, NvBlobStore, NvKey};
+use shared_msgs::session::LinkState;
+
+use super::config::{HostConfig, MppiBatch};
+use super::gps::{GpsError, SerialGps};
+use super::link::{HostLink, LinkError};
+use super::sensors::SensorSpec;
+use super::simproto::{SimEvent, SimProtoError, SimSensorClient, SimTick};
+use crate::agent::{Agent, AgentError, LIGHT_MPPI_SAMPLES, PersistRecord, SensorInputs};
+use crate::map::GRID_DIM;
+use crate::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
+use crate::types::MotorCommand;
+
+/// Main loop period when the wall clock drives it (`--sensors none`).
+pub const TICK: Duration = Duration::from_millis(10);
+/// How long one wait for a simulator tick may take before the link is serviced.
+pub const SIM_POLL: Duration = Duration::from_millis(5);
+/// Authentication failures, with no frame accepted, before the wrong-key warning.
+pub const WRONG_KEY_REJECTS: u32 = 5;
+/// Link reads per loop iteration (each up to one buffer).
+const MAX_READS_PER_TICK: usize = 16;
+/// The environment variable naming the health file.
+pub const HEALTH_FILE_ENV: &str = "OUTRIDER_HEALTH_FILE";
+
+/// The exact warning logged for a wrong key (tests look for it).
+pub const WRONG_KEY_WARNING: &str = "frames from the base fail authentication: wrong key?";
+
+/// What the loop needs.
+pub struct RunOptions {
+    pub config: HostConfig,
+    pub key: LinkKey,
+    pub link: HostLink,
+    pub sensors: SensorSpec,
+    /// Created once the base answered the Hello.
+    pub health_file: Option<PathBuf>,
+    /// Set by the signal handler: stop at the next tick.
+    pub stop: Arc<AtomicBool>,
+    /// A real GPS receiver (only with `SensorSpec::None`; the simulator serves GPS).
+    pub gps: Option<SerialGps>,
+}
+
+/// Why the loop ended abnormally.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("NV store {path}: {source}")]
+    Nv {
+        path: PathBuf,
+        source: FileStoreError,
+    },
+    #[error("agent boot: {0}")]
+    Boot(#[from] AgentError<FileStoreError>),
+    #[error(transparent)]
+    Link(#[from] LinkError),
+    #[error("simulator {addr}: {source}")]
+    Sim { addr: String, source: SimProtoError },
+    #[error(transparent)]
+    Gps(#[from] GpsError),
+    #[error("health file {path}: {source}")]
+    Health {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+}
+
+/// How the loop ended.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum StopReason {
+    Signal,
+    SimShutdown,
+}
+
+/// Runs until a signal or a simulator shutdown.
+pub fn run(opts: RunOptions) -> Result<StopReason, RunError> {
+    match opts.config.mppi_batch {
+        MppiBatch::Flight => run_with::<GRID_DIM, GRID_DIM, MPPI_SAMPLES, MPPI_HORIZON>(opts),
+        MppiBatch::Light => run_with::<GRID_DIM, GRID_DIM, LIGHT_MPPI_SAMPLES, MPPI_HORIZON>(opts),
+    }
+}
+
+enum Clock {
+    Sim {
+        client: Box<SimSensorClient>,
+        addr: String,
+    },
+    Wall {
+        start: Instant,
+        gps: Option<SerialGps>,
+    },
+}
+
+struct Loop<const GW: usize, const GH: usize, const K: usize, const T: usize> {
+    agent: Box<Agent<GW, GH, K, T>>,
+    nv: FileStore,
+    link: HostLink,
+    health_file: Option<PathBuf>,
+    health_written: bool,
+    warned_key: bool,
+    warned_handshake: bool,
+    link_state: LinkState,
+    rx: Vec<u8>,
+}
+
+fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
+    opts: RunOptions,
+) -> Result<StopReason, RunError> {
+    let nv_path = opts.config.nv_path.clone();
+    let mut nv = FileStore::open(&nv_path).map_err(|source| RunError::Nv {
+        path: nv_path.clone(),
+        source,
+    })?;
+    let agent_id = opts.config.agent.agent.0;
+    let mut clock = match &opts.sensors {
+        SensorSpec::Sim { addr } => Clock::Sim {
+            client: Box::new(SimSensorClient::connect(addr, agent_id).map_err(|source| {
+                RunError::Sim {
+                    addr: addr.clone(),
+                    source,
+                }
+            })?),
+            addr: addr.clone(),
+        },
+        SensorSpec::None => Clock::Wall {
+            start: Instant::now(),
+            gps: opts.gps,
+        },
+    };
+    let agent = Box::new(Agent::<GW, GH, K, T>::new(
+        opts.config.agent,
+        opts.key,
+        &mut nv,
+        0,
+    )?);
+    let boot = agent.boot_report();
+    tracing::info!(
+        agent = agent_id,
+        session = boot.session_id,
+        restored = boot.restored,
+        link = opts.link.name(),
+        "agent booted, saying Hello"
+    );
+    if let Some(e) = boot.record_error {
+        tracing::warn!("executor record in {} not used: {e}", nv_path.display());
+    }
+    let mut lp = Loop {
+        agent,
+        nv,
+        link: opts.link,
+        health_file: opts.health_file,
+        health_written: false,
+        warned_key: false,
+        warned_handshake: false,
+        link_state: LinkState::Lost,
+        rx: vec![0u8; 4096],
+    };
+    let mut now_ms = 0u64;
+    let reason = loop {
+        if opts.stop.load(Ordering::Relaxed) {
+            break StopReason::Signal;
+        }
+        let tick = match &mut clock {
+            Clock::Sim { client, addr } => match client.poll(SIM_POLL) {
+                Ok(Some(SimEvent::Tick(t))) => Some(*t),
+                Ok(Some(SimEvent::Shutdown)) => break StopReason::SimShutdown,
+                Ok(None) => None,
+                Err(source) => {
+                    lp.shutdown(now_ms);
+                    return Err(RunError::Sim {
+                        addr: addr.clone(),
+                        source,
+                    });
+                }
+            },
+            Clock::Wall { start, gps } => {
+                std::thread::sleep(TICK);
+                let mut tick = SimTick {
+                    now_ms: u64::try_from(start.elapsed().as_millis()).unwrap_or(u64::MAX),
+                    ..SimTick::default()
+                };
+                if let Some(g) = gps
+                    && let Err(e) = g.read_into(&mut tick.gps)
+                {
+                    lp.shutdown(now_ms);
+                    return Err(e.into());
+                }
+                Some(tick)
+            }
+        };
+        if let Some(t) = &tick {
+            now_ms = now_ms.max(t.now_ms);
+        }
+        if let Err(e) = lp.service_link(now_ms) {
+            lp.shutdown(now_ms);
+            return Err(e);
+        }
+        if let Some(t) = tick {
+            let motor = lp.step(now_ms, &t);
+            if let Clock::Sim { client, addr } = &mut clock
+                && let Err(source) = client.send_motor(now_ms, motor)
+            {
+                lp.shutdown(now_ms);
+                return Err(RunError::Sim {
+                    addr: addr.clone(),
+                    source,
+                });
+            }
+        }
+        if let Err(e) = lp.transmit(now_ms).and_then(|()| lp.watch()) {
+            lp.shutdown(now_ms);
+            return Err(e);
+        }
+    };
+    if let Clock::Sim { client, .. } = &mut clock {
+        // Best effort: the simulator may already be gone.
+        let _ = client.send_motor(now_ms, MotorCommand::STOP);
+    }
+    lp.shutdown(now_ms);
+    Ok(reason)
+}
+
+impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, GH, K, T> {
+    fn service_link(&mut self, now_ms: u64) -> Result<(), RunError> {
+        for _ in 0..MAX_READS_PER_TICK {
+            let n = self.link.read(&mut self.rx)?;
+            if n == 0 {
+                break;
+            }
+            if let Some(bytes) = self.rx.get(..n) {
+                self.agent.handle_link_bytes(now_ms, bytes);
+            }
+        }
+        // An accepted command is persisted before the step that executes it.
+        if let Some(record) = self.agent.take_persist() {
+            self.persist(&record);
+        }
+        Ok(())
+    }
+
+    fn step(&mut self, now_ms: u64, t: &SimTick) -> MotorCommand {
+        let inputs = SensorInputs {
+            gps_bytes: &t.gps,
+            imu: t.imu,
+            odom: t.odom,
+            scan: t.scan.as_ref(),
+        };
+        let act = self.agent.step(now_ms, &inputs);
+        if let Some(record) = &act.persist {
+            self.persist(record);
+        }
+        act.motor
+    }
+
+    fn transmit(&mut self, now_ms: u64) -> Result<(), RunError> {
+        let mut frame = [0u8; MAX_WIRE_FRAME];
+        // Bounded: a session produces at most a window of frames plus control frames.
+        for _ in 0..64 {
+            let Some(n) = self.agent.poll_transmit(now_ms, &mut frame) else {
+                break;
+            };
+            if let Some(bytes) = frame.get(..n) {
+                self.link.write_frame(bytes)?;
+            }
+        }
+        Ok(())
+    }
+
+    fn persist(&mut self, record: &PersistRecord) {
+        if let Err(e) = self.nv.write(NvKey::ExecutorState, record.bytes()) {
+            tracing::error!("writing the executor record: {e}");
+        }
+    }
+
+    /// Health file, wrong key, handshake refusals, link state changes.
+    fn watch(&mut self) -> Result<(), RunError> {
+        if self.agent.is_healthy() && !self.health_written {
+            self.health_written = true;
+            tracing::info!("the base answered the Hello: handshake complete");
+            if let Some(path) = &self.health_file {
+                write_health_file(path, self.agent.config().agent.0)?;
+            }
+        }
+        if !self.warned_key
+            && self.agent.frames_accepted() == 0
+            && self.agent.auth_failures() >= WRONG_KEY_REJECTS
+        {
+            self.warned_key = true;
+            tracing::warn!(rejected = self.agent.auth_failures(), "{WRONG_KEY_WARNING}");
+        }
+        match self.agent.handshake_error() {
+            Some(e) if !self.warned_handshake => {
+                self.warned_handshake = true;
+                tracing::error!("the base's Welcome was refused: {e}");
+            }
+            None => self.warned_handshake = false,
+            Some(_) => {}
+        }
+        let state = self.agent.link_state();
+        if state != self.link_state {
+            tracing::info!("link {}", state);
+            self.link_state = state;
+        }
+        Ok(())
+    }
+
+    /// Stops the motors (the caller tells the simulator) and flushes the NV record.
+    fn shutdown(&mut self, now_ms: u64) {
+        match PersistRecord::encode(&self.agent.runner().persisted()) {
+            Ok(record) => self.persist(&record),
+            Err(e) => tracing::error!("encoding the executor record: {e}"),
+        }
+        let s = self.agent.stats();
+        tracing::info!(
+            now_ms,
+            steps = s.steps,
+            commands = s.commands_received,
+            results = s.results_sent,
+            gps_fixes = s.gps_fixes,
+            acked = s.results_acked,
+            "agent stopped"
+        );
+    }
+}
+
+fn write_health_file(path: &Path, agent: u8) -> Result<(), RunError> {
+    std::fs::write(path, format!("agent {agent} healthy\n")).map_err(|source| RunError::Health {
+        path: path.to_path_buf(),
+        source,
+    })
+}

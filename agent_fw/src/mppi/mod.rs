@@ -1,0 +1,561 @@
+//! MPPI local controller (Nav2-style) for a unicycle / skid-steer vehicle.
+//!
+//! Each update samples `K` control sequences of `T` steps around the warm-started nominal
+//! sequence (Gaussian noise on v and ω), rolls each out through the unicycle model with
+//! speed and acceleration limits, scores it with the critics (obstacle cost along the
+//! rollout — a collision ends the rollout with a huge cost —, distance of the end state to
+//! the goal, distance to the grid-planner path, control effort, reversing), and replaces
+//! the nominal sequence by the softmax-weighted (temperature λ) average of the sampled
+//! sequences. The first control is the command; the sequence is shifted one step for the
+//! next update (warm start). `K × T` are const generics, so an update's work is fixed at
+//! compile time: the control deadline holds by construction.
+//!
+//! RAM: the softmax is computed in one streaming pass (running minimum, rescaled
+//! accumulators, as in online softmax), so no `K × T` buffer exists: the controller holds
+//! four `T × 2` f32 sequences, a 16 KiB noise table and the path samples —
+//! `size_of::<Mppi<2000, 56>>()` ≈ 18 KiB, independent of `K`.
+//!
+//! Escape: when every sample collides, [`escape`] tries a few fixed manoeuvres (reverse,
+//! rotate in place, reverse-turn) for one second and returns the safest, and the nominal
+//! sequence is reset; [`MppiOutput::all_blocked`] tells the caller.
+
+mod escape;
+mod noise;
+
+use core::cmp::Ordering;
+
+pub use noise::{NORMAL_TABLE_BITS, NORMAL_TABLE_SIZE, NormalSource};
+
+use crate::gridplan::Waypoint;
+use crate::map::{COST_HALO_MAX, COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN, CostMap};
+use crate::nav::VehicleLimits;
+use crate::types::{MotorCommand, Pose};
+
+/// Default number of sampled sequences.
+pub const MPPI_SAMPLES: usize = 2000;
+/// Default horizon, steps (56 × 0.05 s = 2.8 s, as Nav2).
+pub const MPPI_HORIZON: usize = 56;
+/// Path points kept for the path critic (spaced [`PATH_SAMPLE_SPACING_M`]).
+pub const PATH_POINTS: usize = 64;
+/// Spacing of the path critic's points, metres.
+pub const PATH_SAMPLE_SPACING_M: f32 = 0.25;
+/// The path critic looks at every this-many rollout steps.
+pub const PATH_CRITIC_STRIDE: usize = 4;
+
+/// Controller tuning.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MppiConfig {
+    /// Model time step, s (the controller expects to be called once per step).
+    pub model_dt: f32,
+    /// Noise standard deviation on v (m/s) and ω (rad/s).
+    pub v_std: f32,
+    pub omega_std: f32,
+    /// Softmax temperature λ (cost units).
+    pub temperature: f32,
+    /// Lowest (reverse) speed, m/s, ≤ 0.
+    pub min_v: f32,
+    /// Obstacle critic: weight × (halo code / 252) per second.
+    pub w_obstacle: f32,
+    /// Cost per second spent on unknown cells.
+    pub w_unknown: f32,
+    /// Goal critic: weight × distance (m) from the end state to the goal.
+    pub w_goal: f32,
+    /// Path critic: weight × mean distance (m) of the rollout to the path.
+    pub w_path: f32,
+    /// Effort: weight × ∫ω² dt.
+    pub w_effort: f32,
+    /// Reversing: weight × ∫max(0, −v) dt.
+    pub w_reverse: f32,
+    /// Cost of a colliding rollout (plus up to the same again for an early collision).
+    pub collision_cost: f32,
+    /// Rotation shim (as Nav2's RotationShimController): when the goal is more than this
+    /// far off the heading (rad) and the vehicle is slower than `rotate_max_v`, turn in
+    /// place toward it instead of sampling (MPPI's average of "turn left" and "turn right"
+    /// cancels out for a goal behind). ≥ π disables.
+    pub rotate_threshold_rad: f32,
+    /// The shim engages only below this forward speed, m/s.
+    pub rotate_max_v: f32,
+    /// Noise seed (same seed ⇒ same commands).
+    pub seed: u64,
+}
+
+impl Default for MppiConfig {
+    fn default() -> Self {
+        MppiConfig {
+            model_dt: 0.05,
+            v_std: 0.3,
+            omega_std: 0.8,
+            temperature: 0.25,
+            min_v: -0.35,
+            w_obstacle: 4.0,
+            w_unknown: 0.2,
+            w_goal: 3.0,
+            w_path: 2.0,
+            w_effort: 0.05,
+            w_reverse: 3.0,
+            collision_cost: 1.0e6,
+            rotate_threshold_rad: 1.0,
+            rotate_max_v: 0.25,
+            seed: 0x5EED_0F00_7E1D,
+        }
+    }
+}
+
+/// One update's result.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MppiOutput {
+    /// The command to apply now.
+    pub cmd: MotorCommand,
+    /// Every sample collided: `cmd` is an escape manoeuvre.
+    pub all_blocked: bool,
+    /// Lowest sample cost (∞ for invalid input).
+    pub best_cost: f32,
+}
+
+/// Limits after sanitising (finite, ordered), shared with [`escape`].
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Envelope {
+    pub max_v: f32,
+    pub min_v: f32,
+    pub max_omega: f32,
+    pub dv: f32,
+    pub dw: f32,
+    pub dt: f32,
+}
+
+#[inline]
+pub(crate) fn clampf(v: f32, lo: f32, hi: f32) -> f32 {
+    v.max(lo).min(hi)
+}
+
+fn finite_or(v: f32, d: f32) -> f32 {
+    if v.is_finite() { v } else { d }
+}
+
+/// Rotates the unit heading `(c, s)` by `a` (small: |a| ≤ ω·dt) with Taylor
+/// polynomials, renormalised with one Newton step — no `sin`/`cos` in the rollout.
+#[inline]
+pub(crate) fn rotate(c: f32, s: f32, a: f32) -> (f32, f32) {
+    let a2 = a * a;
+    let ca = 1.0 - a2 * (0.5 - a2 * (1.0 / 24.0));
+    let sa = a * (1.0 - a2 * (1.0 / 6.0 - a2 * (1.0 / 120.0)));
+    let (nc, ns) = (c * ca - s * sa, s * ca + c * sa);
+    let k = 1.5 - 0.5 * (nc * nc + ns * ns);
+    (nc * k, ns * k)
+}
+
+/// Per-code obstacle cost per step (NaN = collision), built for the current collision rule.
+fn obstacle_lut(cfg: &MppiConfig, lethal_only: bool, dt: f32) -> [f32; 256] {
+    let mut lut = [0.0f32; 256];
+    for (code, v) in lut.iter_mut().enumerate() {
+        let code = code as u8;
+        *v = match code {
+            COST_UNKNOWN => cfg.w_unknown * dt,
+            COST_LETHAL => f32::NAN,
+            COST_INSCRIBED if !lethal_only => f32::NAN,
+            COST_INSCRIBED => cfg.w_obstacle * 2.0 * dt,
+            c => cfg.w_obstacle * f32::from(c) / f32::from(COST_HALO_MAX) * dt,
+        };
+    }
+    lut
+}
+
+/// The controller. `K` samples × `T` steps per update.
+pub struct Mppi<const K: usize = MPPI_SAMPLES, const T: usize = MPPI_HORIZON> {
+    cfg: MppiConfig,
+    limits: VehicleLimits,
+    noise: NormalSource,
+    /// Nominal control sequence `[v, ω]` (warm start).
+    nominal: [[f32; 2]; T],
+    /// Softmax accumulator.
+    acc: [[f32; 2]; T],
+    /// The sample being rolled out (applied controls).
+    sample: [[f32; 2]; T],
+    path_pts: [Waypoint; PATH_POINTS],
+    n_path: usize,
+}
+
+impl<const K: usize, const T: usize> Mppi<K, T> {
+    pub fn new(cfg: MppiConfig, limits: VehicleLimits) -> Self {
+        Mppi {
+            cfg,
+            limits,
+            noise: NormalSource::new(cfg.seed),
+            nominal: [[0.0; 2]; T],
+            acc: [[0.0; 2]; T],
+            sample: [[0.0; 2]; T],
+            path_pts: [(0.0, 0.0); PATH_POINTS],
+            n_path: 0,
+        }
+    }
+
+    pub fn config(&self) -> &MppiConfig {
+        &self.cfg
+    }
+
+    /// Forgets the warm start and restarts the noise stream (a new navigation goal).
+    pub fn reset(&mut self) {
+        self.nominal = [[0.0; 2]; T];
+        self.noise.reseed(self.cfg.seed);
+    }
+
+    /// The current nominal sequence (after the last update), `[v, ω]` per step.
+    pub fn nominal(&self) -> &[[f32; 2]; T] {
+        &self.nominal
+    }
+
+    pub(crate) fn envelope(&self) -> Envelope {
+        let l = &self.limits;
+        let dt = if self.cfg.model_dt.is_finite() && self.cfg.model_dt > 0.0 {
+            self.cfg.model_dt
+        } else {
+            0.05
+        };
+        let max_v = finite_or(l.max_v, 0.0).max(0.0);
+        Envelope {
+            max_v,
+            min_v: clampf(finite_or(self.cfg.min_v, 0.0), -max_v, 0.0),
+            max_omega: finite_or(l.max_omega, 0.0).max(0.0),
+            dv: finite_or(l.max_accel, 0.0).max(0.0) * dt,
+            dw: finite_or(l.max_alpha, 0.0).max(0.0) * dt,
+            dt,
+        }
+    }
+
+    /// One control update from `pose` with the vehicle currently at `current` (v, ω),
+    /// tracking `path` (waypoints from the grid planner) toward `goal`.
+    /// Non-finite pose: stop. Non-finite current velocity counts as zero.
+    pub fn compute<const W: usize, const H: usize>(
+        &mut self,
+        pose: &Pose,
+        current: MotorCommand,
+        costmap: &CostMap<W, H>,
+        path: &[Waypoint],
+        goal: Waypoint,
+    ) -> MppiOutput {
+        let env = self.envelope();
+        let finite = [pose.x, pose.y, pose.yaw, goal.0, goal.1];
+        if finite.iter().any(|v| !v.is_finite()) {
+            return MppiOutput {
+                cmd: MotorCommand::STOP,
+                all_blocked: false,
+                best_cost: f32::INFINITY,
+            };
+        }
+        let v0 = clampf(finite_or(current.v, 0.0), env.min_v, env.max_v);
+        let w0 = clampf(finite_or(current.omega, 0.0), -env.max_omega, env.max_omega);
+        self.shift_nominal();
+        if let Some(cmd) = self.rotation_shim(pose, (v0, w0), &env, goal) {
+            self.nominal = [[0.0, cmd.omega]; T];
+            return MppiOutput {
+                cmd,
+                all_blocked: false,
+                best_cost: 0.0,
+            };
+        }
+        self.sample_path(pose, path, &env);
+
+        let start_code = costmap.code_at(pose.x, pose.y);
+        let lethal_only = start_code == COST_INSCRIBED || start_code == COST_LETHAL;
+        let lut = obstacle_lut(&self.cfg, lethal_only, env.dt);
+        let lambda = if self.cfg.temperature.is_finite() && self.cfg.temperature > 1e-6 {
+            self.cfg.temperature
+        } else {
+            1e-6
+        };
+        let (s_yaw, c_yaw) = libm::sincosf(pose.yaw);
+
+        let mut min_cost = f32::INFINITY;
+        let mut norm = 0.0f32;
+        self.acc = [[0.0; 2]; T];
+        for k in 0..K {
+            let cost = self.rollout(
+                k == 0,
+                (pose.x, pose.y, c_yaw, s_yaw),
+                (v0, w0),
+                &env,
+                costmap,
+                &lut,
+                goal,
+            );
+            if !cost.is_finite() {
+                continue;
+            }
+            if cost < min_cost {
+                if min_cost.is_finite() {
+                    let scale = libm::expf(-(min_cost - cost) / lambda);
+                    norm *= scale;
+                    for a in self.acc.iter_mut() {
+                        a[0] *= scale;
+                        a[1] *= scale;
+                    }
+                }
+                min_cost = cost;
+            }
+            let w = libm::expf(-(cost - min_cost) / lambda);
+            if w < 1e-12 {
+                continue;
+            }
+            norm += w;
+            for (a, s) in self.acc.iter_mut().zip(self.sample.iter()) {
+                a[0] += w * s[0];
+                a[1] += w * s[1];
+            }
+        }
+        let blocked = min_cost.partial_cmp(&self.cfg.collision_cost) != Some(Ordering::Less);
+        if blocked || norm <= 0.0 {
+            self.nominal = [[0.0; 2]; T];
+            let cmd = escape::escape(pose, (v0, w0), &env, costmap, goal, &lut);
+            return MppiOutput {
+                cmd,
+                all_blocked: true,
+                best_cost: min_cost,
+            };
+        }
+        let inv = 1.0 / norm;
+        for (n, a) in self.nominal.iter_mut().zip(self.acc.iter()) {
+            n[0] = a[0] * inv;
+            n[1] = a[1] * inv;
+        }
+        let first = self.nominal.first().copied().unwrap_or([0.0, 0.0]);
+        MppiOutput {
+            cmd: MotorCommand {
+                v: clampf(first[0], v0 - env.dv, v0 + env.dv),
+                omega: clampf(first[1], w0 - env.dw, w0 + env.dw),
+            },
+            all_blocked: false,
+            best_cost: min_cost,
+        }
+    }
+
+    /// Advances the warm start by `n` extra steps (calls further apart than `model_dt`).
+    pub fn skip_steps(&mut self, n: usize) {
+        for _ in 0..n.min(T) {
+            self.shift_nominal();
+        }
+    }
+
+    /// Turn in place toward `goal` when it is far off the heading and the vehicle slow.
+    fn rotation_shim(
+        &self,
+        pose: &Pose,
+        (v0, w0): (f32, f32),
+        env: &Envelope,
+        goal: Waypoint,
+    ) -> Option<MotorCommand> {
+        let (dx, dy) = (goal.0 - pose.x, goal.1 - pose.y);
+        let thr = self.cfg.rotate_threshold_rad;
+        if !(thr.is_finite() && thr < core::f32::consts::PI)
+            || dx * dx + dy * dy < 0.25
+            || v0.abs() > finite_or(self.cfg.rotate_max_v, 0.0)
+        {
+            return None;
+        }
+        let err = wrap_angle(libm::atan2f(dy, dx) - pose.yaw);
+        if err.abs() <= thr {
+            return None;
+        }
+        let target = env.max_omega * clampf(err.abs(), 0.3, 1.0) * err.signum();
+        Some(MotorCommand {
+            v: clampf(0.0, v0 - env.dv, v0 + env.dv),
+            omega: clampf(target, w0 - env.dw, w0 + env.dw),
+        })
+    }
+
+    /// Warm start: drop the step just executed, repeat the last.
+    fn shift_nominal(&mut self) {
+        if T > 1 {
+            self.nominal.copy_within(1..T, 0);
+            self.nominal[T - 1] = self.nominal[T - 2];
+        }
+    }
+
+    /// Samples the path every [`PATH_SAMPLE_SPACING_M`] from the point nearest the robot,
+    /// as far as the horizon can reach.
+    fn sample_path(&mut self, pose: &Pose, path: &[Waypoint], env: &Envelope) {
+        self.n_path = 0;
+        let finite = |p: &Waypoint| p.0.is_finite() && p.1.is_finite();
+        if path.is_empty() || !path.iter().all(finite) {
+            return;
+        }
+        let reach = env.max_v * env.dt * T as f32 + 1.0;
+        // Nearest segment to the robot.
+        let mut best = (0usize, 0.0f32, f32::INFINITY);
+        for (i, seg) in path.windows(2).enumerate() {
+            let (t, d2) = project(seg[0], seg[1], (pose.x, pose.y));
+            if d2 < best.2 {
+                best = (i, t, d2);
+            }
+        }
+        if path.len() == 1 {
+            self.path_pts[0] = path[0];
+            self.n_path = 1;
+            return;
+        }
+        let seg_len = |i: usize| match (path.get(i), path.get(i + 1)) {
+            (Some(a), Some(b)) => Some(libm::hypotf(b.0 - a.0, b.1 - a.1)),
+            _ => None,
+        };
+        let mut i = best.0;
+        let mut along = best.1 * seg_len(i).unwrap_or(0.0);
+        let mut travelled = 0.0;
+        for _ in 0..(PATH_POINTS + path.len()) {
+            if self.n_path >= PATH_POINTS || travelled > reach {
+                return;
+            }
+            let Some(len) = seg_len(i) else {
+                break;
+            };
+            if along > len {
+                along -= len;
+                i += 1;
+                continue;
+            }
+            let (a, b) = (path[i], path[i + 1]);
+            let t = if len > 1e-6 { along / len } else { 0.0 };
+            self.path_pts[self.n_path] = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+            self.n_path += 1;
+            along += PATH_SAMPLE_SPACING_M;
+            travelled += PATH_SAMPLE_SPACING_M;
+        }
+        if let (true, Some(&last)) = (self.n_path < PATH_POINTS, path.last()) {
+            self.path_pts[self.n_path] = last;
+            self.n_path += 1;
+        }
+    }
+
+    /// Rolls out one sample (the nominal itself when `nominal_only`), leaving its applied
+    /// controls in `self.sample`; returns its cost.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn rollout<const W: usize, const H: usize>(
+        &mut self,
+        nominal_only: bool,
+        (x0, y0, c0, s0): (f32, f32, f32, f32),
+        (v0, w0): (f32, f32),
+        env: &Envelope,
+        costmap: &CostMap<W, H>,
+        lut: &[f32; 256],
+        goal: Waypoint,
+    ) -> f32 {
+        let (ox, oy) = costmap.origin_world();
+        let inv_res = crate::map::GRID_INV_RESOLUTION;
+        let (sv, sw) = (
+            finite_or(self.cfg.v_std, 0.0).abs(),
+            finite_or(self.cfg.omega_std, 0.0).abs(),
+        );
+        let dt = env.dt;
+        let (mut x, mut y, mut c, mut s) = (x0, y0, c0, s0);
+        let (mut pv, mut pw) = (v0, w0);
+        let mut cost = 0.0f32;
+        let mut effort = 0.0f32;
+        let mut reverse = 0.0f32;
+        let mut path_sum = 0.0f32;
+        let mut path_n = 0u32;
+        let pts = &self.path_pts[..self.n_path.min(PATH_POINTS)];
+        let start_cell = costmap.world_to_cell(x0, y0);
+        let lethal_only = lut[usize::from(COST_INSCRIBED)].is_finite();
+        for t in 0..T {
+            let (ev, ew) = if nominal_only {
+                (0.0, 0.0)
+            } else {
+                self.noise.pair()
+            };
+            let nom = self.nominal[t];
+            let v = clampf(
+                clampf(nom[0] + sv * ev, pv - env.dv, pv + env.dv),
+                env.min_v,
+                env.max_v,
+            );
+            let w = clampf(
+                clampf(nom[1] + sw * ew, pw - env.dw, pw + env.dw),
+                -env.max_omega,
+                env.max_omega,
+            );
+            self.sample[t] = [v, w];
+            pv = v;
+            pw = w;
+            (c, s) = rotate(c, s, w * dt);
+            x += v * c * dt;
+            y += v * s * dt;
+            let fx = (x - ox) * inv_res;
+            let fy = (y - oy) * inv_res;
+            let code = if fx >= 0.0 && fy >= 0.0 && fx < W as f32 && fy < H as f32 {
+                costmap
+                    .code(fx as usize, fy as usize)
+                    .unwrap_or(COST_UNKNOWN)
+            } else {
+                COST_UNKNOWN
+            };
+            let mut step_cost = lut[usize::from(code)];
+            if step_cost.is_nan() && code == COST_LETHAL && lethal_only {
+                // Still on the (occupied) start cell: not a collision, just costly.
+                let (cx, cy) = (fx as usize, fy as usize);
+                if Some((cx, cy)) == start_cell {
+                    step_cost = lut[usize::from(COST_INSCRIBED)];
+                }
+            }
+            if step_cost.is_nan() {
+                // Collision: earlier is worse; the remaining steps hold the last control.
+                for rest in self.sample.iter_mut().skip(t + 1) {
+                    *rest = [v, w];
+                }
+                let early = 1.0 - t as f32 / T as f32;
+                return self.cfg.collision_cost * (1.0 + early);
+            }
+            cost += step_cost;
+            effort += w * w * dt;
+            reverse += (-v).max(0.0) * dt;
+            if !pts.is_empty() && t % PATH_CRITIC_STRIDE == PATH_CRITIC_STRIDE - 1 {
+                let mut d2 = f32::INFINITY;
+                for p in pts {
+                    let (dx, dy) = (p.0 - x, p.1 - y);
+                    d2 = d2.min(dx * dx + dy * dy);
+                }
+                path_sum += libm::sqrtf(d2);
+                path_n += 1;
+            }
+        }
+        let goal_d = libm::hypotf(goal.0 - x, goal.1 - y);
+        cost += self.cfg.w_goal * goal_d;
+        if path_n > 0 {
+            cost += self.cfg.w_path * path_sum / path_n as f32;
+        }
+        cost + self.cfg.w_effort * effort + self.cfg.w_reverse * reverse
+    }
+}
+
+/// `a` wrapped into (−π, π].
+pub(crate) fn wrap_angle(a: f32) -> f32 {
+    use core::f32::consts::PI;
+    let w = libm::remainderf(a, 2.0 * PI);
+    if w <= -PI { w + 2.0 * PI } else { w }
+}
+
+/// Projection of `p` on segment `a→b`: (parameter in [0, 1], squared distance).
+pub(crate) fn project(a: Waypoint, b: Waypoint, p: Waypoint) -> (f32, f32) {
+    let (dx, dy) = (b.0 - a.0, b.1 - a.1);
+    let l2 = dx * dx + dy * dy;
+    let t = if l2 > 1e-12 {
+        clampf(((p.0 - a.0) * dx + (p.1 - a.1) * dy) / l2, 0.0, 1.0)
+    } else {
+        0.0
+    };
+    let (qx, qy) = (a.0 + t * dx - p.0, a.1 + t * dy - p.1);
+    (t, qx * qx + qy * qy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rotate_matches_trig() {
+        let (mut c, mut s) = (1.0f32, 0.0f32);
+        for _ in 0..100 {
+            (c, s) = rotate(c, s, 0.1);
+        }
+        assert!((c - libm::cosf(10.0)).abs() < 1e-3, "{c}");
+        assert!((s - libm::sinf(10.0)).abs() < 1e-3, "{s}");
+    }
+}

@@ -1,0 +1,102 @@
+//! The sense primitive's test (paper III-E, DESIGN.md level 3): plan on the local grid
+//! from the agent to the probe point (the point `distance_m` along the unknown edge);
+//! the edge is untraversable when the plan cost exceeds `detour_ratio` × the Euclidean
+//! distance, or when no plan exists. A pure function of the grid and the inputs.
+//!
+//! The plan cost is the grid planner's own metric (8-connected octile length weighted by
+//! the cell factors; see [`crate::gridplan`]). In open free space at an angle between the
+//! axes and the diagonals octile length exceeds Euclidean by up to 8.2 %, and unknown
+//! cells add `unknown_cost` (5 % by default), so an unobstructed edge scores at most
+//! ≈ 1.14 — below the 1.2 threshold. If the probe lies outside the grid window the cost
+//! is the plan to the window's edge plus the straight remainder (unknown: optimistic).
+
+use crate::gridplan::{GridPlanner, Path, PlannerConfig, Waypoint};
+use crate::map::OccupancyGrid;
+
+/// Sense-test configuration (both numbers from the paper).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SenseConfig {
+    /// How far along the unknown edge the probe point is, metres (the executor uses it
+    /// to place the probe; see [`probe_along`]).
+    pub distance_m: f32,
+    /// Untraversable when plan cost > this × Euclidean distance.
+    pub detour_ratio: f32,
+    /// Extra cost factor of a cell the LIDAR has not seen, in the sense plan only.
+    /// Navigation may be optimistic about unseen space; the sense test must not: a
+    /// robot at the rim of its goal region sees the edge's corridor only in part,
+    /// and a cheap detour through unseen cells would read a barred edge as open.
+    pub unknown_cost: f32,
+}
+
+impl Default for SenseConfig {
+    fn default() -> Self {
+        SenseConfig {
+            distance_m: 20.0,
+            detour_ratio: 1.2,
+            unknown_cost: 0.5,
+        }
+    }
+}
+
+/// What the sense test found.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct SenseOutcome {
+    pub traversable: bool,
+    /// Plan cost in metres (`None`: no plan).
+    pub plan_cost: Option<f32>,
+    /// Euclidean distance from the agent to the probe, metres.
+    pub euclid: f32,
+}
+
+impl SenseOutcome {
+    const BLOCKED: SenseOutcome = SenseOutcome {
+        traversable: false,
+        plan_cost: None,
+        euclid: f32::NAN,
+    };
+}
+
+/// The point `distance_m` from `node` toward `toward` (the probe of edge `node → toward`);
+/// `node` itself if the two coincide or an input is not finite.
+pub fn probe_along(node: Waypoint, toward: Waypoint, distance_m: f32) -> Waypoint {
+    let (dx, dy) = (toward.0 - node.0, toward.1 - node.1);
+    let len = libm::hypotf(dx, dy);
+    if !(len.is_finite() && len > 1e-6 && distance_m.is_finite()) {
+        return node;
+    }
+    let k = distance_m / len;
+    (node.0 + k * dx, node.1 + k * dy)
+}
+
+/// Runs the sense test from `from` to `probe` on `grid` (the planner's scratch is reused;
+/// its goal region is the probe's cell).
+pub fn sense_edge<const W: usize, const H: usize, const O: usize>(
+    planner: &mut GridPlanner<W, H, O>,
+    grid: &OccupancyGrid<W, H>,
+    from: Waypoint,
+    probe: Waypoint,
+    cfg: &SenseConfig,
+) -> SenseOutcome {
+    let euclid = libm::hypotf(probe.0 - from.0, probe.1 - from.1);
+    if !euclid.is_finite() || !cfg.detour_ratio.is_finite() {
+        return SenseOutcome::BLOCKED;
+    }
+    let mut path = Path::new();
+    let nav_cfg = planner.config();
+    planner.set_config(PlannerConfig {
+        unknown_cost: cfg.unknown_cost,
+        ..nav_cfg
+    });
+    let plan_cost = match planner.plan(grid, from, probe, 0.0, &mut path) {
+        Ok(r) if r.goal_in_grid => Some(r.cost_m),
+        Ok(r) => Some(r.cost_m + libm::hypotf(probe.0 - r.end.0, probe.1 - r.end.1)),
+        Err(_) => None,
+    };
+    planner.set_config(nav_cfg);
+    let traversable = plan_cost.is_some_and(|c| c <= cfg.detour_ratio * euclid + 1e-4);
+    SenseOutcome {
+        traversable,
+        plan_cost,
+        euclid,
+    }
+}

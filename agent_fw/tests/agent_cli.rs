@@ -1,0 +1,444 @@
+//! The `agent_fw` binary: setup errors exit non-zero with a message naming what is
+//! wrong (key file, serial port, config field, unavailable sensors); over a real UDP
+//! link it completes the handshake with a scripted base, creates the health file,
+//! warns about a wrong key, and stops cleanly on SIGTERM.
+
+use std::net::UdpSocket;
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use agent_fw::host::run::{HEALTH_FILE_ENV, WRONG_KEY_WARNING};
+use shared_msgs::frame::LinkKey;
+use shared_msgs::limits::MAX_WIRE_FRAME;
+use shared_msgs::schema::SCHEMA_HASH;
+use shared_msgs::session::{Event, Session, SessionConfig};
+use shared_msgs::{AgentId, Epoch, Message, PROTOCOL_VERSION, Welcome};
+
+const BIN: &str = env!("CARGO_BIN_EXE_agent_fw");
+const KEY_HEX: &str = "00112233445566778899aabbccddeeff00112233445566778899aabbccddeeff";
+/// Generous bound on how long the wall-clock tests wait for something to happen.
+const PATIENCE: Duration = Duration::from_secs(30);
+
+fn write_config(dir: &Path, key_file: &str) -> PathBuf {
+    let path = dir.join("agent.toml");
+    let text = format!(
+        "agent = 1\nvehicle = \"scout\"\nkey_file = \"{key_file}\"\nnv_path = \"nv\"\nstart_node = 0\nmppi_batch = \"light\"\n[datum]\nlat = 42.36\nlon = -71.09\n[link]\nheartbeat_interval_ms = 200\n"
+    );
+    std::fs::write(&path, text).expect("write config");
+    path
+}
+
+fn run(args: &[&str]) -> Output {
+    Command::new(BIN)
+        .args(args)
+        .env("RUST_LOG", "info")
+        .output()
+        .expect("run agent_fw")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+#[test]
+fn missing_key_file_exits_nonzero_naming_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let cfg = write_config(dir.path(), "absent.key");
+    let o = run(&[
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--link",
+        "udp:127.0.0.1:9",
+        "--sensors",
+        "none",
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("absent.key") && err.contains("link key file"),
+        "{err}"
+    );
+}
+
+#[test]
+fn short_key_file_exits_nonzero_saying_what_is_wrong() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("short.key"), "0011\n").expect("key");
+    let cfg = write_config(dir.path(), "short.key");
+    let o = run(&[
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--link",
+        "udp:127.0.0.1:9",
+        "--sensors",
+        "none",
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("short.key") && err.contains("64 hex digits"),
+        "{err}"
+    );
+}
+
+#[test]
+fn missing_serial_port_exits_nonzero_naming_it() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    let cfg = write_config(dir.path(), "k.key");
+    let o = run(&[
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--link",
+        "serial:/dev/outrider-no-such-port@115200",
+        "--sensors",
+        "none",
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(err.contains("/dev/outrider-no-such-port"), "{err}");
+}
+
+#[test]
+fn bad_config_and_unavailable_sensors_exit_nonzero() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    let cfg = write_config(dir.path(), "k.key");
+    let o = run(&[
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--link",
+        "udp:127.0.0.1:9",
+        "--sensors",
+        "devices",
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("not available"), "{}", stderr(&o));
+
+    let bad = dir.path().join("bad.toml");
+    let text = std::fs::read_to_string(&cfg)
+        .expect("read")
+        .replace("lat = 42.36", "lat = 420.0");
+    std::fs::write(&bad, text).expect("write");
+    let o = run(&[
+        "--config",
+        bad.to_str().expect("utf8"),
+        "--link",
+        "udp:127.0.0.1:9",
+        "--sensors",
+        "none",
+    ]);
+    assert!(!o.status.success());
+    let err = stderr(&o);
+    assert!(
+        err.contains("bad.toml") && err.contains("datum.lat"),
+        "{err}"
+    );
+}
+
+/// A base on a UDP socket, answering the Hello with a Welcome.
+struct UdpBase {
+    socket: UdpSocket,
+    session: Session<8>,
+    agent_addr: Option<std::net::SocketAddr>,
+    hellos: u32,
+    start: Instant,
+}
+
+impl UdpBase {
+    fn new(key: LinkKey) -> Self {
+        let socket = UdpSocket::bind("127.0.0.1:0").expect("bind");
+        socket
+            .set_read_timeout(Some(Duration::from_millis(20)))
+            .expect("timeout");
+        let mut cfg = SessionConfig::new(AgentId::BASE, AgentId(1));
+        cfg.heartbeat_interval_ms = 100;
+        UdpBase {
+            socket,
+            session: Session::new(cfg, key, 1, 0),
+            agent_addr: None,
+            hellos: 0,
+            start: Instant::now(),
+        }
+    }
+
+    fn port(&self) -> u16 {
+        self.socket.local_addr().expect("addr").port()
+    }
+
+    fn now(&self) -> u64 {
+        self.start.elapsed().as_millis() as u64
+    }
+
+    fn service(&mut self) {
+        let mut buf = [0u8; 2048];
+        if let Ok((n, from)) = self.socket.recv_from(&mut buf) {
+            self.agent_addr = Some(from);
+            let now = self.now();
+            self.session.handle_bytes(now, &buf[..n]);
+        }
+        let now = self.now();
+        self.session.handle_timeout(now);
+        while let Some(ev) = self.session.poll_event() {
+            if let Event::Message(Message::Hello(_)) = ev {
+                self.hellos += 1;
+                let w = Welcome {
+                    protocol_version: PROTOCOL_VERSION,
+                    schema_hash: SCHEMA_HASH,
+                    epoch: Epoch(1),
+                    result_accepted: None,
+                };
+                let _ = self.session.send(now, Message::Welcome(w));
+            }
+        }
+        if let Some(addr) = self.agent_addr {
+            let mut out = [0u8; MAX_WIRE_FRAME];
+            while let Some(n) = self.session.poll_transmit(now, &mut out) {
+                let _ = self.socket.send_to(&out[..n], addr);
+            }
+        }
+    }
+}
+
+fn spawn_agent(dir: &Path, port: u16, health: &Path) -> Child {
+    std::fs::write(dir.join("k.key"), KEY_HEX).expect("key");
+    let cfg = write_config(dir, "k.key");
+    Command::new(BIN)
+        .args([
+            "--config",
+            cfg.to_str().expect("utf8"),
+            "--link",
+            &format!("udp:127.0.0.1:{port}"),
+            "--sensors",
+            "none",
+        ])
+        .env(HEALTH_FILE_ENV, health)
+        .env("RUST_LOG", "info")
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("spawn agent_fw")
+}
+
+fn terminate(child: Child) -> Output {
+    let pid = child.id().to_string();
+    let status = Command::new("kill")
+        .args(["-TERM", &pid])
+        .status()
+        .expect("kill");
+    assert!(status.success());
+    child.wait_with_output().expect("wait")
+}
+
+#[test]
+fn udp_handshake_creates_the_health_file_and_sigterm_stops_cleanly() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let health = dir.path().join("healthy");
+    let mut base = UdpBase::new(LinkKey::from_hex(KEY_HEX).expect("key"));
+    let child = spawn_agent(dir.path(), base.port(), &health);
+    let deadline = Instant::now() + PATIENCE;
+    while !health.exists() && Instant::now() < deadline {
+        base.service();
+    }
+    let healthy = health.exists();
+    let out = terminate(child);
+    let err = stderr(&out);
+    assert!(healthy, "no health file; agent said:\n{err}");
+    assert!(base.hellos >= 1);
+    assert!(out.status.success(), "exit {:?}:\n{err}", out.status);
+    let boot = std::fs::read_to_string(dir.path().join("nv/boot_counter")).expect("boot counter");
+    assert_eq!(boot.trim(), "1");
+    assert!(
+        dir.path().join("nv/exec.bin").exists(),
+        "NV record flushed at stop"
+    );
+}
+
+#[test]
+fn wrong_key_is_reported_and_the_agent_keeps_running() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let health = dir.path().join("healthy");
+    let mut base = UdpBase::new(LinkKey([0x77; 32]));
+    let mut child = spawn_agent(dir.path(), base.port(), &health);
+    // The base's heartbeats (every 100 ms) all fail authentication at the agent.
+    let until = Instant::now() + Duration::from_secs(3);
+    while Instant::now() < until {
+        base.service();
+    }
+    assert!(
+        child.try_wait().expect("try_wait").is_none(),
+        "agent exited"
+    );
+    let out = terminate(child);
+    let err = stderr(&out);
+    assert!(err.contains(WRONG_KEY_WARNING), "{err}");
+    assert!(!health.exists(), "no handshake with a wrong key");
+    assert_eq!(base.hellos, 0);
+}
+
+#[test]
+fn sim_sensors_drive_the_clock_and_shutdown_exits_cleanly() {
+    use agent_fw::host::simproto::{
+        AgentToSim, FrameDecoder, SimImu, SimOdom, SimToAgent, write_message,
+    };
+    use std::io::Read;
+    use std::net::TcpListener;
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    let cfg = write_config(dir.path(), "k.key");
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("addr");
+    let child = Command::new(BIN)
+        .args([
+            "--config",
+            cfg.to_str().expect("utf8"),
+            "--link",
+            "udp:127.0.0.1:9",
+            "--sensors",
+            &format!("sim:{addr}"),
+        ])
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("spawn agent_fw");
+    let (mut s, _) = listener.accept().expect("agent connects");
+    s.set_read_timeout(Some(PATIENCE)).expect("timeout");
+    let mut dec = FrameDecoder::new();
+    let mut recv = |s: &mut std::net::TcpStream| -> AgentToSim {
+        let mut buf = [0u8; 512];
+        loop {
+            if let Some(m) = dec.next_message::<AgentToSim>().expect("decode") {
+                return m;
+            }
+            let n = s.read(&mut buf).expect("read from agent");
+            assert!(n > 0, "agent closed the connection");
+            dec.push(&buf[..n]);
+        }
+    };
+    assert_eq!(recv(&mut s), AgentToSim::Hello { agent_id: 1 });
+    let mut motors = Vec::new();
+    for i in 1..=40u64 {
+        let now = i * 10;
+        write_message(
+            &mut s,
+            &SimToAgent::Imu(SimImu {
+                t_ms: now,
+                gyro_z: 0.0,
+                accel_x: 0.0,
+                accel_y: 0.0,
+            }),
+        )
+        .expect("send");
+        write_message(
+            &mut s,
+            &SimToAgent::Odom(SimOdom {
+                t_ms: now,
+                v: 0.0,
+                omega: 0.0,
+            }),
+        )
+        .expect("send");
+        write_message(&mut s, &SimToAgent::Tick { now_ms: now }).expect("send");
+        match recv(&mut s) {
+            AgentToSim::Motor(m) => motors.push(m),
+            other => panic!("expected Motor, got {other:?}"),
+        }
+    }
+    write_message(&mut s, &SimToAgent::Shutdown).expect("send");
+    let out = child.wait_with_output().expect("wait");
+    let err = stderr(&out);
+    assert!(out.status.success(), "exit {:?}:\n{err}", out.status);
+    assert_eq!(motors.len(), 40);
+    // One answer per tick, stamped with the simulated time; idle agent: stopped.
+    for (i, m) in motors.iter().enumerate() {
+        assert_eq!(m.now_ms, (i as u64 + 1) * 10);
+        assert_eq!((m.v, m.omega), (0.0, 0.0));
+    }
+}
+
+#[test]
+fn serial_gps_receiver_feeds_the_estimator() {
+    use std::io::Write;
+
+    use serialport::SerialPort;
+
+    let dir = tempfile::tempdir().expect("tempdir");
+    let health = dir.path().join("healthy");
+    let (mut master, slave) = serialport::TTYPort::pair().expect("pseudo-terminal pair");
+    let gps_path = slave.name().expect("pty name");
+    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    let cfg = write_config(dir.path(), "k.key");
+    let child = Command::new(BIN)
+        .args([
+            "--config",
+            cfg.to_str().expect("utf8"),
+            "--link",
+            "udp:127.0.0.1:9",
+            "--sensors",
+            "none",
+            "--gps",
+            &format!("serial:{gps_path}@9600"),
+        ])
+        .env(HEALTH_FILE_ENV, &health)
+        .env("RUST_LOG", "info")
+        .stderr(Stdio::piped())
+        .stdout(Stdio::null())
+        .spawn()
+        .expect("spawn agent_fw");
+    let gga = "$GPGGA,000001.00,4221.6060,N,07105.6520,W,1,08,0.8,10.0,M,0.0,M,,*79\r\n";
+    for _ in 0..30 {
+        master.write_all(gga.as_bytes()).expect("write NMEA");
+        std::thread::sleep(Duration::from_millis(50));
+    }
+    let out = terminate(child);
+    let err = stderr(&out);
+    assert!(out.status.success(), "exit {:?}:\n{err}", out.status);
+    let fixes: u32 = err
+        .split("gps_fixes=")
+        .nth(1)
+        .and_then(|s| s.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|n| n.parse().ok())
+        .unwrap_or_else(|| panic!("no gps_fixes in the stop log:\n{err}"));
+    assert!(fixes >= 10, "{fixes} fixes:\n{err}");
+}
+
+#[test]
+fn gps_option_is_refused_with_simulated_sensors() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    let cfg = write_config(dir.path(), "k.key");
+    let o = run(&[
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--link",
+        "udp:127.0.0.1:9",
+        "--sensors",
+        "sim:127.0.0.1:1",
+        "--gps",
+        "serial:/dev/ttyACM0@9600",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("--gps needs --sensors none"),
+        "{}",
+        stderr(&o)
+    );
+    let o = run(&[
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--link",
+        "udp:127.0.0.1:9",
+        "--sensors",
+        "none",
+        "--gps",
+        "serial:/dev/outrider-no-gps@9600",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("/dev/outrider-no-gps"),
+        "{}",
+        stderr(&o)
+    );
+}

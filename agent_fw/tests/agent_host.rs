@@ -1,0 +1,315 @@
+//! The onboard program's std pieces: config file errors that name the field, key
+//! file errors that name the path, `--link` / `--sensors` parsing, and the
+//! simulator sensor protocol (round trip, framing under any chunking, the client
+//! against a real TCP server).
+
+use std::io::Write;
+use std::net::TcpListener;
+use std::path::Path;
+use std::time::Duration;
+
+use agent_fw::host::config::{self, ConfigFileError, MppiBatch};
+use agent_fw::host::key::{KeyFileError, load_key};
+use agent_fw::host::link::LinkSpec;
+use agent_fw::host::sensors::{SensorSpec, SensorSpecError};
+use agent_fw::host::simproto::{
+    AgentToSim, FrameDecoder, SimEvent, SimImu, SimOdom, SimScan, SimSensorClient, SimToAgent,
+    encode, write_message,
+};
+use agent_fw::types::MotorCommand;
+use shared_msgs::{AgentId, NodeId, VehicleClass};
+
+const MINIMAL: &str = r#"
+agent = 2
+vehicle = "heavy"
+key_file = "k.key"
+nv_path = "nv"
+start_node = 4
+[datum]
+lat = 42.0
+lon = -71.0
+"#;
+
+fn parse(text: &str) -> Result<config::HostConfig, ConfigFileError> {
+    config::parse(text, Path::new("test.toml"), Path::new("/etc/outrider"))
+}
+
+fn parse_err(text: &str) -> String {
+    match parse(text) {
+        Ok(_) => panic!("config should be refused:\n{text}"),
+        Err(e) => e.to_string(),
+    }
+}
+
+#[test]
+fn minimal_config_fills_defaults_and_resolves_paths() {
+    let c = parse(MINIMAL).expect("minimal config");
+    assert_eq!(c.agent.agent, AgentId(2));
+    assert_eq!(c.agent.vehicle, VehicleClass::Heavy);
+    assert_eq!(c.agent.start_node, NodeId(4));
+    assert_eq!(c.agent.executor.goal_radius_m, 3.0);
+    assert_eq!(c.agent.control_period_ms, 50);
+    assert_eq!(c.key_file, Path::new("/etc/outrider/k.key"));
+    assert_eq!(c.nv_path, Path::new("/etc/outrider/nv"));
+    assert_eq!(c.mppi_batch, MppiBatch::Flight);
+}
+
+#[test]
+fn example_config_parses_with_its_overrides() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/agent.toml");
+    let c = config::load(&path).expect("the shipped example parses");
+    assert_eq!(c.agent.nav.limits.max_v, 2.0);
+    assert_eq!(c.agent.session.lost_after_ms, 10_000);
+    assert!(c.agent.initial_pose.is_some());
+    load_key(&c.key_file).expect("the example key loads");
+}
+
+#[test]
+fn config_errors_name_the_field() {
+    let cases: &[(&str, &str)] = &[
+        (&MINIMAL.replace("agent = 2", "agent = 0"), "`agent`"),
+        (&MINIMAL.replace("agent = 2", "agent = \"two\""), "agent"),
+        (
+            &MINIMAL.replace("vehicle = \"heavy\"", "vehicle = \"tank\""),
+            "vehicle",
+        ),
+        (&MINIMAL.replace("lat = 42.0", "lat = 142.0"), "datum.lat"),
+        (&MINIMAL.replace("start_node = 4\n", ""), "start_node"),
+        (
+            &format!("{MINIMAL}\n[limits]\nmax_v = -1.0\n"),
+            "limits.max_v",
+        ),
+        (
+            &format!("{MINIMAL}\n[limits]\nmax_speed = 1.0\n"),
+            "max_speed",
+        ),
+        (
+            &format!("{MINIMAL}\n[executor]\ngoal_radius_m = 0.0\n"),
+            "executor.goal_radius_m",
+        ),
+        (
+            &format!("{MINIMAL}\n[link]\ndegraded_after_ms = 5000\nlost_after_ms = 100\n"),
+            "link.lost_after_ms",
+        ),
+        (
+            &MINIMAL.replace("start_node = 4", "start_node = 4\ncontrol_period_ms = 0"),
+            "control_period_ms",
+        ),
+    ];
+    for (text, field) in cases {
+        let msg = parse_err(text);
+        assert!(msg.contains(field), "error does not name {field}: {msg}");
+        assert!(
+            msg.contains("test.toml"),
+            "error does not name the file: {msg}"
+        );
+    }
+}
+
+#[test]
+fn missing_config_file_names_the_path() {
+    let e = config::load(Path::new("/nonexistent/agent.toml")).expect_err("missing");
+    assert!(e.to_string().contains("/nonexistent/agent.toml"), "{e}");
+}
+
+#[test]
+fn key_file_errors_name_the_path_and_the_problem() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let missing = dir.path().join("none.key");
+    let e = load_key(&missing).expect_err("missing");
+    assert!(matches!(e, KeyFileError::Read { .. }));
+    assert!(e.to_string().contains("none.key"), "{e}");
+
+    let short = dir.path().join("short.key");
+    std::fs::write(&short, "abcd\n").expect("write");
+    let e = load_key(&short).expect_err("short");
+    let msg = e.to_string();
+    assert!(msg.contains("short.key") && msg.contains("got 4"), "{msg}");
+
+    let raw = dir.path().join("raw.key");
+    std::fs::write(&raw, [0xA5u8; 32]).expect("write");
+    let k = load_key(&raw).expect("raw 32-byte key");
+    assert_eq!(k.0, [0xA5; 32]);
+
+    let hex = dir.path().join("hex.key");
+    std::fs::write(&hex, format!("  {}\n", "0f".repeat(32))).expect("write");
+    assert_eq!(load_key(&hex).expect("hex key").0, [0x0f; 32]);
+}
+
+#[test]
+fn link_and_sensor_specs_parse_or_explain() {
+    assert_eq!(
+        LinkSpec::parse("serial:/dev/ttyUSB0@57600").expect("serial"),
+        LinkSpec::Serial {
+            path: "/dev/ttyUSB0".into(),
+            baud: 57_600
+        }
+    );
+    assert_eq!(
+        LinkSpec::parse("udp:127.0.0.1:7000").expect("udp"),
+        LinkSpec::Udp {
+            peer: "127.0.0.1:7000".into()
+        }
+    );
+    for bad in [
+        "serial:/dev/ttyUSB0",
+        "serial:/dev/x@fast",
+        "udp:host",
+        "tcp:x:1",
+    ] {
+        let e = LinkSpec::parse(bad).expect_err(bad).to_string();
+        assert!(e.contains(bad), "{e}");
+    }
+    assert_eq!(
+        SensorSpec::parse("sim:127.0.0.1:7300").expect("sim"),
+        SensorSpec::Sim {
+            addr: "127.0.0.1:7300".into()
+        }
+    );
+    assert_eq!(SensorSpec::parse("none").expect("none"), SensorSpec::None);
+    assert!(matches!(
+        SensorSpec::parse("devices"),
+        Err(SensorSpecError::DevicesUnavailable)
+    ));
+    assert!(SensorSpec::parse("sim:").is_err());
+}
+
+fn scan() -> SimScan {
+    SimScan {
+        t_ms: 40,
+        angle_min: -1.0,
+        angle_increment: 0.01,
+        range_max: 12.0,
+        ranges: (0..200).map(|i| i as f32 * 0.05).collect(),
+    }
+}
+
+#[test]
+fn simproto_round_trips_under_any_chunking() {
+    let msgs = vec![
+        SimToAgent::Gps(b"$GPGGA,....*00\r\n".to_vec()),
+        SimToAgent::Imu(SimImu {
+            t_ms: 10,
+            gyro_z: 0.1,
+            accel_x: 0.2,
+            accel_y: -0.3,
+        }),
+        SimToAgent::Odom(SimOdom {
+            t_ms: 10,
+            v: 1.5,
+            omega: -0.2,
+        }),
+        SimToAgent::Scan(scan()),
+        SimToAgent::Tick { now_ms: 12_345 },
+        SimToAgent::Shutdown,
+    ];
+    let mut bytes = Vec::new();
+    for m in &msgs {
+        bytes.extend(encode(m).expect("encode"));
+    }
+    for chunk in [1, 3, 7, 64, bytes.len()] {
+        let mut dec = FrameDecoder::new();
+        let mut got = Vec::new();
+        for c in bytes.chunks(chunk) {
+            dec.push(c);
+            while let Some(m) = dec.next_message::<SimToAgent>().expect("decode") {
+                got.push(m);
+            }
+        }
+        assert_eq!(got, msgs, "chunk {chunk}");
+        assert_eq!(dec.pending(), 0);
+    }
+}
+
+#[test]
+fn simproto_refuses_oversized_and_garbage_frames() {
+    let mut dec = FrameDecoder::new();
+    dec.push(&u32::MAX.to_le_bytes());
+    assert!(dec.next_message::<SimToAgent>().is_err());
+    let mut dec = FrameDecoder::new();
+    dec.push(&[2, 0, 0, 0, 0xff, 0xff]);
+    assert!(dec.next_message::<SimToAgent>().is_err());
+    let mut too_many = scan();
+    too_many.ranges = vec![1.0; agent_fw::types::MAX_BEAMS + 1];
+    assert_eq!(too_many.to_scan(), Err(agent_fw::types::MAX_BEAMS + 1));
+}
+
+#[test]
+fn sim_client_collects_a_tick_and_answers_with_the_motor_command() {
+    let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
+    let addr = listener.local_addr().expect("addr").to_string();
+    let server = std::thread::spawn(move || {
+        let (mut s, _) = listener.accept().expect("accept");
+        let mut dec = FrameDecoder::new();
+        let mut read_one = |s: &mut std::net::TcpStream| -> AgentToSim {
+            let mut buf = [0u8; 256];
+            loop {
+                if let Some(m) = dec.next_message::<AgentToSim>().expect("decode") {
+                    return m;
+                }
+                let n = std::io::Read::read(s, &mut buf).expect("read");
+                assert!(n > 0, "agent closed");
+                dec.push(&buf[..n]);
+            }
+        };
+        let hello = read_one(&mut s);
+        for m in [
+            SimToAgent::Imu(SimImu {
+                t_ms: 1,
+                gyro_z: 0.0,
+                accel_x: 0.0,
+                accel_y: 0.0,
+            }),
+            SimToAgent::Imu(SimImu {
+                t_ms: 2,
+                gyro_z: 0.5,
+                accel_x: 0.0,
+                accel_y: 0.0,
+            }),
+            SimToAgent::Gps(b"ab".to_vec()),
+            SimToAgent::Gps(b"cd".to_vec()),
+            SimToAgent::Scan(scan()),
+            SimToAgent::Tick { now_ms: 100 },
+        ] {
+            write_message(&mut s, &m).expect("send");
+        }
+        s.flush().expect("flush");
+        let motor = read_one(&mut s);
+        write_message(&mut s, &SimToAgent::Shutdown).expect("send");
+        (hello, motor)
+    });
+    let mut client = SimSensorClient::connect(&addr, 9).expect("connect");
+    let tick = loop {
+        match client.poll(Duration::from_millis(50)).expect("poll") {
+            Some(SimEvent::Tick(t)) => break t,
+            Some(SimEvent::Shutdown) => panic!("shutdown before tick"),
+            None => {}
+        }
+    };
+    assert_eq!(tick.now_ms, 100);
+    assert_eq!(tick.gps, b"abcd");
+    assert_eq!(
+        tick.imu.map(|s| s.t_ms),
+        Some(2),
+        "the later IMU sample wins"
+    );
+    assert_eq!(tick.overwritten, 1);
+    assert_eq!(tick.scan.as_ref().map(|s| s.ranges.len()), Some(200));
+    client
+        .send_motor(100, MotorCommand { v: 0.5, omega: 0.1 })
+        .expect("motor");
+    let shutdown = loop {
+        if let Some(ev) = client.poll(Duration::from_millis(50)).expect("poll") {
+            break ev;
+        }
+    };
+    assert_eq!(shutdown, SimEvent::Shutdown);
+    let (hello, motor) = server.join().expect("server");
+    assert_eq!(hello, AgentToSim::Hello { agent_id: 9 });
+    match motor {
+        AgentToSim::Motor(m) => {
+            assert_eq!((m.now_ms, m.v, m.omega), (100, 0.5, 0.1));
+        }
+        other => panic!("expected Motor, got {other:?}"),
+    }
+}

@@ -1,0 +1,167 @@
+//! The sense test on hand-built grids (issue 4): open corridor → traversable, wall →
+//! untraversable, a detour of exactly 1.19× → traversable and 1.21× → untraversable.
+
+mod nav_common;
+
+use agent_fw::gridplan::{GridPlanner, PlannerConfig};
+use agent_fw::map::{CellState, OccupancyGrid};
+use agent_fw::sense::{SenseConfig, probe_along, sense_edge};
+use nav_common::{free_grid, geometric_planner, set_cell};
+
+/// All occupied except the corridor rows `rows` between columns `x0..=x1`.
+fn corridor_grid(rows: std::ops::RangeInclusive<usize>) -> Box<OccupancyGrid<200, 200>> {
+    let mut g = Box::new(OccupancyGrid::<200, 200>::new((0.0, 0.0)));
+    for cy in 0..200 {
+        for cx in 0..200 {
+            let state = if rows.contains(&cy) && (40..=160).contains(&cx) {
+                CellState::Free
+            } else {
+                CellState::Occupied
+            };
+            set_cell(&mut g, cx, cy, state);
+        }
+    }
+    g
+}
+
+#[test]
+fn open_corridor_is_traversable_with_default_config() {
+    // 2 m wide corridor: its two centre rows are 1 m from the walls (outside the halo).
+    let g = corridor_grid(96..=103);
+    let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(PlannerConfig::default()));
+    let from = g.cell_to_world(50, 100);
+    let probe = probe_along(
+        from,
+        (from.0 + 100.0, from.1),
+        SenseConfig::default().distance_m,
+    );
+    let out = sense_edge(&mut p, &g, from, probe, &SenseConfig::default());
+    assert!(out.traversable, "{out:?}");
+    assert!((out.euclid - 20.0).abs() < 1e-4);
+    assert!((out.plan_cost.unwrap() - 20.0).abs() < 1e-3, "{out:?}");
+}
+
+#[test]
+fn wall_across_the_edge_is_untraversable() {
+    let mut g = free_grid::<200, 200>();
+    for cy in 0..200 {
+        set_cell(&mut g, 120, cy, CellState::Occupied);
+    }
+    let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(PlannerConfig::default()));
+    let from = g.cell_to_world(100, 100);
+    let probe = g.cell_to_world(180, 100);
+    let out = sense_edge(&mut p, &g, from, probe, &SenseConfig::default());
+    assert!(!out.traversable);
+    assert_eq!(out.plan_cost, None);
+}
+
+#[test]
+fn wall_with_a_far_gap_is_untraversable_but_has_a_plan() {
+    let mut g = free_grid::<200, 200>();
+    for cy in 0..190 {
+        set_cell(&mut g, 120, cy, CellState::Occupied);
+    }
+    let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(PlannerConfig::default()));
+    let from = g.cell_to_world(100, 100);
+    let probe = g.cell_to_world(180, 100);
+    let out = sense_edge(&mut p, &g, from, probe, &SenseConfig::default());
+    assert!(!out.traversable, "{out:?}");
+    assert!(out.plan_cost.unwrap() > 1.2 * out.euclid);
+}
+
+/// A 1-cell-wide corridor from column 10 to 210 on row 2 that climbs `h` rows between
+/// columns 60 and 160: the only path is axis-aligned, 200 + 2h cells long (no diagonal
+/// move is allowed past a wall corner), so its cost is exactly (200 + 2h) × 0.25 m while
+/// the Euclidean distance is 50 m.
+fn detour_grid(h: usize) -> Box<OccupancyGrid<220, 32>> {
+    let mut g = Box::new(OccupancyGrid::<220, 32>::new((0.0, 0.0)));
+    for cy in 0..32 {
+        for cx in 0..220 {
+            set_cell(&mut g, cx, cy, CellState::Occupied);
+        }
+    }
+    let top = 2 + h;
+    for cx in 10..=60 {
+        set_cell(&mut g, cx, 2, CellState::Free);
+    }
+    for cy in 2..=top {
+        set_cell(&mut g, 60, cy, CellState::Free);
+        set_cell(&mut g, 160, cy, CellState::Free);
+    }
+    for cx in 60..=160 {
+        set_cell(&mut g, cx, top, CellState::Free);
+    }
+    for cx in 160..=210 {
+        set_cell(&mut g, cx, 2, CellState::Free);
+    }
+    g
+}
+
+fn detour_outcome(h: usize) -> agent_fw::sense::SenseOutcome {
+    let g = detour_grid(h);
+    let mut p: Box<GridPlanner<220, 32>> = Box::new(GridPlanner::new(geometric_planner()));
+    let from = g.cell_to_world(10, 2);
+    let probe = g.cell_to_world(210, 2);
+    sense_edge(&mut p, &g, from, probe, &SenseConfig::default())
+}
+
+#[test]
+fn detour_of_1_19_is_traversable() {
+    let out = detour_outcome(19);
+    assert!((out.euclid - 50.0).abs() < 1e-4);
+    let cost = out.plan_cost.unwrap();
+    assert!(
+        (cost / out.euclid - 1.19).abs() < 1e-4,
+        "ratio {}",
+        cost / out.euclid
+    );
+    assert!(out.traversable);
+}
+
+#[test]
+fn detour_of_1_21_is_untraversable() {
+    let out = detour_outcome(21);
+    let cost = out.plan_cost.unwrap();
+    assert!(
+        (cost / out.euclid - 1.21).abs() < 1e-4,
+        "ratio {}",
+        cost / out.euclid
+    );
+    assert!(!out.traversable);
+}
+
+#[test]
+fn the_ratio_is_configuration() {
+    let g = detour_grid(21);
+    let mut p: Box<GridPlanner<220, 32>> = Box::new(GridPlanner::new(geometric_planner()));
+    let cfg = SenseConfig {
+        detour_ratio: 1.25,
+        ..SenseConfig::default()
+    };
+    let out = sense_edge(
+        &mut p,
+        &g,
+        g.cell_to_world(10, 2),
+        g.cell_to_world(210, 2),
+        &cfg,
+    );
+    assert!(out.traversable);
+}
+
+#[test]
+fn probe_outside_the_window_counts_the_straight_remainder() {
+    let g = free_grid::<200, 200>();
+    let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(geometric_planner()));
+    let out = sense_edge(&mut p, &g, (0.0, 0.0), (40.0, 0.0), &SenseConfig::default());
+    assert!(out.traversable, "{out:?}");
+    let cost = out.plan_cost.unwrap();
+    assert!((cost - 40.0).abs() < 0.5, "{cost}");
+}
+
+#[test]
+fn probe_along_places_the_point() {
+    let p = probe_along((1.0, 1.0), (4.0, 5.0), 10.0);
+    assert!((p.0 - 7.0).abs() < 1e-5 && (p.1 - 9.0).abs() < 1e-5);
+    assert_eq!(probe_along((1.0, 1.0), (1.0, 1.0), 10.0), (1.0, 1.0));
+    assert_eq!(probe_along((1.0, 1.0), (f32::NAN, 1.0), 10.0), (1.0, 1.0));
+}

@@ -1,0 +1,101 @@
+//! The coordinator's decisions as journal records.
+//!
+//! Every state change of the [`super::Coordinator`] is one [`Record`], applied
+//! by one function (`Coordinator::apply`) both live and on replay, so a
+//! coordinator rebuilt from its journal is the coordinator that wrote it. The
+//! planner is never re-run on replay: commands come back with their ids.
+
+use serde::{Deserialize, Serialize};
+use shared_msgs::{AgentId, Epoch, FailureReason, MacroAction, MacroResult, NodeId};
+
+/// Why an agent takes no further part in the mission.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum FinishReason {
+    /// At its goal.
+    AtGoal,
+    /// Its goal is unreachable (the agent or the planner said so).
+    GoalUnreachable,
+    /// The planner had nothing for it to do while it was away from its goal.
+    NoPlan,
+    /// Too many consecutive failures that named no edge.
+    Failed(FailureReason),
+    /// Its link was lost for longer than the abandon timeout.
+    LinkLost,
+    /// The operator aborted the mission.
+    Aborted,
+}
+
+impl std::fmt::Display for FinishReason {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            FinishReason::AtGoal => f.write_str("at goal"),
+            FinishReason::GoalUnreachable => f.write_str("goal unreachable"),
+            FinishReason::NoPlan => f.write_str("no plan"),
+            FinishReason::Failed(r) => write!(f, "failed ({r:?})"),
+            FinishReason::LinkLost => f.write_str("link lost"),
+            FinishReason::Aborted => f.write_str("aborted"),
+        }
+    }
+}
+
+/// Operator commands (stdin or the control socket).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+pub enum OperatorCommand {
+    /// Every agent finishes its current primitive and holds; no replanning.
+    Stop,
+    /// Continue after a stop.
+    Resume,
+    /// End the mission now.
+    Abort,
+}
+
+/// One journal record. Times are the caller's `now_ms`.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub enum Record {
+    /// First record of a journal: which mission it belongs to, and the first
+    /// command id it uses.
+    Started {
+        mission: String,
+        fingerprint: u64,
+        now_ms: u64,
+        first_command: u32,
+    },
+    /// A new planning round, atomically: its epoch, the macro-actions issued
+    /// (journaled before they are sent) and the agents it finished (goal
+    /// unreachable, or nothing to do).
+    Plan {
+        epoch: Epoch,
+        now_ms: u64,
+        expected_makespan_ms: Option<u64>,
+        commands: Vec<(AgentId, MacroAction)>,
+        finished: Vec<(AgentId, FinishReason)>,
+    },
+    /// Interrupts went out for the current epoch: the team is gathering results.
+    InterruptsSent { epoch: Epoch, now_ms: u64 },
+    /// An accepted macro result (its observations and failure included).
+    Result {
+        agent: AgentId,
+        result: MacroResult,
+        now_ms: u64,
+    },
+    /// An idle agent said (in a Hello) it stands at another node.
+    AgentAt { agent: AgentId, node: NodeId },
+    /// A lost agent is no longer waited for; the team plans without it.
+    AgentAbsent { agent: AgentId, now_ms: u64 },
+    /// An absent agent is back.
+    AgentPresent { agent: AgentId, now_ms: u64 },
+    /// An agent takes no further part.
+    AgentFinished {
+        agent: AgentId,
+        reason: FinishReason,
+        now_ms: u64,
+    },
+    Operator {
+        command: OperatorCommand,
+        now_ms: u64,
+    },
+    /// The planner failed; the mission ends.
+    PlannerFailed { message: String, now_ms: u64 },
+    /// The mission is over.
+    Completed { now_ms: u64 },
+}

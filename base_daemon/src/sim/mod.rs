@@ -1,0 +1,12 @@
+//! Offline simulation of a team on the abstract graph: weather sampling
+//! ([`weather`]) and the event-driven team simulator with the interrupt rule
+//! ([`team`]). The evaluation engine and the rollout-based planners both run on it.
+
+pub mod random;
+pub mod team;
+pub mod weather;
+
+pub use team::{SimAgent, SimError, SimLimits, TeamSim};
+pub use weather::{
+    GoodWeather, SimRng, Weather, derive_seed, rng, sample_good, sample_good_given, uniform,
+};

@@ -1,0 +1,217 @@
+//! The journal: round trip, torn tails dropped at every byte offset, corruption
+//! in the middle reported with its offset, and a coordinator resumed from a
+//! recovered file.
+
+mod support;
+
+use std::fs;
+use std::io::Write;
+
+use base_daemon::coordinator::{Action, Coordinator, OperatorCommand, Record};
+use base_daemon::journal::{Journal, JournalError, MAGIC, RECORD_HEADER_LEN, encode_record};
+use base_daemon::planner::baseline::Baseline;
+
+use support::exec::Weather;
+use support::fig7_mission;
+use support::harness::{Harness, sim_config};
+
+/// The records of a whole fig7 mission (plans, commands, results, observations).
+fn mission_records() -> Vec<Record> {
+    let m = fig7_mission();
+    let w = Weather::with_blocked(&m.graph, &[2]);
+    let mut h = Harness::new(m, Box::new(Baseline), w, sim_config());
+    assert!(h.run(1000));
+    assert!(h.journal.len() > 6);
+    h.journal
+}
+
+fn write_all(path: &std::path::Path, records: &[Record]) {
+    let (mut j, old) = Journal::open(path).unwrap();
+    assert!(old.is_empty());
+    for r in records {
+        j.append(r).unwrap();
+    }
+    assert_eq!(j.len(), records.len() as u64);
+}
+
+#[test]
+fn records_round_trip_and_appends_continue_after_reopen() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.journal");
+    let records = mission_records();
+    let (first, rest) = records.split_at(3);
+    write_all(&path, first);
+    let (mut j, got) = Journal::open(&path).unwrap();
+    assert_eq!(got, first);
+    for r in rest {
+        j.append(r).unwrap();
+    }
+    drop(j);
+    let (_, got) = Journal::open(&path).unwrap();
+    assert_eq!(got, records);
+    let bytes = fs::read(&path).unwrap();
+    assert_eq!(&bytes[..MAGIC.len()], MAGIC);
+}
+
+#[test]
+fn a_torn_last_record_is_dropped_at_every_byte_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.journal");
+    let records = mission_records();
+    write_all(&path, &records);
+    let full = fs::read(&path).unwrap();
+    let last = encode_record(&path, records.last().unwrap()).unwrap();
+    let last_start = full.len() - last.len();
+    for cut in last_start..full.len() {
+        let p = dir.path().join(format!("torn-{cut}.journal"));
+        fs::write(&p, &full[..cut]).unwrap();
+        let (rec, got) = Journal::open_recovered(&p).unwrap();
+        assert_eq!(got.records, records[..records.len() - 1], "cut at {cut}");
+        assert_eq!(got.torn_bytes, (cut - last_start) as u64);
+        drop(rec);
+        assert_eq!(
+            fs::metadata(&p).unwrap().len(),
+            last_start as u64,
+            "truncated"
+        );
+        // And the journal accepts appends again after recovery.
+        let (mut j, _) = Journal::open(&p).unwrap();
+        j.append(records.last().unwrap()).unwrap();
+        drop(j);
+        let (_, again) = Journal::open(&p).unwrap();
+        assert_eq!(again, records);
+    }
+    // A torn header (a prefix of the magic) is a fresh journal.
+    for cut in 0..MAGIC.len() {
+        let p = dir.path().join(format!("hdr-{cut}.journal"));
+        fs::write(&p, &full[..cut]).unwrap();
+        let (_, got) = Journal::open(&p).unwrap();
+        assert!(got.is_empty());
+        assert_eq!(fs::read(&p).unwrap(), MAGIC);
+    }
+}
+
+#[test]
+fn a_zero_filled_tail_is_torn_not_misread() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.journal");
+    let records = mission_records();
+    write_all(&path, &records);
+    let clean = fs::read(&path).unwrap();
+    let mut f = fs::OpenOptions::new().append(true).open(&path).unwrap();
+    f.write_all(&[0u8; 40]).unwrap();
+    drop(f);
+    let (_, got) = Journal::open_recovered(&path).unwrap();
+    assert_eq!(got.records, records);
+    assert_eq!(got.torn_bytes, 40);
+    assert_eq!(fs::read(&path).unwrap(), clean);
+}
+
+#[test]
+fn corruption_in_the_middle_is_an_error_naming_the_offset() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.journal");
+    let records = mission_records();
+    write_all(&path, &records);
+    let full = fs::read(&path).unwrap();
+    // Offsets of each record.
+    let mut offsets = Vec::new();
+    let mut at = MAGIC.len();
+    for r in &records {
+        offsets.push(at);
+        at += encode_record(&path, r).unwrap().len();
+    }
+    for (i, &off) in offsets.iter().enumerate().take(records.len() - 1) {
+        for flip in [off + 1, off + 5, off + RECORD_HEADER_LEN + 1] {
+            let mut bad = full.clone();
+            bad[flip] ^= 0x40;
+            let p = dir.path().join(format!("bad-{i}-{flip}.journal"));
+            fs::write(&p, &bad).unwrap();
+            let e = Journal::open(&p).unwrap_err();
+            match &e {
+                JournalError::Corrupt { offset, .. } => {
+                    assert_eq!(*offset, off as u64, "record {i}")
+                }
+                other => panic!("record {i}: expected Corrupt, got {other}"),
+            }
+            assert!(e.to_string().contains(&format!("offset {off}")), "{e}");
+            // Nothing was truncated: the evidence is kept.
+            assert_eq!(fs::read(&p).unwrap(), bad);
+        }
+    }
+}
+
+#[test]
+fn bad_magic_and_unreadable_paths_are_clear_errors() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("notes.txt");
+    fs::write(&p, b"hello world, not a journal").unwrap();
+    let e = Journal::open(&p).unwrap_err();
+    assert!(matches!(e, JournalError::NotAJournal { .. }));
+    assert!(e.to_string().contains("notes.txt"), "{e}");
+    let e = Journal::open(&dir.path().join("no/such/dir/j")).unwrap_err();
+    assert!(matches!(e, JournalError::Io { .. }));
+    assert!(e.to_string().contains("no/such/dir/j"), "{e}");
+}
+
+#[test]
+fn a_coordinator_resumes_from_a_journal_file_with_a_torn_tail() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("m.journal");
+    let m = fig7_mission();
+    let w = Weather::with_blocked(&m.graph, &[2]);
+    let mut h = Harness::new(m.clone(), Box::new(Baseline), w, sim_config());
+    h.step();
+    h.step();
+    h.coord.handle_operator(h.now, OperatorCommand::Stop);
+    h.pump();
+    write_all(&path, &h.journal);
+    let mut f = fs::OpenOptions::new().append(true).open(&path).unwrap();
+    f.write_all(&[7, 0, 0, 0, 1, 2]).unwrap();
+    drop(f);
+    let (_, records) = Journal::open(&path).unwrap();
+    assert_eq!(records, h.journal);
+    let mut c = Coordinator::open(m, Box::new(Baseline), sim_config(), &records, h.now).unwrap();
+    assert_eq!(c.belief(), h.coord.belief());
+    assert_eq!(c.status(h.now), h.coord.status(h.now));
+    // Resumed while stopped: the stop is re-sent, nothing is re-journaled.
+    let mut stop_sent = false;
+    while let Some(a) = c.poll_action() {
+        assert!(!matches!(a, Action::Journal(_)), "{a:?}");
+        stop_sent |= matches!(
+            a,
+            Action::Send {
+                message: shared_msgs::Message::Control(_),
+                ..
+            }
+        );
+    }
+    assert!(stop_sent);
+}
+
+proptest::proptest! {
+    #![proptest_config(proptest::test_runner::Config::with_cases(256))]
+    /// Any damage (a flipped byte anywhere, then a cut anywhere) yields either a
+    /// prefix of the records written or an error: never a record that was not written.
+    #[test]
+    fn damage_never_yields_a_record_that_was_not_written(
+        flip_at in 0usize..1_000_000,
+        flip in 1u8..=255,
+        cut_at in 0usize..1_000_000,
+    ) {
+        let records = mission_records();
+        let path = std::path::Path::new("mem.journal");
+        let mut bytes = MAGIC.to_vec();
+        for r in &records {
+            bytes.extend(encode_record(path, r).unwrap());
+        }
+        let i = flip_at % bytes.len();
+        bytes[i] ^= flip;
+        bytes.truncate(cut_at % (bytes.len() + 1));
+        if let Ok(rec) = base_daemon::journal::recover(path, &bytes) {
+            proptest::prop_assert!(rec.records.len() <= records.len());
+            proptest::prop_assert_eq!(&rec.records[..], &records[..rec.records.len()]);
+            proptest::prop_assert_eq!(rec.valid_len + rec.torn_bytes, bytes.len() as u64);
+        }
+    }
+}

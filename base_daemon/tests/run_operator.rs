@@ -1,0 +1,226 @@
+//! The daemon's operator interfaces (stdin, the control socket) and its UDP
+//! links, against scripted agents; plus the pure parsers behind the CLI.
+
+mod support;
+
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::UnixStream;
+use std::process::Stdio;
+use std::time::Duration;
+
+use base_daemon::coordinator::OperatorCommand;
+use base_daemon::runtime::{LinkSpec, OperatorInput, TransportSpec, parse_operator};
+
+use support::daemon::*;
+use support::scripted_agent::{AgentThread, UdpPort};
+
+fn without(args: Vec<String>, flag: &str) -> Vec<String> {
+    args.into_iter().filter(|a| a != flag).collect()
+}
+
+fn commands_started(agents: &[AgentThread]) -> usize {
+    agents.iter().map(|a| a.snapshot().executed.len()).sum()
+}
+
+#[test]
+fn abort_on_stdin_ends_the_mission_with_a_summary() {
+    let mut f = fixture();
+    let args = without(f.args(), "--no-stdin");
+    let mut d = f.spawn_daemon(&args, Stdio::piped());
+    let agents = f.agents();
+    wait_for("a first command", MISSION_TIMEOUT, || {
+        commands_started(&agents) > 0
+    });
+    let mut stdin = d.stdin.take().unwrap();
+    stdin.write_all(b"status\nfrobnicate\nabort\n").unwrap();
+    let status = wait_exit(&mut d, Duration::from_secs(20));
+    let out = stdout_of(&mut d);
+    drop(agents);
+    assert_eq!(status.and_then(|s| s.code()), Some(3), "{}", f.log());
+    assert!(out.contains("aborted"), "{out}");
+    assert!(out.contains("Graph distance traveled"), "{out}");
+    assert!(f.log().contains("operator"), "{}", f.log());
+}
+
+struct Control {
+    r: BufReader<UnixStream>,
+    w: UnixStream,
+}
+
+impl Control {
+    fn ask(&mut self, line: &str) -> String {
+        self.w.write_all(format!("{line}\n").as_bytes()).unwrap();
+        let mut answer = String::new();
+        loop {
+            let mut l = String::new();
+            assert!(self.r.read_line(&mut l).unwrap() > 0, "socket closed");
+            if l == "\n" {
+                return answer;
+            }
+            answer.push_str(&l);
+        }
+    }
+}
+
+#[test]
+fn the_control_socket_stops_resumes_and_aborts() {
+    let mut f = fixture();
+    let sock = f.dir.path().join("control.sock");
+    let mut args = f.args();
+    args.push("--control".into());
+    args.push(sock.display().to_string());
+    let mut d = f.daemon_with(&args);
+    let agents = f.agents();
+    wait_for("the control socket", MISSION_TIMEOUT, || sock.exists());
+    let s = UnixStream::connect(&sock).unwrap();
+    let mut c = Control {
+        r: BufReader::new(s.try_clone().unwrap()),
+        w: s,
+    };
+    assert_eq!(c.ask("stop"), "ok\n");
+    let mut stopped = String::new();
+    wait_for("a stopped status", Duration::from_secs(10), || {
+        stopped = c.ask("status");
+        stopped.contains("STOPPED")
+    });
+    assert!(
+        stopped.contains("jackal") && stopped.contains("husky"),
+        "{stopped}"
+    );
+    assert!(
+        c.ask("bogus")
+            .starts_with("error: unknown operator command")
+    );
+    assert!(c.ask("help").contains("resume"));
+    assert_eq!(c.ask("resume"), "ok\n");
+    wait_for("a running status", Duration::from_secs(10), || {
+        !c.ask("status").contains("STOPPED")
+    });
+    assert_eq!(c.ask("abort"), "ok\n");
+    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    drop(agents);
+    assert_eq!(status.code(), Some(3), "{}", f.log());
+    assert!(
+        f.log().contains("mission stopped by the operator"),
+        "{}",
+        f.log()
+    );
+}
+
+#[test]
+fn a_mission_over_udp_links_completes() {
+    let mut f = fixture();
+    let mut args: Vec<String> = f
+        .args()
+        .into_iter()
+        .filter(|a| !a.contains("=serial:"))
+        .collect();
+    while let Some(i) = args.iter().position(|a| a == "--link") {
+        args.remove(i);
+    }
+    let mut ports = Vec::new();
+    for a in f.mission.agents.clone() {
+        let free = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = free.local_addr().unwrap();
+        drop(free);
+        args.push("--link".into());
+        args.push(format!("{}=udp:{addr}", a.id));
+        ports.push(addr);
+    }
+    let mut d = f.daemon_with(&args);
+    let agents: Vec<AgentThread> = ports
+        .iter()
+        .enumerate()
+        .map(|(i, addr)| f.agent_on(i, UdpPort::new(*addr)))
+        .collect();
+    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let out = stdout_of(&mut d);
+    let logs: Vec<_> = agents.into_iter().map(AgentThread::stop).collect();
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "{status:?}\n{}",
+        f.log()
+    );
+    assert!(out.contains("completed"), "{out}");
+    assert_mission_done(&f, &logs);
+}
+
+#[test]
+fn link_specs_parse_and_bad_ones_are_named() {
+    let l: LinkSpec = "jackal=serial:/dev/ttyUSB0@57600".parse().unwrap();
+    assert_eq!(l.agent, "jackal");
+    assert_eq!(
+        l.transport,
+        TransportSpec::Serial {
+            path: "/dev/ttyUSB0".into(),
+            baud: 57600
+        }
+    );
+    let l: LinkSpec = "husky=serial:/dev/ttyACM1".parse().unwrap();
+    assert!(matches!(
+        l.transport,
+        TransportSpec::Serial { baud: 115_200, .. }
+    ));
+    let l: LinkSpec = "husky=udp:0.0.0.0:14550".parse().unwrap();
+    assert_eq!(
+        l.transport,
+        TransportSpec::Udp {
+            bind: "0.0.0.0:14550".parse().unwrap(),
+            peer: None
+        }
+    );
+    let l: LinkSpec = "husky=udp:0.0.0.0:14550,10.0.0.2:14551".parse().unwrap();
+    assert!(matches!(
+        l.transport,
+        TransportSpec::Udp { peer: Some(_), .. }
+    ));
+    for bad in [
+        "jackal",
+        "=serial:/dev/x",
+        "jackal=tcp:1.2.3.4:5",
+        "jackal=serial:/dev/x@fast",
+        "jackal=udp:nowhere",
+    ] {
+        let e = bad.parse::<LinkSpec>().unwrap_err();
+        assert!(e.to_string().contains(bad), "{e}");
+    }
+}
+
+#[test]
+fn operator_lines_parse() {
+    assert_eq!(
+        parse_operator(" STOP \n"),
+        Ok(OperatorInput::Command(OperatorCommand::Stop))
+    );
+    assert_eq!(
+        parse_operator("resume"),
+        Ok(OperatorInput::Command(OperatorCommand::Resume))
+    );
+    assert_eq!(
+        parse_operator("abort"),
+        Ok(OperatorInput::Command(OperatorCommand::Abort))
+    );
+    assert_eq!(parse_operator("status"), Ok(OperatorInput::Status));
+    assert!(parse_operator("explode").unwrap_err().contains("explode"));
+}
+
+#[test]
+fn run_help_documents_the_operator_commands() {
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_base_daemon"))
+        .args(["run", "--help"])
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    for word in [
+        "stop",
+        "resume",
+        "abort",
+        "--control",
+        "--journal",
+        "--key-dir",
+        "serial:",
+        "udp:",
+    ] {
+        assert!(text.contains(word), "`{word}` missing from --help:\n{text}");
+    }
+}

@@ -1,0 +1,670 @@
+//! The lockstep runner: the base coordinator, one onboard `Agent` per robot and
+//! the world, in one process on one simulated clock.
+//!
+//! Every 10 ms tick: the vehicles move; the GPS (5 Hz NMEA bytes), IMU and
+//! odometry (100 Hz) and LIDAR (10 Hz) stand-ins measure them; each firmware
+//! `Agent` steps and its motor command goes to its vehicle (after the actuation
+//! latency); frames cross the radio in both directions through the
+//! `shared_msgs` fault injector into the base's link sessions; the coordinator
+//! consumes results and sends macro-actions and interrupts. Everything random
+//! is seeded, and nothing reads the wall clock, so a seed gives the same run
+//! bit for bit (planning wall time is measured, but kept out of the report).
+
+use std::time::Instant;
+
+use agent_fw::agent::{Agent, AgentConfig, SensorInputs};
+use agent_fw::map::GRID_DIM;
+use agent_fw::mppi::MPPI_HORIZON;
+use agent_fw::nav::VehicleLimits;
+use agent_fw::types::Pose;
+use base_daemon::coordinator::{
+    Action, Coordinator, CoordinatorConfig, LinkStatus, MissionSummary,
+};
+use base_daemon::load::Vehicle as VehicleKind;
+use base_daemon::planner::{self, Plan, PlanError, PlanRequest, TeamPlanner};
+use serde::Serialize;
+use shared_msgs::fault::{FaultConfig, FaultyChannel};
+use shared_msgs::frame::LinkKey;
+use shared_msgs::geo::LocalFrame;
+use shared_msgs::nvstore::{NvBlobStore, NvKey, RamStore};
+use shared_msgs::session::{Event, LinkState, Session, SessionConfig};
+use shared_msgs::{AgentId, Message, NodeId, PrimitiveKind, VehicleClass};
+
+use crate::scenario::{FaultKind, FaultSpec};
+use crate::sensors::gps::{GpsFault, GpsParams, GpsSim, GpsTruth};
+use crate::sensors::imu::{ImuParams, ImuSim};
+use crate::sensors::lidar::{LidarParams, LidarSim};
+use crate::setup::Setup;
+use crate::vehicle::{Vehicle, VehicleParams};
+
+/// Simulation tick, ms (the IMU rate).
+pub const TICK_MS: u64 = 10;
+/// How often a trajectory point is recorded, ms.
+pub const TRACE_PERIOD_MS: u64 = 500;
+/// MPPI samples per control update in simulation (the flight default is 2000; the
+/// batch is a const generic, so the same code runs, only smaller).
+pub const SIM_MPPI_SAMPLES: usize = 64;
+/// The firmware as the simulator runs it.
+pub type SimAgent = Agent<GRID_DIM, GRID_DIM, SIM_MPPI_SAMPLES, MPPI_HORIZON>;
+/// A robot stops once its *estimate* is inside the goal region; its true position
+/// may lie further out by the estimator's error (GPS noise is correlated over tens of
+/// seconds). A final true position within the region plus this margin counts as arrived.
+pub const GOAL_TRUTH_TOLERANCE_M: f64 = 1.0;
+/// Base-side reliable window per link.
+pub const BASE_WINDOW: usize = 8;
+
+/// Knobs of one run.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RunSettings {
+    /// Team planner name (`base_daemon::planner::by_name`).
+    pub planner: String,
+    /// Give up after this much simulated time.
+    pub max_sim_s: f64,
+}
+
+impl Default for RunSettings {
+    fn default() -> Self {
+        RunSettings {
+            planner: "collab".into(),
+            max_sim_s: 3600.0,
+        }
+    }
+}
+
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    #[error("planner: {0}")]
+    Planner(#[from] PlanError),
+    #[error("agent `{agent}` failed to boot: {why}")]
+    Boot { agent: String, why: String },
+}
+
+/// One robot's part of the report.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct AgentReport {
+    pub id: String,
+    /// Table I: graph distance travelled (sum of edge lengths), m.
+    pub graph_distance_m: f64,
+    /// Table I: time waiting or holding, s.
+    pub wait_s: f64,
+    /// Distance the simulated vehicle really drove, m.
+    pub driven_m: f64,
+    /// When the robot finished (reached its goal), s.
+    pub finished_at_s: Option<f64>,
+    /// Distance from the final pose to the goal node, m.
+    pub final_goal_distance_m: f64,
+    pub reached_goal_region: bool,
+    /// Graph nodes visited, in order (names).
+    pub route: Vec<String>,
+    /// Driven trajectory, ENU m, every `TRACE_PERIOD_MS`.
+    pub trajectory: Vec<(f64, f64)>,
+    /// Where it waited or held, and for how long (s).
+    pub waits: Vec<((f64, f64), f64)>,
+    pub commands: u32,
+}
+
+/// The result of one run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct RunReport {
+    pub planner: String,
+    pub complete: bool,
+    pub outcome: String,
+    /// Time until the last robot reached its goal, s.
+    pub makespan_s: Option<f64>,
+    pub sim_time_s: f64,
+    pub epochs: u32,
+    pub decisions: u32,
+    pub stale_results: u32,
+    pub duplicate_results: u32,
+    pub agents: Vec<AgentReport>,
+    /// Final belief: per edge "open" / "blocked" / "unknown".
+    pub belief: Vec<String>,
+    /// Radio: frames lost or corrupted by the fault injector (both directions).
+    pub radio_dropped: u32,
+    pub radio_corrupted: u32,
+    /// What happened, with simulated time: plans, results, interrupts.
+    pub events: Vec<String>,
+}
+
+/// Planning wall time of a run (not deterministic, so not in the report).
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct Timing {
+    pub plan_ms: Vec<f64>,
+    pub wall_s: f64,
+}
+
+impl Timing {
+    pub fn mean_plan_ms(&self) -> f64 {
+        if self.plan_ms.is_empty() {
+            0.0
+        } else {
+            self.plan_ms.iter().sum::<f64>() / self.plan_ms.len() as f64
+        }
+    }
+    pub fn max_plan_ms(&self) -> f64 {
+        self.plan_ms.iter().copied().fold(0.0, f64::max)
+    }
+}
+
+/// Shared list of decision wall times (`TeamPlanner` must be `Send`).
+struct SendTimes(std::sync::Arc<std::sync::Mutex<Vec<f64>>>);
+
+/// A planner wrapper that records the wall time of every decision.
+struct TimedPlanner {
+    inner: Box<dyn TeamPlanner>,
+    times: SendTimes,
+}
+
+impl TeamPlanner for TimedPlanner {
+    fn name(&self) -> &'static str {
+        self.inner.name()
+    }
+    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, PlanError> {
+        let t = Instant::now();
+        let r = self.inner.plan(req);
+        if let Ok(mut v) = self.times.0.lock() {
+            v.push(t.elapsed().as_secs_f64() * 1e3);
+        }
+        r
+    }
+}
+
+/// One simulated robot: vehicle, sensors, radio, firmware.
+struct Robot {
+    name: String,
+    id: AgentId,
+    cfg: AgentConfig,
+    key: [u8; 32],
+    agent: Box<SimAgent>,
+    nv: RamStore,
+    vehicle: Vehicle,
+    gps: GpsSim,
+    imu: ImuSim,
+    lidar: LidarSim,
+    up: FaultyChannel,
+    down: FaultyChannel,
+    base: Session<BASE_WINDOW>,
+    /// Reliable messages the base session could not take yet (window full).
+    backlog: std::collections::VecDeque<Message>,
+    goal: (f64, f64),
+    route: Vec<NodeId>,
+    trajectory: Vec<(f64, f64)>,
+    waits: Vec<((f64, f64), f64)>,
+    wait_since: Option<u64>,
+    rebooted: Vec<bool>,
+}
+
+fn link_key(seed: u64, agent: u8) -> [u8; 32] {
+    let mut k = [0u8; 32];
+    let mut x = base_daemon::sim::weather::derive_seed(seed, 0x11_4B_00 + agent as u64);
+    for chunk in k.chunks_mut(8) {
+        x = base_daemon::sim::weather::derive_seed(x, 1);
+        chunk.copy_from_slice(&x.to_le_bytes());
+    }
+    k
+}
+
+fn vehicle_params(kind: VehicleKind, speed_mps: f64) -> VehicleParams {
+    let mut p = match kind {
+        VehicleKind::Scout => VehicleParams::scout(),
+        VehicleKind::Heavy | VehicleKind::Other => VehicleParams::heavy(),
+    };
+    // The planner's speed is the vehicle's cruise speed; leave headroom for turning.
+    p.max_track_speed = speed_mps * 1.15;
+    p
+}
+
+fn class_of(kind: VehicleKind) -> VehicleClass {
+    match kind {
+        VehicleKind::Scout => VehicleClass::Scout,
+        VehicleKind::Heavy => VehicleClass::Heavy,
+        VehicleKind::Other => VehicleClass::Other,
+    }
+}
+
+fn radio_config(setup: &Setup, seed: u64, faults: &[FaultSpec], agent: &str) -> FaultConfig {
+    let r = &setup.scenario.radio;
+    let mut c = FaultConfig {
+        seed,
+        ..FaultConfig::default()
+    };
+    c.loss = r.loss as f32;
+    c.duplicate = r.duplicate as f32;
+    c.reorder = r.reorder as f32;
+    c.corrupt = r.corrupt as f32;
+    c.latency_ms = r.latency_ms as u32;
+    c.jitter_ms = r.jitter_ms as u32;
+    c.baud = r.baud;
+    for f in faults
+        .iter()
+        .filter(|f| f.agent == agent && f.kind == FaultKind::LinkOutage)
+    {
+        c.add_outage((f.at_s * 1000.0) as u64, (f.duration_s * 1000.0) as u64);
+    }
+    c
+}
+
+/// The agent configuration the simulator flashes into a robot.
+fn agent_config(setup: &Setup, i: usize, params: &VehicleParams, kind: VehicleKind) -> AgentConfig {
+    let m = &setup.loaded.mission;
+    let spec = &m.agents[i];
+    let graph = &m.graph;
+    let id = AgentId(i as u8 + 1);
+    let mut cfg = AgentConfig::new(id, class_of(kind), graph.datum, spec.start);
+    let start = graph.node(spec.start).enu;
+    let yaw = graph
+        .incident(spec.start)
+        .first()
+        .map(|e| {
+            let far = graph.node(graph.edge(*e).other(spec.start)).enu;
+            (far.1 - start.1).atan2(far.0 - start.0)
+        })
+        .unwrap_or(0.0);
+    cfg.initial_pose = Some(Pose {
+        x: start.0 as f32,
+        y: start.1 as f32,
+        yaw: yaw as f32,
+    });
+    cfg.initial_pose_sigma_m = 0.5;
+    cfg.initial_yaw_sigma_rad = 0.1;
+    cfg.nav.limits = VehicleLimits {
+        max_v: spec.speed_mps as f32,
+        max_omega: (2.0 * params.max_track_speed / params.track_width).min(1.5) as f32,
+        max_accel: (params.max_track_accel as f32).min(1.0),
+        max_alpha: 3.0,
+        track_width: params.track_width as f32,
+    };
+    cfg
+}
+
+impl Robot {
+    fn boot(&mut self, now: u64, initial: bool) -> Result<(), RunError> {
+        let mut cfg = self.cfg;
+        if !initial {
+            // After a reboot the robot knows only what GPS tells it.
+            cfg.initial_pose = None;
+        }
+        let agent = SimAgent::new(cfg, LinkKey(self.key), &mut self.nv, now).map_err(|e| {
+            RunError::Boot {
+                agent: self.name.clone(),
+                why: format!("{e:?}"),
+            }
+        })?;
+        *self.agent = agent;
+        Ok(())
+    }
+}
+
+/// Runs one mission in lockstep with the given planner; returns the report and timing.
+pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), RunError> {
+    let wall = Instant::now();
+    let m = &setup.loaded.mission;
+    let seed = setup.scenario.seed;
+    let frame = LocalFrame::new(m.graph.datum);
+    let times = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let mut psettings = m.planner.clone();
+    psettings.seed = seed;
+    let inner = planner::by_name(&settings.planner, &psettings)?;
+    let timed = TimedPlanner {
+        inner,
+        times: SendTimes(times.clone()),
+    };
+    let ccfg = CoordinatorConfig {
+        wait_for_hello: true,
+        ..CoordinatorConfig::default()
+    };
+    let mut coord = Coordinator::new(m.clone(), Box::new(timed), ccfg, 0);
+
+    let faults = &setup.scenario.faults;
+    let mut robots = Vec::new();
+    for (i, spec) in m.agents.iter().enumerate() {
+        let kind = setup.loaded.vehicles.get(i).copied().unwrap_or_default();
+        let params = vehicle_params(kind, spec.speed_mps);
+        let cfg = agent_config(setup, i, &params, kind);
+        let id = cfg.agent;
+        let start = m.graph.node(spec.start).enu;
+        let yaw = cfg.initial_pose.map(|p| p.yaw as f64).unwrap_or(0.0);
+        let key = link_key(seed, id.0);
+        let mut nv = RamStore::new();
+        let agent = SimAgent::new(cfg, LinkKey(key), &mut nv, 0).map_err(|e| RunError::Boot {
+            agent: spec.id.clone(),
+            why: format!("{e:?}"),
+        })?;
+        let stream = 100 * (i as u64 + 1);
+        robots.push(Robot {
+            name: spec.id.clone(),
+            id,
+            cfg,
+            key,
+            agent: Box::new(agent),
+            nv,
+            vehicle: Vehicle::new(params, start.0, start.1, yaw),
+            gps: GpsSim::new(GpsParams::default(), frame, seed, stream + 1),
+            imu: ImuSim::new(ImuParams::default(), seed, stream + 2),
+            lidar: LidarSim::new(LidarParams::default(), seed, stream + 3),
+            up: FaultyChannel::new(radio_config(setup, seed ^ (stream + 4), faults, &spec.id)),
+            down: FaultyChannel::new(radio_config(setup, seed ^ (stream + 5), faults, &spec.id)),
+            base: Session::new(SessionConfig::new(AgentId::BASE, id), LinkKey(key), 1, 0),
+            backlog: Default::default(),
+            goal: m.graph.node(spec.goal).enu,
+            route: vec![spec.start],
+            trajectory: vec![start],
+            waits: Vec::new(),
+            wait_since: None,
+            rebooted: vec![false; faults.len()],
+        });
+    }
+
+    let max_ms = (settings.max_sim_s * 1000.0) as u64;
+    let mut buf = [0u8; 512];
+    let mut gps_bytes = Vec::with_capacity(512);
+    let mut summary: Option<MissionSummary> = None;
+    let mut now = 0u64;
+    let mut events: Vec<String> = Vec::new();
+    let names: Vec<String> = m.agents.iter().map(|a| a.id.clone()).collect();
+    let name_of = |a: AgentId| {
+        names
+            .get((a.0 as usize).wrapping_sub(1))
+            .cloned()
+            .unwrap_or_else(|| a.to_string())
+    };
+    while now <= max_ms && summary.is_none() {
+        let t_s = now as f64 / 1000.0;
+        for r in robots.iter_mut() {
+            // Faults of this instant.
+            let mut gps_fault = None;
+            r.vehicle.stalled = false;
+            let name = r.name.clone();
+            for (fi, f) in faults.iter().enumerate().filter(|(_, f)| f.agent == name) {
+                match f.kind {
+                    FaultKind::GpsGlitch if f.active(t_s) => {
+                        gps_fault = Some(GpsFault::Glitch {
+                            de: f.de.unwrap_or(50.0),
+                            dn: f.dn.unwrap_or(0.0),
+                        })
+                    }
+                    FaultKind::GpsDropout if f.active(t_s) => gps_fault = Some(GpsFault::Dropout),
+                    FaultKind::GpsFixLoss if f.active(t_s) => gps_fault = Some(GpsFault::FixLoss),
+                    FaultKind::MotorStall if f.active(t_s) => r.vehicle.stalled = true,
+                    FaultKind::Reboot if t_s >= f.at_s && !r.rebooted[fi] => {
+                        r.rebooted[fi] = true;
+                        r.vehicle.command(now, agent_fw::types::MotorCommand::STOP);
+                        r.boot(now, false)?;
+                    }
+                    _ => {}
+                }
+            }
+            // Physics and sensors.
+            r.vehicle.step(now, TICK_MS as f64 / 1000.0, &setup.world);
+            let (v, w) = (
+                r.vehicle.state.v(&r.vehicle.params),
+                r.vehicle.state.omega(&r.vehicle.params),
+            );
+            let st = r.vehicle.state;
+            gps_bytes.clear();
+            r.gps.poll(
+                now,
+                &GpsTruth {
+                    e: st.x,
+                    n: st.y,
+                    speed_mps: v,
+                    course: st.yaw,
+                },
+                gps_fault,
+                &mut gps_bytes,
+            );
+            let (imu, odom) = match r.imu.poll(now, v, w) {
+                Some((i, o)) => (Some(i), Some(o)),
+                None => (None, None),
+            };
+            let scan = r.lidar.poll(now, &setup.world, st.x, st.y, st.yaw);
+            let inputs = SensorInputs {
+                gps_bytes: &gps_bytes,
+                imu,
+                odom,
+                scan: scan.as_ref(),
+            };
+            let act = r.agent.step(now, &inputs);
+            r.vehicle.command(now, act.motor);
+            if let Some(rec) = act.persist {
+                let _ = r.nv.write(NvKey::ExecutorState, rec.bytes());
+            }
+            // Bookkeeping for the report.
+            let waiting = matches!(act.primitive, PrimitiveKind::Wait | PrimitiveKind::Hold);
+            match (waiting, r.wait_since) {
+                (true, None) => r.wait_since = Some(now),
+                (false, Some(since)) => {
+                    r.waits.push(((st.x, st.y), (now - since) as f64 / 1000.0));
+                    r.wait_since = None;
+                }
+                _ => {}
+            }
+            if let Some(n) = r.agent.runner().current_node()
+                && r.route.last() != Some(&n)
+                && (n.0 as usize) < m.graph.nodes.len()
+            {
+                r.route.push(n);
+            }
+            if now.is_multiple_of(TRACE_PERIOD_MS) {
+                r.trajectory.push((st.x, st.y));
+            }
+            // Radio, agent → base.
+            while let Some(n) = r.agent.poll_transmit(now, &mut buf) {
+                r.up.push(now, &buf[..n]);
+            }
+            while let Some(n) = r.up.poll_deliver(now, &mut buf) {
+                r.base.handle_bytes(now, &buf[..n]);
+            }
+            r.base.handle_timeout(now);
+            while let Some(ev) = r.base.poll_event() {
+                if let Event::Message(Message::MacroResult(res)) = &ev {
+                    events.push(format!(
+                        "{:>8.2} s  {} → base: {}",
+                        now as f64 / 1000.0,
+                        r.name,
+                        describe_result(&m.graph, res)
+                    ));
+                }
+                route_event(&mut coord, now, r.id, ev);
+            }
+        }
+        coord.handle_timeout(now);
+        while let Some(a) = coord.poll_action() {
+            match a {
+                Action::Send { agent, message } => {
+                    if let Some(e) = describe_send(&m.graph, &message) {
+                        events.push(format!(
+                            "{:>8.2} s  base → {}: {e}",
+                            now as f64 / 1000.0,
+                            name_of(agent)
+                        ));
+                    }
+                    if let Some(r) = robots.iter_mut().find(|r| r.id == agent) {
+                        r.backlog.push_back(message);
+                    }
+                }
+                Action::MissionComplete { summary: s } => summary = Some(s),
+                Action::Journal(_) | Action::Replanned { .. } | Action::MissionStatus(_) => {}
+            }
+        }
+        for r in robots.iter_mut() {
+            while let Some(msg) = r.backlog.pop_front() {
+                if let Err(_full) = r.base.send(now, msg.clone()) {
+                    r.backlog.push_front(msg);
+                    break;
+                }
+            }
+            while let Some(n) = r.base.poll_transmit(now, &mut buf) {
+                r.down.push(now, &buf[..n]);
+            }
+            while let Some(n) = r.down.poll_deliver(now, &mut buf) {
+                r.agent.handle_link_bytes(now, &buf[..n]);
+            }
+        }
+        now += TICK_MS;
+    }
+
+    let complete = summary.is_some();
+    let summary = summary.unwrap_or_else(|| coord.summary());
+    let end_s = now as f64 / 1000.0;
+    let mut agents = Vec::new();
+    let (mut dropped, mut corrupted) = (0, 0);
+    for (r, s) in robots.iter_mut().zip(&summary.agents) {
+        if let Some(since) = r.wait_since.take() {
+            let st = r.vehicle.state;
+            r.waits.push(((st.x, st.y), (now - since) as f64 / 1000.0));
+        }
+        let st = r.vehicle.state;
+        r.trajectory.push((st.x, st.y));
+        for c in [&r.up, &r.down] {
+            let cs = c.stats();
+            dropped += cs.dropped();
+            corrupted += cs.corrupted;
+        }
+        let d = (st.x - r.goal.0).hypot(st.y - r.goal.1);
+        agents.push(AgentReport {
+            id: r.name.clone(),
+            graph_distance_m: round3(s.graph_distance_m),
+            wait_s: round3(s.wait_s),
+            driven_m: round3(r.vehicle.odometer),
+            finished_at_s: s.finished_at_s.map(round3),
+            final_goal_distance_m: round3(d),
+            reached_goal_region: d <= r.cfg.executor.goal_radius_m as f64 + GOAL_TRUTH_TOLERANCE_M,
+            route: r
+                .route
+                .iter()
+                .map(|n| m.graph.node(*n).name.clone())
+                .collect(),
+            trajectory: r
+                .trajectory
+                .iter()
+                .map(|p| (round3(p.0), round3(p.1)))
+                .collect(),
+            waits: r
+                .waits
+                .iter()
+                .filter(|w| w.1 >= 0.5)
+                .map(|(p, s)| ((round3(p.0), round3(p.1)), round3(*s)))
+                .collect(),
+            commands: s.commands,
+        });
+    }
+    let plan_ms = times.lock().map(|v| v.clone()).unwrap_or_default();
+    let report = RunReport {
+        planner: settings.planner.clone(),
+        complete,
+        outcome: format!("{:?}", summary.outcome),
+        makespan_s: summary.makespan_s.map(round3),
+        sim_time_s: round3(end_s),
+        epochs: summary.epochs,
+        decisions: plan_ms.len() as u32,
+        stale_results: summary.stale_results,
+        duplicate_results: summary.duplicate_results,
+        agents,
+        belief: summary
+            .belief
+            .edges
+            .iter()
+            .map(|s| format!("{s:?}").to_lowercase())
+            .collect(),
+        radio_dropped: dropped,
+        radio_corrupted: corrupted,
+        events,
+    };
+    Ok((
+        report,
+        Timing {
+            plan_ms,
+            wall_s: wall.elapsed().as_secs_f64(),
+        },
+    ))
+}
+
+fn node_name(g: &base_daemon::graph::Graph, n: NodeId) -> String {
+    g.nodes
+        .get(n.0 as usize)
+        .map_or_else(|| n.to_string(), |x| x.name.clone())
+}
+
+fn edge_label(g: &base_daemon::graph::Graph, e: shared_msgs::EdgeId) -> String {
+    if (e.0 as usize) < g.edges.len() {
+        crate::setup::edge_name(g, e.0 as usize)
+    } else {
+        e.to_string()
+    }
+}
+
+fn describe_send(g: &base_daemon::graph::Graph, msg: &Message) -> Option<String> {
+    match msg {
+        Message::MacroAction(a) => {
+            let path: Vec<String> = a.path.iter().map(|p| node_name(g, p.node)).collect();
+            Some(match a.kind {
+                shared_msgs::MacroKind::Wait => {
+                    format!("#{} Wait ≤ {:.1} s", a.command, a.wait_ms as f64 / 1000.0)
+                }
+                kind => format!(
+                    "#{} {:?} {}{}",
+                    a.command,
+                    kind,
+                    path.join("→"),
+                    a.sense_target
+                        .map_or(String::new(), |e| format!(" sense {}", edge_label(g, e)))
+                ),
+            })
+        }
+        Message::Interrupt(i) => Some(format!("interrupt #{}", i.command)),
+        _ => None,
+    }
+}
+
+fn describe_result(g: &base_daemon::graph::Graph, r: &shared_msgs::MacroResult) -> String {
+    let obs: Vec<String> = r
+        .observations
+        .iter()
+        .map(|o| {
+            format!(
+                "{} {}",
+                edge_label(g, o.edge),
+                if o.traversable { "open" } else { "BLOCKED" }
+            )
+        })
+        .collect();
+    format!(
+        "#{} {:?} at {}{}{}",
+        r.command,
+        r.outcome,
+        node_name(g, r.final_node),
+        if obs.is_empty() {
+            String::new()
+        } else {
+            format!(", saw {}", obs.join(", "))
+        },
+        r.failure
+            .map_or(String::new(), |f| format!(", failure {:?}", f.reason))
+    )
+}
+
+fn round3(x: f64) -> f64 {
+    (x * 1000.0).round() / 1000.0
+}
+
+/// Feeds one base-side session event into the coordinator (the same mapping the
+/// daemon's runtime uses).
+fn route_event(coord: &mut Coordinator, now: u64, agent: AgentId, ev: Event) {
+    let _ = match ev {
+        Event::Message(Message::Hello(h)) => coord.handle_hello(now, agent, h),
+        Event::Message(Message::MacroResult(r)) => coord.handle_result(now, agent, r).map(|_| ()),
+        Event::Message(_) => Ok(()),
+        Event::Telemetry(t) => coord.handle_telemetry(agent, t),
+        Event::LinkState(s) => coord.handle_link_state(
+            now,
+            agent,
+            match s {
+                LinkState::Ok => LinkStatus::Up,
+                LinkState::Degraded => LinkStatus::Degraded,
+                LinkState::Lost => LinkStatus::Lost,
+            },
+        ),
+        Event::PeerHeartbeat(_) | Event::PeerRestarted { .. } => Ok(()),
+    };
+}

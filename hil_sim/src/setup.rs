@@ -1,0 +1,176 @@
+//! Everything a simulated run is built from: the mission, the scenario, the
+//! weather of this run (which uncertain edges are blocked) and the world raster.
+
+use std::path::Path;
+
+use base_daemon::graph::Graph;
+use base_daemon::load::{self, LoadedMission};
+use base_daemon::sim::weather::{derive_seed, rng, uniform};
+
+use crate::scenario::{ObstaclePlace, Scenario, ScenarioError};
+use crate::world::{Obstacle, World, WorldConfig};
+
+#[derive(Debug, thiserror::Error)]
+pub enum SetupError {
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    #[error(transparent)]
+    Mission(#[from] load::LoadError),
+    #[error("{scenario}: blocked edge `{name}`: {why}")]
+    BlockedEdge {
+        scenario: String,
+        name: String,
+        why: String,
+    },
+    #[error("{scenario}: obstacle at node `{node}`: no such node in the mission graph")]
+    ObstacleNode { scenario: String, node: String },
+    #[error("{0}: a simulated mission needs at least one agent")]
+    NoAgents(String),
+    #[error("{mission}: {count} agents, but the link addresses 1..=254 allow at most 254")]
+    TooManyAgents { mission: String, count: usize },
+}
+
+/// A ready-to-run setup.
+#[derive(Clone, Debug)]
+pub struct Setup {
+    pub loaded: LoadedMission,
+    pub scenario: Scenario,
+    /// Per edge: blocked in this run.
+    pub blocked: Vec<bool>,
+    pub world: World,
+}
+
+/// Resolves an edge name `A-B` (either order) to its index.
+pub fn edge_by_name(graph: &Graph, name: &str) -> Result<usize, String> {
+    let (a, b) = name
+        .split_once('-')
+        .ok_or_else(|| "expected `FROM-TO` node names".to_string())?;
+    let (na, nb) = (
+        graph
+            .node_by_name(a.trim())
+            .ok_or_else(|| format!("no node `{}`", a.trim()))?,
+        graph
+            .node_by_name(b.trim())
+            .ok_or_else(|| format!("no node `{}`", b.trim()))?,
+    );
+    graph
+        .edges
+        .iter()
+        .position(|e| (e.a == na && e.b == nb) || (e.a == nb && e.b == na))
+        .ok_or_else(|| format!("no edge between `{a}` and `{b}`"))
+}
+
+/// The name `A-B` of edge `e`.
+pub fn edge_name(graph: &Graph, e: usize) -> String {
+    let edge = &graph.edges[e];
+    format!("{}-{}", graph.node(edge.a).name, graph.node(edge.b).name)
+}
+
+impl Setup {
+    /// Loads `scenario` (or a plain run of `mission`) and fixes the weather.
+    pub fn load(
+        scenario: Option<&Path>,
+        mission: Option<&Path>,
+        seed: Option<u64>,
+    ) -> Result<Setup, SetupError> {
+        let mut sc = match (scenario, mission) {
+            (Some(s), _) => Scenario::load(s)?,
+            (None, Some(m)) => Scenario::plain(m, seed.unwrap_or(1)),
+            (None, None) => {
+                Scenario::plain(Path::new("examples/fig1/fig1.toml"), seed.unwrap_or(1))
+            }
+        };
+        if let Some(m) = mission {
+            sc.mission = m.to_path_buf();
+        }
+        if let Some(s) = seed {
+            sc.seed = s;
+        }
+        Self::from_scenario(sc)
+    }
+
+    pub fn from_scenario(sc: Scenario) -> Result<Setup, SetupError> {
+        let loaded = load::load_mission_full(&sc.mission)?;
+        let name = sc.path.display().to_string();
+        let graph = &loaded.mission.graph;
+        if loaded.mission.agents.is_empty() {
+            return Err(SetupError::NoAgents(sc.mission.display().to_string()));
+        }
+        if loaded.mission.agents.len() > 254 {
+            return Err(SetupError::TooManyAgents {
+                mission: sc.mission.display().to_string(),
+                count: loaded.mission.agents.len(),
+            });
+        }
+        let blocked = match &sc.blocked {
+            Some(names) => {
+                let mut b = vec![false; graph.edges.len()];
+                for n in names {
+                    let e = edge_by_name(graph, n).map_err(|why| SetupError::BlockedEdge {
+                        scenario: name.clone(),
+                        name: n.clone(),
+                        why,
+                    })?;
+                    if graph.edges[e].p_blocked <= 0.0 {
+                        return Err(SetupError::BlockedEdge {
+                            scenario: name.clone(),
+                            name: n.clone(),
+                            why: "the edge is known open (p_blocked = 0)".into(),
+                        });
+                    }
+                    b[e] = true;
+                }
+                b
+            }
+            None => {
+                let mut r = rng(derive_seed(sc.seed, 0x05EA_74E5));
+                graph
+                    .edges
+                    .iter()
+                    .map(|e| uniform(&mut r) < e.p_blocked)
+                    .collect()
+            }
+        };
+        let mut obstacles = Vec::new();
+        for o in &sc.obstacles {
+            obstacles.push(match o {
+                ObstaclePlace::Fixed(ob) => ob.clone(),
+                ObstaclePlace::AtNode { node, r } => {
+                    let n = graph
+                        .node_by_name(node)
+                        .ok_or_else(|| SetupError::ObstacleNode {
+                            scenario: name.clone(),
+                            node: node.clone(),
+                        })?;
+                    let (x, y) = graph.node(n).enu;
+                    Obstacle::Disc { x, y, r: *r }
+                }
+            });
+        }
+        let world = World::build(
+            graph,
+            &blocked,
+            &WorldConfig::default(),
+            &obstacles,
+            &sc.slow,
+        );
+        Ok(Setup {
+            loaded,
+            scenario: sc,
+            blocked,
+            world,
+        })
+    }
+
+    pub fn graph(&self) -> &Graph {
+        &self.loaded.mission.graph
+    }
+
+    /// Names of the blocked edges of this run.
+    pub fn blocked_names(&self) -> Vec<String> {
+        (0..self.blocked.len())
+            .filter(|&e| self.blocked[e])
+            .map(|e| edge_name(self.graph(), e))
+            .collect()
+    }
+}

@@ -1,0 +1,700 @@
+//! The sans-IO link session: one state machine per peer, in the style of
+//! quinn-proto. It owns no IO and no clock: the caller feeds received bytes and
+//! the current instant in ([`Session::handle_bytes`], [`Session::handle_timeout`]),
+//! takes frames and events out ([`Session::poll_transmit`], [`Session::poll_event`])
+//! and asks when to call back ([`Session::poll_timeout`]).
+//!
+//! Driving contract: after every `send`, `handle_bytes` and `handle_timeout`,
+//! call `poll_transmit` until it returns `None` (or until the radio is busy: what
+//! is not taken waits, and telemetry left waiting is superseded or expires), drain
+//! `poll_event`, and arrange to call `handle_timeout` + `poll_transmit` at
+//! `poll_timeout()`.
+//!
+//! Traffic:
+//! - Reliable (Hello, Welcome, MacroAction, Interrupt, MacroResult, Control):
+//!   selective repeat ([`reliable`]), cumulative ack + 64-bit bitmap in every
+//!   header, RFC 6298 RTO ([`rtt`]) with per-message exponential backoff and
+//!   Karn's rule, fast retransmit (RFC 9002 packet and time thresholds). Delivered IN ORDER and
+//!   exactly once per peer incarnation. Interrupts jump the queue.
+//! - Telemetry: latest value only; never retransmitted; sent only when no
+//!   reliable data waits, so under congestion it is superseded or expires first.
+//! - Heartbeats (session-owned) both ways every `heartbeat_interval_ms`, carrying
+//!   [`crate::msg::LinkStats`]; [`LinkState`] Ok → Degraded → Lost by silence, as events.
+//!
+//! Reboots: each frame carries the sender's session id (its boot counter). A
+//! higher id from the peer means it restarted: the replay window and the
+//! reliable receive stream are reset, [`Event::PeerRestarted`] is emitted after
+//! the messages already in order from the old incarnation, and a heartbeat is
+//! sent at once. A lower id is refused as [`RejectReason::StaleSession`]. The
+//! receive stream re-synchronises from the `rseq` of the peer's non-reliable
+//! frames (its send base), so neither side renumbers anything. Each session
+//! numbers its reliable messages from [`reliable::initial_rseq`] (TCP-ISN
+//! style), so acks the peer still sends for this side's previous incarnation
+//! acknowledge nothing in the new one. Messages of ours
+//! that were in flight to the old incarnation are delivered to the new one:
+//! exactly-once across reboots is the application's (by command id).
+//!
+//! Bounded memory: `W` reliable slots each way holding encoded payloads, one
+//! telemetry slot each way, a fixed control-event queue ([`EVENT_CAPACITY`]).
+
+pub mod link;
+pub mod reliable;
+pub mod rtt;
+pub mod stats;
+
+use core::fmt;
+
+use heapless::Deque;
+
+use crate::frame::{
+    self, EncodeError, Header, LinkAccumulator, LinkKey, RejectReason, ReplayWindow, WIRE_VERSION,
+};
+use crate::ids::AgentId;
+use crate::limits::MAX_WIRE_FRAME;
+use crate::msg::{Ack, Heartbeat, Message, MessageTag, Telemetry, TrafficClass};
+
+pub use link::{LinkMonitor, LinkState};
+pub use reliable::{Payload, RxWindow, TxWindow};
+pub use rtt::RttEstimator;
+pub use stats::{LossEstimator, SessionStats};
+
+/// Control events (link state changes) held until polled; beyond this the oldest is dropped and counted.
+pub const EVENT_CAPACITY: usize = 4;
+
+/// Session tunables. All durations in milliseconds (u32: up to ~49 days).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct SessionConfig {
+    /// This endpoint's link address.
+    pub local: AgentId,
+    /// The peer's link address; frames from anyone else are refused.
+    pub peer: AgentId,
+    pub heartbeat_interval_ms: u32,
+    /// Silence after which the link is `Degraded`.
+    pub degraded_after_ms: u32,
+    /// Silence after which the link is `Lost`.
+    pub lost_after_ms: u32,
+    pub min_rto_ms: u32,
+    pub max_rto_ms: u32,
+    /// RTO before the first RTT sample.
+    pub initial_rto_ms: u32,
+    /// How long an acknowledgement may wait for a frame to ride on before a pure Ack is sent.
+    pub ack_delay_ms: u32,
+    /// Queued telemetry older than this is dropped instead of sent.
+    pub telemetry_max_age_ms: u32,
+}
+
+impl SessionConfig {
+    /// Defaults (1 Hz heartbeats, degraded after 3 s, lost after 10 s, RTO 200 ms..8 s).
+    pub const fn new(local: AgentId, peer: AgentId) -> Self {
+        SessionConfig {
+            local,
+            peer,
+            heartbeat_interval_ms: 1_000,
+            degraded_after_ms: 3_000,
+            lost_after_ms: 10_000,
+            min_rto_ms: 200,
+            max_rto_ms: 8_000,
+            initial_rto_ms: 1_000,
+            ack_delay_ms: 10,
+            telemetry_max_age_ms: 1_000,
+        }
+    }
+}
+
+impl Default for SessionConfig {
+    /// The base station's side of the link to agent 1.
+    fn default() -> Self {
+        SessionConfig::new(AgentId::BASE, AgentId(1))
+    }
+}
+
+/// Why [`Session::send`] refused a message. Nothing is ever queued partially or dropped silently.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum SendError {
+    /// All `W` reliable slots are queued or unacknowledged; retry after acks arrive.
+    Full,
+    /// The message cannot fit one radio frame.
+    TooLarge { needed: usize, limit: usize },
+    /// Ack and Heartbeat frames are made by the session itself.
+    SessionOwned(MessageTag),
+    /// The payload encoder failed for another reason.
+    Encode(EncodeError),
+}
+
+impl fmt::Display for SendError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            SendError::Full => f.write_str("reliable send window is full"),
+            SendError::TooLarge { needed, limit } => write!(
+                f,
+                "message needs a {needed}-byte frame, the radio limit is {limit}"
+            ),
+            SendError::SessionOwned(tag) => {
+                write!(f, "{tag:?} frames are generated by the session, not sent")
+            }
+            SendError::Encode(e) => write!(f, "cannot encode message: {e}"),
+        }
+    }
+}
+
+#[cfg(feature = "std")]
+impl std::error::Error for SendError {}
+
+/// What the session tells the application.
+#[allow(clippy::large_enum_variant)]
+#[derive(Clone, Debug, PartialEq)]
+pub enum Event {
+    /// A reliable message: in order, exactly once per peer incarnation.
+    Message(Message),
+    /// The latest telemetry from the peer (older values are superseded, not queued).
+    Telemetry(Telemetry),
+    /// The peer's latest heartbeat (its view of the link).
+    PeerHeartbeat(Heartbeat),
+    LinkState(LinkState),
+    /// The peer started a new session (rebooted): re-Hello / resynchronise state.
+    PeerRestarted {
+        session: u32,
+    },
+}
+
+/// One peer's link session with a reliable window of `W` messages (1..=64).
+pub struct Session<const W: usize> {
+    config: SessionConfig,
+    key: LinkKey,
+    session_id: u32,
+    started_at: u64,
+    /// The latest instant any call passed in (`poll_timeout` takes none).
+    clock: u64,
+    next_seq: u32,
+    seq_exhausted: bool,
+
+    tx: TxWindow<W>,
+    rtt: RttEstimator,
+    /// Telemetry to send and when it was queued ([`reliable::clock32`]).
+    telemetry_out: Option<(Telemetry, u32)>,
+    next_heartbeat: u64,
+    heartbeat_urgent: bool,
+    /// Instant an acknowledgement became owed (None = nothing owed).
+    ack_owed_since: Option<u64>,
+    ack_immediate: bool,
+
+    acc: LinkAccumulator,
+    acc_overflows: u32,
+    replay: ReplayWindow,
+    peer_session: Option<u32>,
+    rx: RxWindow<W>,
+    telemetry_in: Option<Telemetry>,
+    last_telemetry_seq: Option<u32>,
+    heartbeat_in: Option<Heartbeat>,
+    link: LinkMonitor,
+    loss: LossEstimator,
+
+    events: Deque<LinkState, EVENT_CAPACITY>,
+    /// A peer restart to report once `.1` older in-order messages are delivered.
+    restart: Option<(u32, u32)>,
+    stats: SessionStats,
+}
+
+impl<const W: usize> Session<W> {
+    const WINDOW_OK: () = assert!(W >= 1 && W <= reliable::ACK_BITS as usize);
+
+    /// A session for `config.local ⇄ config.peer`. `session_id` must be new per
+    /// boot (from [`crate::nvstore::next_session`]): it is half the AEAD nonce.
+    pub fn new(config: SessionConfig, key: LinkKey, session_id: u32, now: u64) -> Self {
+        let () = Self::WINDOW_OK;
+        Session {
+            config,
+            key,
+            session_id,
+            started_at: now,
+            clock: now,
+            next_seq: 0,
+            seq_exhausted: false,
+            tx: TxWindow::starting_at(reliable::initial_rseq(session_id)),
+            rtt: RttEstimator::new(
+                config.min_rto_ms.into(),
+                config.initial_rto_ms.into(),
+                config.max_rto_ms.into(),
+            ),
+            telemetry_out: None,
+            next_heartbeat: now,
+            heartbeat_urgent: true,
+            ack_owed_since: None,
+            ack_immediate: false,
+            acc: LinkAccumulator::new(),
+            acc_overflows: 0,
+            replay: ReplayWindow::new(),
+            peer_session: None,
+            rx: RxWindow::new(),
+            telemetry_in: None,
+            last_telemetry_seq: None,
+            heartbeat_in: None,
+            link: LinkMonitor::new(config.degraded_after_ms, config.lost_after_ms),
+            loss: LossEstimator::default(),
+            events: Deque::new(),
+            restart: None,
+            stats: SessionStats::default(),
+        }
+    }
+
+    pub fn config(&self) -> &SessionConfig {
+        &self.config
+    }
+
+    /// This side's session id (as sent in every header).
+    pub fn session_id(&self) -> u32 {
+        self.session_id
+    }
+
+    /// The peer's current session id, once heard.
+    pub fn peer_session(&self) -> Option<u32> {
+        self.peer_session
+    }
+
+    pub fn link_state(&self) -> LinkState {
+        self.link.state()
+    }
+
+    pub fn rtt(&self) -> &RttEstimator {
+        &self.rtt
+    }
+
+    /// Numbered, unacknowledged reliable messages.
+    pub fn in_flight(&self) -> usize {
+        self.tx.in_flight()
+    }
+
+    /// Reliable messages queued or in flight (`W` = full).
+    pub fn pending_reliable(&self) -> usize {
+        W - self.tx.free()
+    }
+
+    /// Whether a reliable `send` would be accepted now.
+    pub fn can_send(&self) -> bool {
+        self.tx.free() > 0
+    }
+
+    pub fn stats(&self) -> SessionStats {
+        let mut s = self.stats;
+        s.link.srtt_ms = self
+            .rtt
+            .srtt_ms()
+            .map_or(0, |v| u32::try_from(v).unwrap_or(u32::MAX));
+        s.link.loss_permille = self.loss.permille();
+        s.link.frames_rejected = s.rejects.total();
+        s
+    }
+
+    /// Queues a message. Reliable: kept until acknowledged ([`SendError::Full`]
+    /// when `W` are pending); an `Interrupt` goes before every queued
+    /// non-interrupt. Telemetry: replaces any telemetry not yet sent.
+    pub fn send(&mut self, now: u64, msg: Message) -> Result<(), SendError> {
+        self.tick(now);
+        let tag = msg.tag();
+        match msg {
+            Message::Ack(_) | Message::Heartbeat(_) => Err(SendError::SessionOwned(tag)),
+            Message::Telemetry(t) => {
+                if self
+                    .telemetry_out
+                    .replace((t, reliable::clock32(now)))
+                    .is_some()
+                {
+                    bump(&mut self.stats.telemetry_superseded);
+                }
+                Ok(())
+            }
+            _ => {
+                if !self.can_send() {
+                    return Err(SendError::Full);
+                }
+                let payload = Payload::build(tag, |buf| frame::encode_payload(&msg, buf)).map_err(
+                    |e| match e {
+                        EncodeError::TooLarge { needed, limit } => {
+                            SendError::TooLarge { needed, limit }
+                        }
+                        other => SendError::Encode(other),
+                    },
+                )?;
+                self.tx
+                    .enqueue(payload, tag == MessageTag::Interrupt)
+                    .map_err(|_| SendError::Full)?;
+                bump(&mut self.stats.reliable_queued);
+                Ok(())
+            }
+        }
+    }
+
+    /// Feeds received bytes (any chunking; frames are split at 0x00). Frames
+    /// that fail to decode, authenticate, or pass the address, session and
+    /// replay checks are counted by reason and otherwise ignored.
+    pub fn handle_bytes(&mut self, now: u64, bytes: &[u8]) {
+        self.tick(now);
+        self.stats.bytes_received = self.stats.bytes_received.saturating_add(bytes.len() as u64);
+        let mut frame_buf = [0u8; MAX_WIRE_FRAME];
+        for &b in bytes {
+            let Some(f) = self.acc.push(b) else {
+                continue;
+            };
+            let n = f.len().min(MAX_WIRE_FRAME);
+            frame_buf[..n].copy_from_slice(&f[..n]);
+            self.on_frame(now, &frame_buf[..n]);
+        }
+        let overflows = self.acc.overflows();
+        for _ in self.acc_overflows..overflows {
+            self.stats.rejects.record(RejectReason::Overflow);
+        }
+        self.acc_overflows = overflows;
+    }
+
+    /// Probe timeout for a window-blocking message: the peer delays acks by up
+    /// to its `ack_delay_ms` (assumed equal to ours).
+    fn pto_ms(&self) -> u64 {
+        self.rtt.pto_ms(self.config.ack_delay_ms.into())
+    }
+
+    fn tick(&mut self, now: u64) {
+        self.clock = self.clock.max(now);
+    }
+
+    fn on_frame(&mut self, now: u64, bytes: &[u8]) {
+        let (header, msg) = match frame::decode(&self.key, bytes) {
+            Ok(v) => v,
+            Err(e) => return self.stats.rejects.record(e.reason()),
+        };
+        if header.src != self.config.peer || header.dst != self.config.local {
+            return self.stats.rejects.record(RejectReason::Misaddressed);
+        }
+        if header.class != msg.class() {
+            return self.stats.rejects.record(RejectReason::Payload);
+        }
+        match self.peer_session {
+            Some(current) if header.session < current => {
+                return self.stats.rejects.record(RejectReason::StaleSession);
+            }
+            Some(current) if header.session > current => {
+                self.on_peer_restart(header.session);
+            }
+            Some(_) => {}
+            None => self.peer_session = Some(header.session),
+        }
+        if !self.replay.check(header.seq) {
+            return self.stats.rejects.record(RejectReason::Replay);
+        }
+        self.replay.accept(header.seq);
+
+        bump(&mut self.stats.link.frames_received);
+        self.loss.on_frame(header.seq);
+        if let Some(state) = self.link.heard(now) {
+            self.push_event(state);
+        }
+        self.on_ack(now, header.ack, header.ack_bits);
+
+        match header.class {
+            TrafficClass::Reliable => self.on_reliable(now, &header, &msg),
+            TrafficClass::Telemetry => {
+                self.stats.skipped = self.stats.skipped.saturating_add(self.rx.sync(header.rseq));
+                match msg {
+                    Message::Telemetry(t) => self.on_telemetry(header.seq, t),
+                    Message::Heartbeat(hb) => {
+                        bump(&mut self.stats.heartbeats_received);
+                        self.heartbeat_in = Some(hb);
+                    }
+                    _ => {}
+                }
+            }
+        }
+    }
+
+    fn on_peer_restart(&mut self, session: u32) {
+        self.peer_session = Some(session);
+        self.replay.reset();
+        self.loss.reset_sequence();
+        self.last_telemetry_seq = None;
+        let dropped = self.rx.restart();
+        self.stats.discarded_on_restart = self.stats.discarded_on_restart.saturating_add(dropped);
+        bump(&mut self.stats.peer_restarts);
+        let old_ready = self.rx.ready() as u32;
+        self.restart = Some((session, old_ready));
+        // Tell the new incarnation our stream base at once, then resend what it lacks.
+        self.heartbeat_urgent = true;
+        self.tx.resend_all();
+    }
+
+    fn on_ack(&mut self, now: u64, ack: u32, ack_bits: u64) {
+        // An ack beyond anything we numbered is bogus: ignore it.
+        if reliable::seq_before(self.tx.next_rseq(), ack) {
+            return;
+        }
+        let out = self.tx.on_ack(now, ack, ack_bits, &mut self.rtt);
+        self.stats.reliable_acked = self.stats.reliable_acked.saturating_add(out.newly_acked);
+        self.stats.fast_retransmits = self.stats.fast_retransmits.saturating_add(out.fast_lost);
+    }
+
+    fn on_reliable(&mut self, now: u64, header: &Header, msg: &Message) {
+        match self.rx.offer(header.rseq) {
+            reliable::Offer::New => {
+                match Payload::build(header.tag, |buf| frame::encode_payload(msg, buf)) {
+                    Ok(p) => {
+                        self.rx.store(header.rseq, &p);
+                        self.owe_ack(now, false);
+                    }
+                    // Cannot happen (it was just decoded from a frame of this size).
+                    Err(_) => self.stats.rejects.record(RejectReason::Payload),
+                }
+            }
+            reliable::Offer::Duplicate => {
+                bump(&mut self.stats.duplicates);
+                // Our ack was probably lost: resend it without delay.
+                self.owe_ack(now, true);
+            }
+            reliable::Offer::OutOfWindow => {
+                bump(&mut self.stats.out_of_window);
+                self.owe_ack(now, false);
+            }
+            reliable::Offer::Unsynced => bump(&mut self.stats.unsynced),
+        }
+    }
+
+    fn on_telemetry(&mut self, seq: u32, t: Telemetry) {
+        if self.last_telemetry_seq.is_some_and(|last| seq < last) {
+            bump(&mut self.stats.telemetry_stale);
+            return;
+        }
+        self.last_telemetry_seq = Some(seq);
+        bump(&mut self.stats.telemetry_received);
+        self.telemetry_in = Some(t);
+    }
+
+    fn owe_ack(&mut self, now: u64, immediate: bool) {
+        if self.ack_owed_since.is_none() {
+            self.ack_owed_since = Some(now);
+        }
+        self.ack_immediate |= immediate;
+    }
+
+    fn push_event(&mut self, state: LinkState) {
+        if self.events.is_full() {
+            self.events.pop_front();
+            bump(&mut self.stats.events_dropped);
+        }
+        let _ = self.events.push_back(state);
+    }
+
+    /// The next event for the application, if any.
+    pub fn poll_event(&mut self) -> Option<Event> {
+        if let Some((session, old)) = self.restart {
+            if old == 0 {
+                self.restart = None;
+                return Some(Event::PeerRestarted { session });
+            }
+            self.restart = Some((session, old - 1));
+            if let Some(m) = self.pop_message() {
+                return Some(m);
+            }
+            self.restart = None;
+            return Some(Event::PeerRestarted { session });
+        }
+        if let Some(state) = self.events.pop_front() {
+            return Some(Event::LinkState(state));
+        }
+        if let Some(m) = self.pop_message() {
+            return Some(m);
+        }
+        if let Some(t) = self.telemetry_in.take() {
+            return Some(Event::Telemetry(t));
+        }
+        self.heartbeat_in.take().map(Event::PeerHeartbeat)
+    }
+
+    fn pop_message(&mut self) -> Option<Event> {
+        // A stored payload always decodes (it was encoded from a decoded message);
+        // should it not, it is counted and skipped, never delivered corrupted.
+        for _ in 0..W {
+            let decoded = self
+                .rx
+                .pop_with(|p| frame::decode_payload(p.tag, p.body()))?;
+            match decoded {
+                Ok(m) => {
+                    bump(&mut self.stats.delivered);
+                    return Some(Event::Message(m));
+                }
+                Err(_) => self.stats.rejects.record(RejectReason::Payload),
+            }
+        }
+        None
+    }
+
+    /// The next instant [`Self::handle_timeout`] (then `poll_transmit`) must run.
+    pub fn poll_timeout(&self) -> Option<u64> {
+        let ack = self.ack_owed_since.map(|t| {
+            if self.ack_immediate {
+                t
+            } else {
+                t.saturating_add(self.config.ack_delay_ms.into())
+            }
+        });
+        [
+            self.tx.next_deadline(self.clock, &self.rtt, self.pto_ms()),
+            Some(self.next_heartbeat),
+            ack,
+            self.link.next_change(),
+        ]
+        .into_iter()
+        .flatten()
+        .min()
+    }
+
+    /// Runs the timers due at `now`: retransmission timeouts and link state.
+    pub fn handle_timeout(&mut self, now: u64) {
+        self.tick(now);
+        let expired = self.tx.on_timeout(now, &self.rtt, self.pto_ms());
+        self.stats.timeouts = self.stats.timeouts.saturating_add(expired);
+        if let Some(state) = self.link.update(now) {
+            self.push_event(state);
+        }
+    }
+
+    /// Writes the next frame to transmit into `out` (give it [`MAX_WIRE_FRAME`]
+    /// bytes) and returns its length, or `None` when nothing is due.
+    ///
+    /// Order: an urgent heartbeat (first frame, peer restart), interrupts,
+    /// a due heartbeat, other reliable (re)transmissions, telemetry, and a pure
+    /// Ack when one is owed and nothing else carried it.
+    pub fn poll_transmit(&mut self, now: u64, out: &mut [u8]) -> Option<usize> {
+        self.tick(now);
+        if self.seq_exhausted {
+            return None;
+        }
+        if self.heartbeat_urgent {
+            return self.transmit_heartbeat(now, out);
+        }
+        let pick = self.tx.next();
+        if let Some(p) = pick.filter(|p| p.urgent) {
+            return self.transmit_reliable(now, p, out);
+        }
+        if now >= self.next_heartbeat {
+            return self.transmit_heartbeat(now, out);
+        }
+        if let Some(p) = pick {
+            return self.transmit_reliable(now, p, out);
+        }
+        if let Some((t, queued_at)) = self.telemetry_out {
+            if reliable::elapsed(now, queued_at) > u64::from(self.config.telemetry_max_age_ms) {
+                self.telemetry_out = None;
+                bump(&mut self.stats.telemetry_expired);
+            } else {
+                let n = self.transmit_control(&Message::Telemetry(t), out)?;
+                self.telemetry_out = None;
+                bump(&mut self.stats.telemetry_sent);
+                return Some(n);
+            }
+        }
+        let due = self.ack_owed_since.is_some_and(|t| {
+            self.ack_immediate || now >= t.saturating_add(self.config.ack_delay_ms.into())
+        });
+        if due {
+            let n = self.transmit_control(&Message::Ack(Ack), out)?;
+            bump(&mut self.stats.acks_sent);
+            return Some(n);
+        }
+        None
+    }
+
+    fn transmit_heartbeat(&mut self, now: u64, out: &mut [u8]) -> Option<usize> {
+        let mut stats = self.stats().link;
+        stats.loss_permille = self.loss.close_interval();
+        let hb = Heartbeat {
+            uptime_ms: u32::try_from(now.saturating_sub(self.started_at)).unwrap_or(u32::MAX),
+            stats,
+        };
+        let n = self.transmit_control(&Message::Heartbeat(hb), out)?;
+        self.heartbeat_urgent = false;
+        self.next_heartbeat =
+            now.saturating_add(u64::from(self.config.heartbeat_interval_ms.max(1)));
+        bump(&mut self.stats.heartbeats_sent);
+        Some(n)
+    }
+
+    fn transmit_reliable(
+        &mut self,
+        now: u64,
+        pick: reliable::TxPick,
+        out: &mut [u8],
+    ) -> Option<usize> {
+        let rseq = self.tx.rseq_of(pick.slot)?;
+        let payload = *self.tx.payload(pick.slot)?;
+        let n = self.transmit(
+            TrafficClass::Reliable,
+            rseq,
+            payload.tag,
+            Body::Raw(payload.body()),
+            out,
+        )?;
+        self.tx.mark_sent(pick.slot, now);
+        if pick.retransmit {
+            bump(&mut self.stats.link.retransmits);
+        }
+        Some(n)
+    }
+
+    /// A non-reliable frame: carries our reliable send base in `rseq`.
+    fn transmit_control(&mut self, msg: &Message, out: &mut [u8]) -> Option<usize> {
+        let base = self.tx.base();
+        self.transmit(
+            TrafficClass::Telemetry,
+            base,
+            msg.tag(),
+            Body::Message(msg),
+            out,
+        )
+    }
+
+    /// Encodes one frame with the current ack state and the next sequence number.
+    fn transmit(
+        &mut self,
+        class: TrafficClass,
+        rseq: u32,
+        tag: MessageTag,
+        body: Body<'_>,
+        out: &mut [u8],
+    ) -> Option<usize> {
+        let (ack, ack_bits) = self.rx.ack_fields();
+        let header = Header {
+            version: WIRE_VERSION,
+            src: self.config.local,
+            dst: self.config.peer,
+            session: self.session_id,
+            seq: self.next_seq,
+            ack,
+            ack_bits,
+            class,
+            tag,
+            rseq,
+        };
+        let n = match body {
+            Body::Message(msg) => frame::encode(&self.key, &header, msg, out),
+            Body::Raw(bytes) => frame::encode_raw(&self.key, &header, bytes, out),
+        }
+        .ok()?;
+        match self.next_seq.checked_add(1) {
+            Some(s) => self.next_seq = s,
+            // Never reuse a nonce: this session stops transmitting.
+            None => self.seq_exhausted = true,
+        }
+        self.ack_owed_since = None;
+        self.ack_immediate = false;
+        bump(&mut self.stats.link.frames_sent);
+        self.stats.bytes_sent = self.stats.bytes_sent.saturating_add(n as u64);
+        Some(n)
+    }
+}
+
+/// What a frame carries: a message to serialize, or an already serialized body.
+enum Body<'a> {
+    Message(&'a Message),
+    Raw(&'a [u8]),
+}
+
+fn bump(c: &mut u32) {
+    *c = c.saturating_add(1);
+}

@@ -1,0 +1,271 @@
+//! Every damaged or hostile frame is rejected (never mis-decoded), with the
+//! reason named: bit flips, truncations, splices, wrong key, downgraded
+//! version, tampered header with a repaired CRC, arbitrary bytes.
+
+mod common;
+
+use std::sync::OnceLock;
+
+use common::*;
+use proptest::prelude::*;
+use shared_msgs::frame::{
+    self, CRC_LEN, DecodeError, HEADER_LEN, Header, LinkKey, MAX_ENCODED, RejectCounts,
+    RejectReason, crc32c,
+};
+use shared_msgs::*;
+
+/// Every sample message plus one frame of exactly 240 bytes, framed (built once).
+fn sample_frames() -> &'static [(Header, Message, Vec<u8>)] {
+    static FRAMES: OnceLock<Vec<(Header, Message, Vec<u8>)>> = OnceLock::new();
+    FRAMES.get_or_init(|| {
+        let key = test_key();
+        let largest =
+            macro_action_of_payload(frame::MAX_PAYLOAD).expect("a frame of exactly 240 bytes");
+        sample_messages()
+            .into_iter()
+            .chain([Message::MacroAction(largest)])
+            .enumerate()
+            .map(|(i, m)| {
+                let h = header_for(&m, 7, 100 + i as u32);
+                let body = encode_body(&key, &h, &m);
+                (h, m, body)
+            })
+            .collect()
+    })
+}
+
+/// Unstuffs a frame body (test-side COBS decode via the cobs crate).
+fn unstuff(body: &[u8]) -> Vec<u8> {
+    let mut out = vec![0u8; body.len()];
+    let r = cobs::decode(body, &mut out).expect("valid cobs");
+    out.truncate(r.frame_size());
+    out
+}
+
+/// Re-frames unstuffed bytes, recomputing the CRC so only the AEAD (or the
+/// header checks) can catch the change.
+fn restuff_with_crc(mut raw: Vec<u8>) -> Vec<u8> {
+    let n = raw.len() - CRC_LEN;
+    let crc = crc32c(&raw[..n]);
+    raw[n..].copy_from_slice(&crc.to_le_bytes());
+    let mut out = vec![0u8; cobs::max_encoding_length(raw.len())];
+    let len = cobs::encode(&raw, &mut out);
+    out.truncate(len);
+    out
+}
+
+#[test]
+fn samples_decode_intact() {
+    let key = test_key();
+    for (h, m, body) in sample_frames() {
+        assert_eq!(frame::decode(&key, body), Ok((*h, m.clone())));
+    }
+}
+
+#[test]
+fn every_single_bit_flip_is_rejected() {
+    let key = test_key();
+    let mut counts = RejectCounts::new();
+    let mut flips = 0u32;
+    for (_, _, body) in sample_frames() {
+        for i in 0..body.len() {
+            for bit in 0..8 {
+                let mut bad = body.clone();
+                bad[i] ^= 1 << bit;
+                match frame::decode(&key, &bad) {
+                    Ok(got) => panic!("flip of byte {i} bit {bit} decoded as {got:?}"),
+                    Err(e) => counts.record(e.reason()),
+                }
+                flips += 1;
+            }
+        }
+    }
+    assert_eq!(counts.total(), flips);
+    // Noise is caught by the CRC or the framing, before any crypto.
+    assert_eq!(counts.get(RejectReason::Auth), 0, "{counts:?}");
+    assert!(counts.get(RejectReason::Crc) > 0);
+}
+
+#[test]
+fn flips_behind_a_repaired_crc_are_caught_by_the_header_checks_or_the_aead() {
+    let key = test_key();
+    for (_, _, body) in sample_frames() {
+        let raw = unstuff(body);
+        for i in 0..raw.len() - CRC_LEN {
+            for bit in 0..8 {
+                let mut bad = raw.clone();
+                bad[i] ^= 1 << bit;
+                let err = frame::decode(&key, &restuff_with_crc(bad))
+                    .expect_err("tampered frame must not decode");
+                if i >= HEADER_LEN {
+                    assert_eq!(err, DecodeError::Auth, "byte {i} bit {bit}");
+                } else {
+                    assert!(
+                        matches!(
+                            err,
+                            DecodeError::Auth
+                                | DecodeError::Version { .. }
+                                | DecodeError::Flags { .. }
+                                | DecodeError::UnknownTag(_)
+                                | DecodeError::Length { .. }
+                        ),
+                        "header byte {i} bit {bit}: {err:?}"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn every_truncation_is_rejected() {
+    let key = test_key();
+    for (_, _, body) in sample_frames() {
+        for cut in 0..body.len() {
+            assert!(
+                frame::decode(&key, &body[..cut]).is_err(),
+                "prefix of {cut} bytes"
+            );
+            assert!(
+                frame::decode(&key, &body[cut + 1..]).is_err(),
+                "suffix from {}",
+                cut + 1
+            );
+        }
+    }
+}
+
+#[test]
+fn every_splice_of_two_frames_is_rejected() {
+    let key = test_key();
+    let frames = sample_frames();
+    for (_, _, a) in frames {
+        for (_, _, b) in frames {
+            if a == b {
+                continue;
+            }
+            for cut in 1..a.len() {
+                for cut_b in [1, cut, b.len() - 1] {
+                    if cut_b >= b.len() {
+                        continue;
+                    }
+                    let spliced = [&a[..cut], &b[cut_b..]].concat();
+                    if spliced == *a || spliced == *b {
+                        continue; // e.g. both frames start with the same COBS code byte
+                    }
+                    assert!(
+                        frame::decode(&key, &spliced).is_err(),
+                        "a[..{cut}] + b[{cut_b}..]"
+                    );
+                }
+            }
+        }
+    }
+}
+
+#[test]
+fn splice_of_unstuffed_parts_with_repaired_crc_fails_authentication() {
+    // An attacker who knows the format takes frame A's header and frame B's
+    // sealed payload: the header is the AEAD's associated data, so it fails.
+    let key = test_key();
+    let m = Message::Telemetry(typical_telemetry());
+    let a = unstuff(&encode_body(&key, &header_for(&m, 7, 1), &m));
+    let b = unstuff(&encode_body(&key, &header_for(&m, 7, 2), &m));
+    let spliced = [&a[..HEADER_LEN], &b[HEADER_LEN..]].concat();
+    assert_eq!(
+        frame::decode(&key, &restuff_with_crc(spliced)),
+        Err(DecodeError::Auth)
+    );
+}
+
+#[test]
+fn wrong_key_is_auth_failure() {
+    let mut other = test_key().0;
+    other[31] ^= 0x80;
+    let other = LinkKey(other);
+    for (_, _, body) in sample_frames() {
+        assert_eq!(frame::decode(&other, body), Err(DecodeError::Auth));
+    }
+}
+
+#[test]
+fn downgraded_version_is_refused() {
+    let key = test_key();
+    let m = Message::Ack(Ack);
+    for version in [0u8, frame::WIRE_VERSION.wrapping_add(1), 0xff] {
+        let mut h = header_for(&m, 1, 1);
+        h.version = version;
+        // Properly sealed by a peer of another version: still refused, by version.
+        let body = encode_body(&key, &h, &m);
+        assert_eq!(
+            frame::decode(&key, &body),
+            Err(DecodeError::Version { got: version })
+        );
+        assert_eq!(
+            DecodeError::Version { got: version }.reason(),
+            RejectReason::Version
+        );
+    }
+}
+
+#[test]
+fn reserved_flags_and_unknown_tags_are_refused() {
+    let key = test_key();
+    let m = Message::Ack(Ack);
+    let raw = unstuff(&encode_body(&key, &header_for(&m, 1, 1), &m));
+    let mut flags = raw.clone();
+    flags[1] |= 0x80;
+    assert_eq!(
+        frame::decode(&key, &restuff_with_crc(flags)),
+        Err(DecodeError::Flags { flags: 0x81 })
+    );
+    let mut tag = raw;
+    tag[4..6].copy_from_slice(&0x7777u16.to_le_bytes());
+    assert_eq!(
+        frame::decode(&key, &restuff_with_crc(tag)),
+        Err(DecodeError::UnknownTag(0x7777))
+    );
+}
+
+#[test]
+fn framing_errors_are_named() {
+    let key = test_key();
+    assert_eq!(frame::decode(&key, &[]), Err(DecodeError::Cobs));
+    assert_eq!(frame::decode(&key, &[3, 1, 0, 1]), Err(DecodeError::Cobs));
+    assert_eq!(
+        frame::decode(&key, &[1u8; MAX_ENCODED + 1]),
+        Err(DecodeError::TooLong {
+            len: MAX_ENCODED + 1
+        })
+    );
+    assert_eq!(
+        frame::decode(&key, &[5, 1, 2, 3, 4]),
+        Err(DecodeError::Short { len: 4 })
+    );
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig::with_cases(2048))]
+
+    #[test]
+    fn arbitrary_bytes_never_panic_and_never_decode(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
+        let key = test_key();
+        // Random bytes pass CRC-32C and Poly1305 with negligible probability.
+        prop_assert!(frame::decode(&key, &bytes).is_err());
+    }
+
+    #[test]
+    fn random_corruption_of_a_valid_frame_is_rejected(
+        idx in any::<prop::sample::Index>(),
+        xor in 1u8..=255,
+        which in 0usize..9,
+    ) {
+        let key = test_key();
+        let frames = sample_frames();
+        let (_, _, body) = &frames[which % frames.len()];
+        let mut bad = body.clone();
+        let i = idx.index(bad.len());
+        bad[i] ^= xor;
+        prop_assert!(frame::decode(&key, &bad).is_err());
+    }
+}

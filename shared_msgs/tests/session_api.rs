@@ -1,0 +1,467 @@
+//! The session's API contract, driven by hand (no simulator): priorities,
+//! window limits, latest-value telemetry, attacks and reboots.
+
+mod session_support;
+
+use session_support::*;
+use shared_msgs::frame::{self, Header, LinkKey, RejectReason, WIRE_VERSION};
+use shared_msgs::limits::MAX_WIRE_FRAME;
+use shared_msgs::session::{Event, LinkState, SendError, Session};
+use shared_msgs::{Ack, AgentId, Message, MessageTag, TrafficClass};
+
+/// Every frame `s` wants to send at `now`.
+fn drain_tx(s: &mut Session<WINDOW>, now: u64) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    let mut buf = [0u8; MAX_WIRE_FRAME];
+    while let Some(n) = s.poll_transmit(now, &mut buf) {
+        out.push(buf[..n].to_vec());
+        assert!(out.len() < 1000, "poll_transmit never ran dry");
+    }
+    out
+}
+
+fn drain_events(s: &mut Session<WINDOW>) -> Vec<Event> {
+    std::iter::from_fn(|| s.poll_event()).collect()
+}
+
+/// Delivers frames both ways until neither side has anything to send at `now`.
+fn exchange(a: &mut Session<WINDOW>, b: &mut Session<WINDOW>, now: u64) {
+    for _ in 0..50 {
+        let fa = drain_tx(a, now);
+        let fb = drain_tx(b, now);
+        if fa.is_empty() && fb.is_empty() {
+            return;
+        }
+        fa.iter().for_each(|f| b.handle_bytes(now, f));
+        fb.iter().for_each(|f| a.handle_bytes(now, f));
+    }
+}
+
+fn messages(events: &[Event]) -> Vec<u32> {
+    events
+        .iter()
+        .filter_map(|e| match e {
+            Event::Message(m) => command_of(m),
+            _ => None,
+        })
+        .collect()
+}
+
+fn decode_all(frames: &[Vec<u8>]) -> Vec<(Header, Message)> {
+    frames
+        .iter()
+        .filter_map(|f| frame::decode(&key(), &f[..f.len() - 1]).ok())
+        .collect()
+}
+
+/// Two sessions that have exchanged heartbeats (both synced, link Ok).
+fn connected() -> (Session<WINDOW>, Session<WINDOW>) {
+    let mut a = base(1, 0);
+    let mut b = agent(1, 0);
+    exchange(&mut a, &mut b, 0);
+    assert_eq!(a.link_state(), LinkState::Ok);
+    assert_eq!(b.link_state(), LinkState::Ok);
+    drain_events(&mut a);
+    drain_events(&mut b);
+    (a, b)
+}
+
+#[test]
+fn first_frame_is_a_heartbeat_and_link_comes_up() {
+    let mut a = base(1, 0);
+    let mut b = agent(1, 0);
+    let f = drain_tx(&mut a, 0);
+    let decoded = decode_all(&f);
+    assert_eq!(decoded.len(), 1);
+    assert_eq!(decoded[0].0.tag, MessageTag::Heartbeat);
+    assert_eq!(b.link_state(), LinkState::Lost, "nothing heard yet");
+    b.handle_bytes(0, &f[0]);
+    assert_eq!(
+        drain_events(&mut b),
+        vec![Event::LinkState(LinkState::Ok), {
+            let Message::Heartbeat(hb) = decoded[0].1 else {
+                unreachable!()
+            };
+            Event::PeerHeartbeat(hb)
+        }]
+    );
+}
+
+#[test]
+fn interrupt_queued_last_is_transmitted_and_delivered_first() {
+    let (mut a, mut b) = connected();
+    for c in 0..3 {
+        assert_eq!(a.send(1, action(c)), Ok(()));
+    }
+    assert_eq!(a.send(1, interrupt(7)), Ok(()));
+    let frames = drain_tx(&mut a, 1);
+    let tags: Vec<MessageTag> = decode_all(&frames).iter().map(|(h, _)| h.tag).collect();
+    assert_eq!(
+        tags,
+        [
+            MessageTag::Interrupt,
+            MessageTag::MacroAction,
+            MessageTag::MacroAction,
+            MessageTag::MacroAction
+        ]
+    );
+    frames.iter().for_each(|f| b.handle_bytes(2, f));
+    assert_eq!(messages(&drain_events(&mut b)), [7 | 0x8000_0000, 0, 1, 2]);
+}
+
+#[test]
+fn full_window_refuses_and_drops_nothing() {
+    let (mut a, mut b) = connected();
+    for c in 0..WINDOW as u32 {
+        assert_eq!(a.send(1, action(c)), Ok(()));
+    }
+    assert!(!a.can_send());
+    assert_eq!(a.send(1, action(99)), Err(SendError::Full));
+    assert_eq!(a.send(1, interrupt(99)), Err(SendError::Full));
+    // Telemetry is not windowed.
+    assert_eq!(a.send(1, telemetry(1)), Ok(()));
+    exchange(&mut a, &mut b, 30);
+    exchange(&mut a, &mut b, 60); // after the ack delay
+    assert_eq!(
+        messages(&drain_events(&mut b)),
+        (0..WINDOW as u32).collect::<Vec<_>>()
+    );
+    assert_eq!(a.in_flight(), 0, "all acknowledged");
+    assert!(a.can_send());
+    assert_eq!(a.send(61, action(99)), Ok(()));
+}
+
+#[test]
+fn oversize_and_session_owned_messages_are_refused() {
+    let (mut a, _) = connected();
+    let mut big = action(1);
+    if let Message::MacroAction(m) = &mut big {
+        while m.path.len() < m.path.capacity() {
+            let node = m.path[2].clone();
+            let _ = m.path.push(node);
+        }
+    }
+    assert!(matches!(a.send(0, big), Err(SendError::TooLarge { .. })));
+    assert_eq!(
+        a.send(0, Message::Ack(Ack)),
+        Err(SendError::SessionOwned(MessageTag::Ack))
+    );
+    assert_eq!(a.pending_reliable(), 0);
+}
+
+#[test]
+fn telemetry_is_latest_value_only() {
+    let (mut a, mut b) = connected();
+    for i in 0..5 {
+        assert_eq!(a.send(1, telemetry(i)), Ok(()));
+    }
+    let frames = drain_tx(&mut a, 1);
+    assert_eq!(frames.len(), 1);
+    assert_eq!(a.stats().telemetry_superseded, 4);
+    frames.iter().for_each(|f| b.handle_bytes(1, f));
+    assert_eq!(
+        drain_events(&mut b),
+        vec![Event::Telemetry(match telemetry(4) {
+            Message::Telemetry(t) => t,
+            _ => unreachable!(),
+        })]
+    );
+}
+
+#[test]
+fn stale_telemetry_expires_instead_of_being_sent() {
+    let (mut a, _) = connected();
+    assert_eq!(a.send(1, telemetry(1)), Ok(()));
+    let late = 2 + u64::from(a.config().telemetry_max_age_ms);
+    let tags: Vec<MessageTag> = decode_all(&drain_tx(&mut a, late))
+        .iter()
+        .map(|(h, _)| h.tag)
+        .collect();
+    assert!(!tags.contains(&MessageTag::Telemetry), "{tags:?}");
+    assert_eq!(a.stats().telemetry_expired, 1);
+}
+
+#[test]
+fn reliable_data_goes_before_telemetry() {
+    let (mut a, _) = connected();
+    assert_eq!(a.send(1, telemetry(1)), Ok(()));
+    assert_eq!(a.send(1, result(1)), Ok(()));
+    let tags: Vec<MessageTag> = decode_all(&drain_tx(&mut a, 1))
+        .iter()
+        .map(|(h, _)| h.tag)
+        .collect();
+    assert_eq!(tags, [MessageTag::MacroResult, MessageTag::Telemetry]);
+}
+
+#[test]
+fn pure_ack_after_the_ack_delay_when_nothing_to_piggyback() {
+    let (mut a, mut b) = connected();
+    assert_eq!(a.send(1, action(0)), Ok(()));
+    drain_tx(&mut a, 1)
+        .iter()
+        .for_each(|f| b.handle_bytes(1, f));
+    assert!(
+        drain_tx(&mut b, 1).is_empty(),
+        "ack waits for a frame to ride on"
+    );
+    let due = b.poll_timeout().unwrap_or(u64::MAX);
+    assert_eq!(due, 1 + u64::from(b.config().ack_delay_ms));
+    let frames = drain_tx(&mut b, due);
+    let d = decode_all(&frames);
+    assert_eq!(d.len(), 1);
+    assert_eq!(d[0].0.tag, MessageTag::Ack);
+    assert_eq!(d[0].0.class, TrafficClass::Telemetry);
+    frames.iter().for_each(|f| a.handle_bytes(due, f));
+    assert_eq!(a.in_flight(), 0);
+    assert!(a.rtt().srtt_ms().is_some(), "RTT sampled");
+}
+
+#[test]
+fn lost_frame_is_retransmitted_after_rto_and_delivered_once() {
+    let (mut a, mut b) = connected();
+    assert_eq!(a.send(1, action(5)), Ok(()));
+    let lost = drain_tx(&mut a, 1);
+    assert_eq!(lost.len(), 1);
+    let rto = 1 + a.rtt().rto_ms();
+    assert_eq!(
+        rto,
+        1 + u64::from(a.config().initial_rto_ms),
+        "no RTT sample yet"
+    );
+    a.handle_timeout(rto - 1);
+    let early = decode_all(&drain_tx(&mut a, rto - 1));
+    assert!(early.iter().all(|(h, _)| h.tag != MessageTag::MacroAction));
+    a.handle_timeout(rto);
+    let again: Vec<Vec<u8>> = drain_tx(&mut a, rto)
+        .into_iter()
+        .filter(|f| decode_all(std::slice::from_ref(f))[0].0.tag == MessageTag::MacroAction)
+        .collect();
+    assert_eq!(again.len(), 1);
+    assert_eq!(a.stats().link.retransmits, 1);
+    // The original shows up late too: delivered once, the copy is a duplicate.
+    b.handle_bytes(rto + 5, &again[0]);
+    b.handle_bytes(rto + 6, &lost[0]);
+    assert_eq!(messages(&drain_events(&mut b)), [5]);
+    assert_eq!(b.stats().duplicates, 1);
+    // The duplicate makes b re-ack at once.
+    assert!(!drain_tx(&mut b, rto + 6).is_empty());
+}
+
+/// A frame as the peer would send it, with arbitrary header fields.
+fn craft(key: &LinkKey, header: Header, msg: &Message) -> Vec<u8> {
+    let mut buf = [0u8; MAX_WIRE_FRAME];
+    let n = frame::encode(key, &header, msg, &mut buf).unwrap_or(0);
+    buf[..n].to_vec()
+}
+
+fn agent_header(session: u32, seq: u32, tag: MessageTag) -> Header {
+    Header {
+        version: WIRE_VERSION,
+        src: AGENT,
+        dst: AgentId::BASE,
+        session,
+        seq,
+        ack: 0,
+        ack_bits: 0,
+        class: tag.class(),
+        tag,
+        rseq: 0,
+    }
+}
+
+/// Refused frames are counted by reason and the legitimate peer still gets through.
+#[test]
+fn wrong_key_replay_forgery_downgrade_misaddress_and_stale_session_are_refused() {
+    let (mut a, mut b) = connected();
+    let rejected = |a: &Session<WINDOW>, r| a.stats().rejects.get(r);
+
+    // Wrong key.
+    let wrong = LinkKey([0x13; 32]);
+    a.handle_bytes(
+        5,
+        &craft(
+            &wrong,
+            agent_header(1, 500, MessageTag::MacroResult),
+            &result(1),
+        ),
+    );
+    assert_eq!(rejected(&a, RejectReason::Auth), 1);
+
+    // Replay of a legitimate frame.
+    assert_eq!(b.send(5, result(2)), Ok(()));
+    let legit = drain_tx(&mut b, 5);
+    legit.iter().for_each(|f| a.handle_bytes(6, f));
+    legit.iter().for_each(|f| a.handle_bytes(7, f));
+    assert_eq!(rejected(&a, RejectReason::Replay), legit.len() as u32);
+
+    // Forgery: flip a ciphertext bit, fix the CRC so it reaches the AEAD check.
+    let mut raw = [0u8; MAX_WIRE_FRAME];
+    let f = &legit[0];
+    let n = cobs::decode(&f[..f.len() - 1], &mut raw)
+        .map(|r| r.frame_size())
+        .unwrap_or(0);
+    raw[frame::HEADER_LEN] ^= 0x01;
+    let crc = frame::crc32c(&raw[..n - 4]).to_le_bytes();
+    raw[n - 4..n].copy_from_slice(&crc);
+    let mut forged = vec![0u8; MAX_WIRE_FRAME];
+    let m = cobs::try_encode(&raw[..n], &mut forged).unwrap_or(0);
+    forged.truncate(m);
+    forged.push(0);
+    a.handle_bytes(8, &forged);
+    assert_eq!(rejected(&a, RejectReason::Auth), 2);
+
+    // Downgrade: an older protocol version byte.
+    let mut old = agent_header(1, 600, MessageTag::MacroResult);
+    old.version = WIRE_VERSION - 1;
+    a.handle_bytes(9, &craft(&key(), old, &result(3)));
+    assert_eq!(rejected(&a, RejectReason::Version), 1);
+
+    // Misaddressed: right key, addressed to another agent.
+    let mut other = agent_header(1, 601, MessageTag::MacroResult);
+    other.dst = AgentId(9);
+    a.handle_bytes(9, &craft(&key(), other, &result(3)));
+    assert_eq!(rejected(&a, RejectReason::Misaddressed), 1);
+
+    // Stale session: right key, a lower (older) session id than the peer's.
+    let mut b2 = agent(2, 10);
+    exchange(&mut a, &mut b2, 10);
+    a.handle_bytes(
+        11,
+        &craft(
+            &key(),
+            agent_header(1, 700, MessageTag::Heartbeat),
+            &Message::Heartbeat(shared_msgs::Heartbeat {
+                uptime_ms: 1,
+                stats: Default::default(),
+            }),
+        ),
+    );
+    assert_eq!(rejected(&a, RejectReason::StaleSession), 1);
+
+    // The legitimate (new) peer still gets through both ways.
+    let events = drain_events(&mut a);
+    assert!(
+        messages(&events).contains(&2),
+        "the legit result was delivered once"
+    );
+    assert_eq!(messages(&events).iter().filter(|c| **c == 2).count(), 1);
+    assert_eq!(b2.send(12, result(4)), Ok(()));
+    assert_eq!(a.send(12, action(8)), Ok(()));
+    exchange(&mut a, &mut b2, 12);
+    assert_eq!(messages(&drain_events(&mut a)), [4]);
+    assert!(messages(&drain_events(&mut b2)).contains(&8));
+    assert_eq!(a.link_state(), LinkState::Ok);
+}
+
+#[test]
+fn peer_reboot_is_detected_and_both_streams_resynchronise() {
+    let (mut a, mut b) = connected();
+    for c in 0..3 {
+        assert_eq!(a.send(1, action(c)), Ok(()));
+        assert_eq!(b.send(1, result(c)), Ok(()));
+    }
+    exchange(&mut a, &mut b, 1);
+    exchange(&mut a, &mut b, 30); // acks after the ack delay
+    assert_eq!(messages(&drain_events(&mut a)), [0, 1, 2]);
+    assert_eq!(messages(&drain_events(&mut b)), [0, 1, 2]);
+    // A sends one more that the old agent never receives, then the agent reboots.
+    assert_eq!(a.send(2, action(3)), Ok(()));
+    let _lost = drain_tx(&mut a, 2);
+    let mut b = agent(2, 100);
+    exchange(&mut a, &mut b, 100);
+    let ev = drain_events(&mut a);
+    assert!(ev.contains(&Event::PeerRestarted { session: 2 }), "{ev:?}");
+    assert_eq!(a.peer_session(), Some(2));
+    // The new agent gets what was in flight (rseq continues; it synced from the base).
+    assert_eq!(messages(&drain_events(&mut b)), [3]);
+    // And the new agent's own stream (rseq from 0 again) is accepted by the base.
+    assert_eq!(b.send(101, result(10)), Ok(()));
+    assert_eq!(a.send(101, action(11)), Ok(()));
+    exchange(&mut a, &mut b, 101);
+    assert_eq!(messages(&drain_events(&mut a)), [10]);
+    assert_eq!(messages(&drain_events(&mut b)), [11]);
+    assert_eq!(a.stats().peer_restarts, 1);
+}
+
+#[test]
+fn restart_event_comes_after_the_old_incarnations_pending_messages() {
+    let (mut a, mut b) = connected();
+    assert_eq!(b.send(1, result(1)), Ok(()));
+    exchange(&mut a, &mut b, 1);
+    // Not polled yet; the agent reboots and says hello.
+    let mut b = agent(5, 50);
+    assert_eq!(b.send(50, result(2)), Ok(()));
+    exchange(&mut a, &mut b, 50);
+    let ev = drain_events(&mut a);
+    let pos_old = ev
+        .iter()
+        .position(|e| matches!(e, Event::Message(m) if command_of(m) == Some(1)));
+    let pos_restart = ev
+        .iter()
+        .position(|e| *e == Event::PeerRestarted { session: 5 });
+    let pos_new = ev
+        .iter()
+        .position(|e| matches!(e, Event::Message(m) if command_of(m) == Some(2)));
+    assert!(pos_old < pos_restart && pos_restart < pos_new, "{ev:?}");
+    assert!(pos_old.is_some());
+}
+
+#[test]
+fn silence_degrades_then_loses_the_link_and_a_frame_restores_it() {
+    let (mut a, mut b) = connected();
+    let cfg = *a.config();
+    let mut states = Vec::new();
+    let mut now = 0;
+    // Drive a's timers with no input until it declares the link lost.
+    while a.link_state() != LinkState::Lost && now < 60_000 {
+        now = a.poll_timeout().unwrap_or(now + 1).max(now + 1);
+        a.handle_timeout(now);
+        drain_tx(&mut a, now);
+        for e in drain_events(&mut a) {
+            if let Event::LinkState(s) = e {
+                states.push((now, s));
+            }
+        }
+    }
+    assert_eq!(
+        states,
+        [
+            (u64::from(cfg.degraded_after_ms), LinkState::Degraded),
+            (u64::from(cfg.lost_after_ms), LinkState::Lost)
+        ]
+    );
+    drain_tx(&mut b, now)
+        .iter()
+        .for_each(|f| a.handle_bytes(now, f));
+    assert_eq!(
+        drain_events(&mut a).first(),
+        Some(&Event::LinkState(LinkState::Ok))
+    );
+}
+
+#[test]
+fn a_session_with_a_window_of_8_fits_in_4_kib() {
+    let size = core::mem::size_of::<Session<8>>();
+    assert!(size <= 4096, "Session<8> is {size} bytes");
+}
+
+#[test]
+fn reordered_older_telemetry_is_dropped_as_stale() {
+    let (mut a, mut b) = connected();
+    assert_eq!(a.send(1, telemetry(1)), Ok(()));
+    let first = drain_tx(&mut a, 1);
+    assert_eq!(a.send(2, telemetry(2)), Ok(()));
+    let second = drain_tx(&mut a, 2);
+    second.iter().for_each(|f| b.handle_bytes(3, f));
+    first.iter().for_each(|f| b.handle_bytes(4, f));
+    let got: Vec<Event> = drain_events(&mut b);
+    assert_eq!(got.len(), 1);
+    assert_eq!(
+        got[0],
+        Event::Telemetry(match telemetry(2) {
+            Message::Telemetry(t) => t,
+            _ => unreachable!(),
+        })
+    );
+    assert_eq!(b.stats().telemetry_stale, 1);
+}

@@ -1,0 +1,158 @@
+//! `tools`: install firmware images on robots (`deploy`) and boot them with
+//! confirm-or-roll-back (`launch`). See README "Deploying to a robot".
+use std::path::PathBuf;
+use std::process::ExitCode;
+use std::time::Duration;
+
+use clap::{Parser, Subcommand};
+use tools::deploy::{self, Step, Target, launcher, remote::SshTarget};
+
+#[derive(Parser)]
+#[command(
+    name = "tools",
+    version,
+    about = "Outrider operator tools: deploy firmware images and launch them"
+)]
+struct Cli {
+    #[command(subcommand)]
+    cmd: Cmd,
+}
+
+#[derive(Subcommand)]
+enum Cmd {
+    /// Write an image into the robot's inactive slot, verify it there, and flip to it as a trial.
+    ///
+    /// TARGET is a directory on this machine, or ssh://user@host/DIR (uses the system ssh and scp;
+    /// the robot must have `tools` installed). Nothing on the target changes unless the image
+    /// verifies against the target's trusted key, target triple and anti-rollback floor.
+    Deploy {
+        #[arg(long)]
+        image: PathBuf,
+        #[arg(long)]
+        target: String,
+        /// Trusted public key: initialises a new target, must match an existing one's.
+        #[arg(long)]
+        pubkey: Option<PathBuf>,
+        /// Target triple a new target records [default: this machine's].
+        #[arg(long)]
+        triple: Option<String>,
+    },
+    /// Boot the current slot; confirm a healthy trial, roll back a failing one.
+    Launch {
+        #[arg(long)]
+        target: PathBuf,
+        /// Seconds a trial image has to become healthy.
+        #[arg(long, default_value_t = 60.0)]
+        health_timeout_s: f64,
+        /// Failed trial boots before rolling back.
+        #[arg(long, default_value_t = 3)]
+        max_tries: u32,
+        /// Restart the firmware whenever a confirmed image exits (supervisor mode).
+        #[arg(long)]
+        supervise: bool,
+        /// Arguments passed to the firmware after `--config FILE`.
+        #[arg(last = true)]
+        args: Vec<String>,
+    },
+    /// Print a target's state (current slot, trial, history).
+    Status {
+        #[arg(long)]
+        target: PathBuf,
+    },
+}
+
+fn host_triple() -> String {
+    format!(
+        "{}-unknown-{}-gnu",
+        std::env::consts::ARCH,
+        std::env::consts::OS
+    )
+}
+
+fn run(cli: Cli) -> Result<i32, String> {
+    match cli.cmd {
+        Cmd::Deploy {
+            image,
+            target,
+            pubkey,
+            triple,
+        } => {
+            if target.starts_with("ssh://") {
+                let t = SshTarget::parse(&target)?;
+                let (mut scp, mut ssh) = t.commands(&image.to_string_lossy(), None);
+                if pubkey.is_some() {
+                    return Err("--pubkey with an ssh:// target: provision DIR/trusted.pub on the robot first".into());
+                }
+                for c in [&mut scp, &mut ssh] {
+                    let st = c
+                        .status()
+                        .map_err(|e| format!("cannot run {:?}: {e}", c.get_program()))?;
+                    if !st.success() {
+                        return Err(format!("{:?} failed with {st}", c.get_program()));
+                    }
+                }
+                return Ok(0);
+            }
+            let bytes = std::fs::read(&image).map_err(|e| format!("{}: {e}", image.display()))?;
+            // Power-cut tests stop the process right after a named step.
+            let crash_at = std::env::var("OUTRIDER_DEPLOY_CRASH_AFTER")
+                .ok()
+                .and_then(|s| Step::from_name(&s));
+            let t = Target::new(&target);
+            let d = deploy::deploy(
+                &bytes,
+                &t,
+                pubkey.as_deref(),
+                &triple.unwrap_or_else(host_triple),
+                |step| {
+                    eprintln!("deploy: {}", step.name());
+                    if Some(step) == crash_at {
+                        std::process::abort();
+                    }
+                },
+            )
+            .map_err(|e| format!("{target}: {e}"))?;
+            println!(
+                "deployed firmware {} into slot {} of {target} (trial: launch to confirm)",
+                d.version,
+                d.slot.name()
+            );
+            Ok(0)
+        }
+        Cmd::Launch {
+            target,
+            health_timeout_s,
+            max_tries,
+            supervise,
+            args,
+        } => {
+            let cfg = launcher::LaunchConfig {
+                health_timeout: Duration::from_secs_f64(health_timeout_s.max(0.0)),
+                max_tries: max_tries.max(1),
+                args,
+                restart_confirmed: supervise,
+            };
+            let t = Target::new(&target);
+            let launcher::LaunchOutcome::Exited { slot, status } =
+                launcher::launch(&t, &cfg, |m| eprintln!("launch: {m}"))
+                    .map_err(|e| format!("{}: {e}", target.display()))?;
+            eprintln!("launch: slot {} exited with {status:?}", slot.name());
+            Ok(status.unwrap_or(1))
+        }
+        Cmd::Status { target } => {
+            let s = Target::new(&target).load().map_err(|e| e.to_string())?;
+            println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
+            Ok(0)
+        }
+    }
+}
+
+fn main() -> ExitCode {
+    match run(Cli::parse()) {
+        Ok(code) => ExitCode::from(code.clamp(0, 255) as u8),
+        Err(e) => {
+            eprintln!("tools: {e}");
+            ExitCode::FAILURE
+        }
+    }
+}

@@ -1,0 +1,185 @@
+//! Runs the `linkdump` binary on captures built with the real encoder: valid
+//! frames, garbage, a corrupted frame, a frame under another key; and its
+//! errors for missing, short or invalid keys and unreadable captures.
+
+use std::io::Write;
+use std::path::Path;
+use std::process::{Command, Output, Stdio};
+
+use shared_msgs::frame::{self, Header, LinkKey, WIRE_VERSION};
+use shared_msgs::limits::MAX_WIRE_FRAME;
+use shared_msgs::*;
+
+const KEY_HEX: &str = "0f1e2d3c4b5a69788796a5b4c3d2e1f000112233445566778899aabbccddeeff";
+
+fn key() -> LinkKey {
+    LinkKey::from_hex(KEY_HEX).unwrap()
+}
+
+fn framed(key: &LinkKey, seq: u32, msg: &Message) -> Vec<u8> {
+    let header = Header {
+        version: WIRE_VERSION,
+        src: AgentId(3),
+        dst: AgentId::BASE,
+        session: 9,
+        seq,
+        ack: 4,
+        ack_bits: 0b101,
+        class: msg.class(),
+        tag: msg.tag(),
+        rseq: seq + 100,
+    };
+    let mut out = [0u8; MAX_WIRE_FRAME];
+    let n = frame::encode(key, &header, msg, &mut out).unwrap();
+    out[..n].to_vec()
+}
+
+fn telemetry(i: u8) -> Message {
+    Message::Telemetry(Telemetry {
+        pos: Enu::new(f32::from(i), 2.5),
+        heading: 0.5,
+        speed_mps: 1.0,
+        primitive: PrimitiveKind::Navigate,
+        command: Some(CommandId(11)),
+        path_index: i,
+        health: EstimatorHealth::Ok,
+    })
+}
+
+/// 3 good frames, garbage, 1 corrupted frame, 1 frame under another key.
+fn capture() -> Vec<u8> {
+    let k = key();
+    let mut c = framed(&k, 1, &telemetry(1));
+    c.extend([0x13, 0x37, 0xca, 0xfe, 0x00]);
+    c.extend(framed(
+        &k,
+        2,
+        &Message::Interrupt(Interrupt {
+            epoch: Epoch(5),
+            command: CommandId(11),
+        }),
+    ));
+    let mut bad = framed(&k, 3, &telemetry(3));
+    bad[10] ^= 0x04;
+    c.extend(bad);
+    c.extend(framed(&LinkKey([9; 32]), 4, &telemetry(4)));
+    c.extend(framed(&k, 5, &telemetry(5)));
+    c
+}
+
+fn linkdump(args: &[&str], stdin: Option<&[u8]>) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_linkdump"))
+        .args(args)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut pipe = child.stdin.take().unwrap();
+    pipe.write_all(stdin.unwrap_or_default()).unwrap();
+    drop(pipe);
+    child.wait_with_output().unwrap()
+}
+
+fn write(dir: &Path, name: &str, bytes: &[u8]) -> String {
+    let p = dir.join(name);
+    std::fs::write(&p, bytes).unwrap();
+    p.to_str().unwrap().to_string()
+}
+
+fn check_dump(out: &Output) {
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    println!("{stdout}"); // shown with --nocapture
+    assert!(
+        out.status.success(),
+        "{stdout}\n{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let ok_lines: Vec<&str> = stdout.lines().filter(|l| l.contains(" ok ")).collect();
+    assert_eq!(ok_lines.len(), 3, "{stdout}");
+    assert!(
+        ok_lines[0].contains("3->0 session=9 seq=1 rseq=101 ack=4")
+            && ok_lines[0].contains("Telemetry")
+    );
+    assert!(
+        ok_lines[1].contains("seq=2")
+            && ok_lines[1].contains("Interrupt(Interrupt { epoch: Epoch(5)")
+    );
+    assert!(ok_lines[2].contains("seq=5"));
+    assert!(stdout.contains("accepted: 3"), "{stdout}");
+    // garbage → cobs, corrupted byte → crc, other key → auth.
+    let rejected = stdout.lines().find(|l| l.starts_with("rejected:")).unwrap();
+    assert_eq!(rejected, "rejected: 3 cobs=1 crc=1 auth=1");
+}
+
+#[test]
+fn dumps_a_raw_capture_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = write(dir.path(), "link.key", format!("{KEY_HEX}\n").as_bytes());
+    let cap = write(dir.path(), "cap.bin", &capture());
+    check_dump(&linkdump(&["--key", &key, &cap], None));
+}
+
+#[test]
+fn dumps_hex_on_stdin_with_a_raw_key_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = write(dir.path(), "link.key", &key().0);
+    let hex_text: String = capture()
+        .chunks(16)
+        .map(|c| hex::encode(c) + "\n")
+        .collect();
+    check_dump(&linkdump(&["--key", &key], Some(hex_text.as_bytes())));
+    check_dump(&linkdump(&["--key", &key, "-"], Some(&capture())));
+}
+
+#[test]
+fn wrong_key_rejects_everything_by_auth() {
+    let dir = tempfile::tempdir().unwrap();
+    let key = write(dir.path(), "other.key", &[0x55; 32]);
+    let cap = write(dir.path(), "cap.bin", &capture());
+    let out = linkdump(&["--key", &key, &cap], None);
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(stdout.contains("accepted: 0"), "{stdout}");
+    assert!(stdout.contains("auth=4"), "{stdout}");
+}
+
+fn assert_fails(out: &Output, needle: &str) {
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "should fail: {stderr}");
+    assert!(stderr.contains(needle), "expected {needle:?} in {stderr}");
+}
+
+#[test]
+fn clear_errors_for_bad_keys_and_captures() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = write(dir.path(), "cap.bin", &capture());
+    let missing = dir.path().join("nope.key");
+    assert_fails(
+        &linkdump(&["--key", missing.to_str().unwrap(), &cap], None),
+        "cannot read key file",
+    );
+    let short = write(dir.path(), "short.key", &KEY_HEX.as_bytes()[..40]);
+    assert_fails(&linkdump(&["--key", &short, &cap], None), "64 hex digits");
+    // 31 hex digits + newline is 32 bytes: must not be mistaken for a raw key.
+    let sneaky = write(
+        dir.path(),
+        "sneaky.key",
+        format!("{}\n", &KEY_HEX[..31]).as_bytes(),
+    );
+    assert_fails(&linkdump(&["--key", &sneaky, &cap], None), "64 hex digits");
+    let bad = write(dir.path(), "bad.key", KEY_HEX.replace('f', "z").as_bytes());
+    assert_fails(&linkdump(&["--key", &bad, &cap], None), "non-hex character");
+    let raw_short = write(dir.path(), "raw.key", &[0xee; 20]);
+    assert_fails(
+        &linkdump(&["--key", &raw_short, &cap], None),
+        "32 raw bytes",
+    );
+    let good = write(dir.path(), "good.key", KEY_HEX.as_bytes());
+    let no_cap = dir.path().join("missing.bin");
+    assert_fails(
+        &linkdump(&["--key", &good, no_cap.to_str().unwrap()], None),
+        "cannot read capture",
+    );
+    assert_fails(&linkdump(&[&cap], None), "--key");
+}
