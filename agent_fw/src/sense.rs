@@ -56,15 +56,16 @@ impl SenseOutcome {
     };
 }
 
-/// The point `distance_m` from `node` toward `toward` (the probe of edge `node → toward`);
-/// `node` itself if the two coincide or an input is not finite.
+/// The point `distance_m` from `node` toward `toward` (the probe of edge `node → toward`),
+/// but never past `toward` (the base sends the point 20 m along the edge, or the far
+/// node of a shorter edge); `node` itself if the two coincide or an input is not finite.
 pub fn probe_along(node: Waypoint, toward: Waypoint, distance_m: f32) -> Waypoint {
     let (dx, dy) = (toward.0 - node.0, toward.1 - node.1);
     let len = libm::hypotf(dx, dy);
     if !(len.is_finite() && len > 1e-6 && distance_m.is_finite()) {
         return node;
     }
-    let k = distance_m / len;
+    let k = distance_m.clamp(0.0, len) / len;
     (node.0 + k * dx, node.1 + k * dy)
 }
 

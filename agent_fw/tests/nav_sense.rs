@@ -160,8 +160,11 @@ fn probe_outside_the_window_counts_the_straight_remainder() {
 
 #[test]
 fn probe_along_places_the_point() {
-    let p = probe_along((1.0, 1.0), (4.0, 5.0), 10.0);
-    assert!((p.0 - 7.0).abs() < 1e-5 && (p.1 - 9.0).abs() < 1e-5);
+    let p = probe_along((1.0, 1.0), (7.0, 9.0), 5.0);
+    assert!((p.0 - 4.0).abs() < 1e-5 && (p.1 - 5.0).abs() < 1e-5);
+    // Never past the point given: a short edge is probed at its far end.
+    let p = probe_along((1.0, 1.0), (4.0, 5.0), 20.0);
+    assert!((p.0 - 4.0).abs() < 1e-5 && (p.1 - 5.0).abs() < 1e-5);
     assert_eq!(probe_along((1.0, 1.0), (1.0, 1.0), 10.0), (1.0, 1.0));
     assert_eq!(probe_along((1.0, 1.0), (f32::NAN, 1.0), 10.0), (1.0, 1.0));
 }

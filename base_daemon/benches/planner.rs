@@ -60,6 +60,9 @@ fn targets(c: &mut Criterion) {
         &random_mission(100, 8, 0.5, 11),
         1000,
     );
+    // The anytime cap: the same decision with a 100 ms budget.
+    let m = random_mission(100, 8, 0.5, 11);
+    bench_decision(c, "target", "8_agents_100_nodes_budget_100ms", &m, 100);
 }
 
 fn scaling(c: &mut Criterion) {

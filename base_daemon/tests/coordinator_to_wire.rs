@@ -48,7 +48,19 @@ fn sense_action_carries_positions_vias_and_sense_targets() {
     assert!(a.path[0].sense.is_empty() && a.path[1].sense.is_empty());
     assert_eq!(a.path[2].sense.len(), 1);
     assert_eq!(a.path[2].sense[0].edge, EdgeId(2));
-    assert_eq!(a.path[2].sense[0].toward, m.graph.nodes[3].geo, "toward D");
+    // Toward D: the point 20 m along C–D (or D itself if the edge is shorter).
+    let frame = shared_msgs::geo::LocalFrame::new(m.graph.datum);
+    let probe = frame.to_enu(a.path[2].sense[0].toward);
+    let (c, d) = (m.graph.nodes[2].enu, m.graph.nodes[3].enu);
+    let cd = (d.0 - c.0).hypot(d.1 - c.1);
+    let along = ((probe.e as f64) - c.0).hypot((probe.n as f64) - c.1);
+    assert!(
+        (along - cd.min(20.0)).abs() < 0.1,
+        "probe {along} m from C, edge {cd} m"
+    );
+    let off_line =
+        ((probe.e as f64 - c.0) * (d.1 - c.1) - (probe.n as f64 - c.1) * (d.0 - c.0)).abs() / cd;
+    assert!(off_line < 0.1, "probe {off_line} m off the edge");
     assert!(!w.truncated);
 }
 
@@ -200,4 +212,39 @@ fn actions_with_nothing_to_do_are_not_sent() {
         EdgeId(2),
         "an explicit target is kept"
     );
+}
+
+/// The probe point of a long edge is the point 20 m along it, not its far end
+/// (fig1's N1–N2 is 28.4 m long, sensed from N2).
+#[test]
+fn a_long_edge_is_probed_20_m_along_it() {
+    let path_of = |p: &str| std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join(p);
+    let m = base_daemon::load::load_mission(&path_of("../examples/fig1/fig1.toml")).unwrap();
+    let g = &m.graph;
+    let id = |n: &str| g.node_by_name(n).unwrap();
+    let e = g
+        .edges
+        .iter()
+        .position(|e| (e.a, e.b) == (id("N1"), id("N2")) || (e.a, e.b) == (id("N2"), id("N1")))
+        .unwrap();
+    let w = to_wire(
+        g,
+        &Belief::prior(g),
+        id("SJ"),
+        &PlannedAction::Sense {
+            path: vec![id("SJ"), id("N2")],
+            edge: EdgeId(e as u16),
+        },
+        CommandId(1),
+        Epoch(1),
+    )
+    .unwrap()
+    .unwrap();
+    let target = w.action.path[1].sense[0];
+    let frame = shared_msgs::geo::LocalFrame::new(g.datum);
+    let probe = frame.to_enu(target.toward);
+    let n2 = g.node(id("N2")).enu;
+    let d = ((probe.e as f64) - n2.0).hypot((probe.n as f64) - n2.1);
+    assert!((d - 20.0).abs() < 0.1, "probe {d} m from N2");
+    assert!(g.edges[e].length_m > 25.0);
 }

@@ -5,6 +5,7 @@
 //! - [`sensors`]: GPS (NMEA bytes), IMU + odometry, LIDAR stand-ins.
 //! - [`setup`]: mission + scenario + weather → a world.
 //! - [`lockstep`]: the in-process lockstep runner (coordinator, agents, world on one clock).
+//! - [`processes`]: the real `base_daemon` and `agent_fw` binaries in the loop (`run --processes`).
 //! - [`demo`]: the README's main job (Table I, report.json, SVG).
 //! - [`svg`]: SVG plots of runs.
 //! - [`noise`]: seeded noise streams.
@@ -12,9 +13,12 @@
 pub mod demo;
 pub mod lockstep;
 pub mod noise;
+pub mod processes;
 pub mod scenario;
 pub mod sensors;
 pub mod setup;
 pub mod svg;
+#[cfg(test)]
+mod testkit;
 pub mod vehicle;
 pub mod world;

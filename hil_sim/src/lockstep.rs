@@ -18,7 +18,7 @@ use agent_fw::mppi::MPPI_HORIZON;
 use agent_fw::nav::VehicleLimits;
 use agent_fw::types::Pose;
 use base_daemon::coordinator::{
-    Action, Coordinator, CoordinatorConfig, LinkStatus, MissionSummary,
+    Action, Coordinator, CoordinatorConfig, FinishReason, LinkStatus, MissionSummary,
 };
 use base_daemon::load::Vehicle as VehicleKind;
 use base_daemon::planner::{self, Plan, PlanError, PlanRequest, TeamPlanner};
@@ -89,8 +89,10 @@ pub struct AgentReport {
     pub wait_s: f64,
     /// Distance the simulated vehicle really drove, m.
     pub driven_m: f64,
-    /// When the robot finished (reached its goal), s.
+    /// When the robot reached its goal, s.
     pub finished_at_s: Option<f64>,
+    /// How it finished as the base saw it (`AtGoal`, `Failed(..)`, `LinkLost`, …).
+    pub finish: String,
     /// Distance from the final pose to the goal node, m.
     pub final_goal_distance_m: f64,
     pub reached_goal_region: bool,
@@ -194,7 +196,7 @@ struct Robot {
     rebooted: Vec<bool>,
 }
 
-fn link_key(seed: u64, agent: u8) -> [u8; 32] {
+pub(crate) fn link_key(seed: u64, agent: u8) -> [u8; 32] {
     let mut k = [0u8; 32];
     let mut x = base_daemon::sim::weather::derive_seed(seed, 0x11_4B_00 + agent as u64);
     for chunk in k.chunks_mut(8) {
@@ -204,7 +206,7 @@ fn link_key(seed: u64, agent: u8) -> [u8; 32] {
     k
 }
 
-fn vehicle_params(kind: VehicleKind, speed_mps: f64) -> VehicleParams {
+pub(crate) fn vehicle_params(kind: VehicleKind, speed_mps: f64) -> VehicleParams {
     let mut p = match kind {
         VehicleKind::Scout => VehicleParams::scout(),
         VehicleKind::Heavy | VehicleKind::Other => VehicleParams::heavy(),
@@ -222,7 +224,12 @@ fn class_of(kind: VehicleKind) -> VehicleClass {
     }
 }
 
-fn radio_config(setup: &Setup, seed: u64, faults: &[FaultSpec], agent: &str) -> FaultConfig {
+pub(crate) fn radio_config(
+    setup: &Setup,
+    seed: u64,
+    faults: &[FaultSpec],
+    agent: &str,
+) -> FaultConfig {
     let r = &setup.scenario.radio;
     let mut c = FaultConfig {
         seed,
@@ -245,7 +252,12 @@ fn radio_config(setup: &Setup, seed: u64, faults: &[FaultSpec], agent: &str) -> 
 }
 
 /// The agent configuration the simulator flashes into a robot.
-fn agent_config(setup: &Setup, i: usize, params: &VehicleParams, kind: VehicleKind) -> AgentConfig {
+pub(crate) fn agent_config(
+    setup: &Setup,
+    i: usize,
+    params: &VehicleParams,
+    kind: VehicleKind,
+) -> AgentConfig {
     let m = &setup.loaded.mission;
     let spec = &m.agents[i];
     let graph = &m.graph;
@@ -295,8 +307,28 @@ impl Robot {
     }
 }
 
+/// Stack for the simulation thread: a firmware `Agent` is ~370 KiB and is built by
+/// value, more than the 2 MiB a test harness thread has.
+pub const SIM_STACK_BYTES: usize = 64 << 20;
+
 /// Runs one mission in lockstep with the given planner; returns the report and timing.
+/// The simulation runs on a thread of its own with [`SIM_STACK_BYTES`] of stack.
 pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), RunError> {
+    std::thread::scope(|scope| {
+        std::thread::Builder::new()
+            .name("lockstep".into())
+            .stack_size(SIM_STACK_BYTES)
+            .spawn_scoped(scope, || run_here(setup, settings))
+            .map_err(|e| RunError::Boot {
+                agent: "simulator".into(),
+                why: format!("cannot start the simulation thread: {e}"),
+            })?
+            .join()
+            .unwrap_or_else(|panic| std::panic::resume_unwind(panic))
+    })
+}
+
+fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), RunError> {
     let wall = Instant::now();
     let m = &setup.loaded.mission;
     let seed = setup.scenario.seed;
@@ -504,8 +536,15 @@ pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing),
         now += TICK_MS;
     }
 
-    let complete = summary.is_some();
+    let ended = summary.is_some();
     let summary = summary.unwrap_or_else(|| coord.summary());
+    // Complete = the mission ended with every robot at its goal (an agent the base
+    // gave up on also "finishes", but that is not success).
+    let complete = ended
+        && summary
+            .agents
+            .iter()
+            .all(|a| matches!(a.finish, Some(FinishReason::AtGoal)));
     let end_s = now as f64 / 1000.0;
     let mut agents = Vec::new();
     let (mut dropped, mut corrupted) = (0, 0);
@@ -527,7 +566,13 @@ pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing),
             graph_distance_m: round3(s.graph_distance_m),
             wait_s: round3(s.wait_s),
             driven_m: round3(r.vehicle.odometer),
-            finished_at_s: s.finished_at_s.map(round3),
+            finished_at_s: s
+                .finished_at_s
+                .filter(|_| matches!(s.finish, Some(FinishReason::AtGoal)))
+                .map(round3),
+            finish: s
+                .finish
+                .map_or_else(|| "running".to_string(), |f| format!("{f:?}")),
             final_goal_distance_m: round3(d),
             reached_goal_region: d <= r.cfg.executor.goal_radius_m as f64 + GOAL_TRUTH_TOLERANCE_M,
             route: r
@@ -554,7 +599,7 @@ pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing),
         planner: settings.planner.clone(),
         complete,
         outcome: format!("{:?}", summary.outcome),
-        makespan_s: summary.makespan_s.map(round3),
+        makespan_s: summary.makespan_s.filter(|_| complete).map(round3),
         sim_time_s: round3(end_s),
         epochs: summary.epochs,
         decisions: plan_ms.len() as u32,
@@ -644,7 +689,7 @@ fn describe_result(g: &base_daemon::graph::Graph, r: &shared_msgs::MacroResult) 
     )
 }
 
-fn round3(x: f64) -> f64 {
+pub(crate) fn round3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
 }
 

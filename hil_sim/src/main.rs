@@ -51,19 +51,45 @@ enum Cmd {
         common: Common,
         #[arg(long, default_value = "collab")]
         planner: String,
+        /// Run the real `base_daemon` and `agent_fw` binaries as child processes,
+        /// linked by pseudo-terminal serial pairs (instead of in lockstep).
+        #[arg(long)]
+        processes: bool,
+        /// With --processes: simulated seconds per wall second (0.25 to 4;
+        /// the daemon runs on the wall clock, the agents on the simulated one).
+        #[arg(long, default_value_t = hil_sim::processes::DEFAULT_TIME_SCALE)]
+        time_scale: f64,
     },
+}
+
+/// The shipped Fig. 1 demo scenario: relative to the working directory (the repo
+/// root, as the README runs it), else to this crate's source tree.
+fn default_scenario() -> PathBuf {
+    let here = PathBuf::from("examples/fig1/demo.toml");
+    if here.exists() {
+        return here;
+    }
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../examples/fig1/demo.toml")
 }
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let (common, planners) = match cli.cmd {
         Cmd::Demo { common, planners } => (common, planners),
-        Cmd::Run { common, planner } => (common, vec![planner]),
+        Cmd::Run {
+            common,
+            planner,
+            processes: true,
+            time_scale,
+        } => return run_processes(&common, planner, time_scale),
+        Cmd::Run {
+            common, planner, ..
+        } => (common, vec![planner]),
     };
     let scenario = common
         .scenario
         .clone()
-        .or_else(|| (common.mission.is_none()).then(|| PathBuf::from("examples/fig1/demo.toml")));
+        .or_else(|| common.mission.is_none().then(default_scenario));
     let setup = match Setup::load(scenario.as_deref(), common.mission.as_deref(), common.seed) {
         Ok(s) => s,
         Err(e) => {
@@ -89,6 +115,73 @@ fn main() -> ExitCode {
         common.out.display()
     );
     if report.runs.iter().all(|r| r.complete) {
+        ExitCode::SUCCESS
+    } else {
+        ExitCode::from(3)
+    }
+}
+
+fn load_setup(common: &Common) -> Result<Setup, ExitCode> {
+    let scenario = common
+        .scenario
+        .clone()
+        .or_else(|| (common.mission.is_none()).then(|| PathBuf::from("examples/fig1/demo.toml")));
+    Setup::load(scenario.as_deref(), common.mission.as_deref(), common.seed).map_err(|e| {
+        eprintln!("hil_sim: {e}");
+        ExitCode::FAILURE
+    })
+}
+
+/// `hil_sim run --processes`: the shipped binaries in the loop.
+fn run_processes(common: &Common, planner: String, time_scale: f64) -> ExitCode {
+    use hil_sim::processes::{self, ProcessSettings};
+    let setup = match load_setup(common) {
+        Ok(s) => s,
+        Err(code) => return code,
+    };
+    let settings = ProcessSettings {
+        planner,
+        max_sim_s: common.max_sim_s,
+        time_scale,
+        log_dir: common.out.join("logs"),
+    };
+    eprintln!(
+        "running {} with the real base_daemon and agent_fw over pty serial links (time scale {time_scale}) ...",
+        setup.loaded.mission.name
+    );
+    let run = match processes::run(&setup, &settings) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("hil_sim: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    println!(
+        "base_daemon exited with {} after {:.1} s wall ({:.2} s simulated per wall second); its summary:",
+        run.daemon_exit
+            .map_or("no status (killed)".into(), |c| format!("status {c}")),
+        run.timing.wall_s,
+        run.achieved_scale
+    );
+    print!("{}", run.daemon_stdout);
+    println!(
+        "{}",
+        demo::table(&run.report, std::slice::from_ref(&run.timing))
+    );
+    if let Err(e) = demo::write_outputs(
+        &common.out,
+        &setup,
+        &run.report,
+        std::slice::from_ref(&run.timing),
+    ) {
+        eprintln!("hil_sim: writing {}: {e}", common.out.display());
+        return ExitCode::FAILURE;
+    }
+    println!(
+        "wrote {0}/report.json, timing.json, demo.svg; children's logs in {0}/logs/",
+        common.out.display()
+    );
+    if run.report.runs.iter().all(|r| r.complete) {
         ExitCode::SUCCESS
     } else {
         ExitCode::from(3)

@@ -171,27 +171,10 @@ fn escape(t: &str) -> String {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use base_daemon::graph::{Edge, Node};
-    use shared_msgs::{GeoPoint, NodeId};
 
     #[test]
     fn renders_nodes_edges_and_traces() {
-        let node = |name: &str, x: f64| Node {
-            name: name.into(),
-            geo: GeoPoint::default(),
-            enu: (x, 0.0),
-        };
-        let g = Graph::new(
-            GeoPoint::default(),
-            vec![node("A<1>", 0.0), node("B", 50.0)],
-            vec![Edge {
-                a: NodeId(0),
-                b: NodeId(1),
-                length_m: 50.0,
-                p_blocked: 0.5,
-                polyline: vec![(0.0, 0.0), (50.0, 0.0)],
-            }],
-        );
+        let g = crate::testkit::line_graph(&[("A<1>", 0.0), ("B", 50.0)], 0.5);
         let panel = Panel {
             title: "collab".into(),
             agents: vec![AgentTrace {

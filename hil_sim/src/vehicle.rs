@@ -185,26 +185,9 @@ pub fn wrap_angle(a: f64) -> f64 {
 mod tests {
     use super::*;
     use crate::world::{Obstacle, WorldConfig};
-    use base_daemon::graph::{Edge, Graph, Node};
-    use shared_msgs::{GeoPoint, NodeId};
 
     fn open_world() -> World {
-        let node = |name: &str, x: f64| Node {
-            name: name.into(),
-            geo: GeoPoint::default(),
-            enu: (x, 0.0),
-        };
-        let g = Graph::new(
-            GeoPoint::default(),
-            vec![node("A", 0.0), node("B", 100.0)],
-            vec![Edge {
-                a: NodeId(0),
-                b: NodeId(1),
-                length_m: 100.0,
-                p_blocked: 0.0,
-                polyline: vec![(0.0, 0.0), (100.0, 0.0)],
-            }],
-        );
+        let g = crate::testkit::line_graph(&[("A", 0.0), ("B", 100.0)], 0.0);
         World::build(
             &g,
             &[false],

@@ -271,27 +271,9 @@ pub fn point_along(poly: &[(f64, f64)], dist: f64, from_end: bool) -> ((f64, f64
 #[cfg(test)]
 mod tests {
     use super::*;
-    use base_daemon::graph::{Edge, Node};
-    use shared_msgs::{GeoPoint, NodeId};
 
     fn line_graph() -> Graph {
-        let node = |name: &str, x: f64| Node {
-            name: name.into(),
-            geo: GeoPoint::default(),
-            enu: (x, 0.0),
-        };
-        let edge = |a: u16, b: u16, xa: f64, xb: f64| Edge {
-            a: NodeId(a),
-            b: NodeId(b),
-            length_m: (xb - xa).abs(),
-            p_blocked: 0.5,
-            polyline: vec![(xa, 0.0), (xb, 0.0)],
-        };
-        Graph::new(
-            GeoPoint::default(),
-            vec![node("A", 0.0), node("B", 60.0), node("C", 120.0)],
-            vec![edge(0, 1, 0.0, 60.0), edge(1, 2, 60.0, 120.0)],
-        )
+        crate::testkit::line_graph(&[("A", 0.0), ("B", 60.0), ("C", 120.0)], 0.5)
     }
 
     #[test]

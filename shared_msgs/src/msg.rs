@@ -128,8 +128,8 @@ pub enum MacroKind {
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct SenseTarget {
     pub edge: EdgeId,
-    /// A point on the edge beyond the node (its far end or first polyline vertex):
-    /// the sense test probes toward it from the node.
+    /// The point 20 m along the edge from the node (its far end if the edge is
+    /// shorter): the sense test probes toward it, never past it.
     pub toward: GeoPoint,
 }
 

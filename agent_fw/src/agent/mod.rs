@@ -190,6 +190,13 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
         cfg.session.local = cfg.agent;
         cfg.session.peer = AgentId::BASE;
         cfg.nav.sense.distance_m = cfg.executor.sense_distance_m;
+        // A slow vehicle (the heavy one cruises at 0.25 m/s) must still be able to learn
+        // its heading from motion after a reboot: scale the estimator's speed gates to it.
+        let top = cfg.nav.limits.max_v;
+        if top.is_finite() && top > 0.0 {
+            cfg.estimator.init_min_speed_mps = cfg.estimator.init_min_speed_mps.min(0.5 * top);
+            cfg.estimator.course_min_speed_mps = cfg.estimator.course_min_speed_mps.min(0.8 * top);
+        }
 
         let session_id = next_session(nv).map_err(AgentError::BootCounter)?;
         let mut boot = BootReport {

@@ -245,29 +245,42 @@ fn connecting_edge(
     best.map(|(e, s, _)| (e, s))
 }
 
-/// A point on edge `e` beyond node `n`: the first polyline vertex after `n`
-/// (the far end for a straight edge).
+/// How far along an unknown edge its probe point lies (the paper's 20 m).
+pub const SENSE_REACH_M: f64 = 20.0;
+
+/// The point [`SENSE_REACH_M`] along edge `e`'s polyline from node `n`, or the far
+/// node if the edge is shorter: the agent probes toward it, never past it (a probe
+/// beyond the far node of a short edge would test terrain off the edge).
 fn toward_point(graph: &Graph, frame: &LocalFrame, e: EdgeId, n: NodeId) -> GeoPoint {
     let Some(edge) = graph.edges.get(e.0 as usize) else {
         return GeoPoint::default();
     };
-    let far = edge.other(n);
-    let vertex = if edge.a == n {
-        edge.polyline.get(1)
-    } else {
-        edge.polyline
-            .len()
-            .checked_sub(2)
-            .and_then(|i| edge.polyline.get(i))
-    };
-    match vertex {
-        Some(&(e, nn)) if edge.polyline.len() > 2 => frame.to_geo(Enu::new(e as f32, nn as f32)),
-        _ => graph
+    let far = || {
+        graph
             .nodes
-            .get(far.0 as usize)
+            .get(edge.other(n).0 as usize)
             .map(|x| x.geo)
-            .unwrap_or_default(),
+            .unwrap_or_default()
+    };
+    let mut pts: Vec<(f64, f64)> = edge.polyline.clone();
+    if edge.a != n {
+        pts.reverse();
     }
+    let mut left = SENSE_REACH_M;
+    for w in pts.windows(2) {
+        let (a, b) = (w[0], w[1]);
+        let len = (b.0 - a.0).hypot(b.1 - a.1);
+        if !len.is_finite() || len <= 0.0 {
+            continue;
+        }
+        if left <= len {
+            let k = left / len;
+            let p = (a.0 + k * (b.0 - a.0), a.1 + k * (b.1 - a.1));
+            return frame.to_geo(Enu::new(p.0 as f32, p.1 as f32));
+        }
+        left -= len;
+    }
+    far()
 }
 
 fn seconds_to_ms(s: f64) -> u32 {

@@ -49,7 +49,7 @@ pub const MAX_JOINT: usize = 24;
 /// UCB exploration constant, relative to the node's remaining makespan.
 pub const UCB_C: f64 = 1.0;
 /// Draws per weather sample before accepting a bad weather.
-pub const MAX_SAMPLE_TRIES: usize = 64;
+pub const MAX_SAMPLE_TRIES: usize = 4096;
 /// Root iterations at most `MAX_ITER_FACTOR × rollouts`.
 pub const MAX_ITER_FACTOR: usize = 32;
 /// Candidates visited fewer than this fraction of the most visited one are

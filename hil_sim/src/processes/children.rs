@@ -1,0 +1,203 @@
+//! The child processes of a process run: finding the shipped binaries, and a guard
+//! that kills and reaps a child when it is dropped, so an error, a panic or Ctrl-C
+//! never leaves an orphaned `base_daemon` or `agent_fw` behind.
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, ExitStatus, Stdio};
+use std::time::{Duration, Instant};
+
+use super::ProcessError;
+
+/// Environment variable overriding where `base_daemon` is.
+pub const BASE_DAEMON_ENV: &str = "OUTRIDER_BASE_DAEMON";
+/// Environment variable overriding where `agent_fw` is.
+pub const AGENT_FW_ENV: &str = "OUTRIDER_AGENT_FW";
+
+/// Finds binary `name`: `$env` if set, else next to the current executable (or in
+/// its parent directory, for a test executable in `target/<profile>/deps/`).
+pub fn find_binary(name: &str, env: &str) -> Result<PathBuf, ProcessError> {
+    if let Some(p) = std::env::var_os(env) {
+        let p = PathBuf::from(p);
+        return if p.is_file() {
+            Ok(p)
+        } else {
+            Err(ProcessError::MissingBinary {
+                name: name.into(),
+                looked: format!("{env}={}", p.display()),
+            })
+        };
+    }
+    let exe = std::env::current_exe().map_err(|e| ProcessError::MissingBinary {
+        name: name.into(),
+        looked: format!("the current executable's directory ({e})"),
+    })?;
+    let mut looked = Vec::new();
+    let mut dir = exe.parent();
+    for _ in 0..2 {
+        let Some(d) = dir else { break };
+        let candidate = d.join(name);
+        if candidate.is_file() {
+            return Ok(candidate);
+        }
+        looked.push(candidate.display().to_string());
+        dir = d.parent();
+    }
+    Err(ProcessError::MissingBinary {
+        name: name.into(),
+        looked: format!("{} and ${env}", looked.join(", ")),
+    })
+}
+
+/// Asks the kernel to SIGKILL the child when the thread that started it dies, so
+/// even a SIGKILLed simulator (whose guards cannot run) leaves no orphans.
+fn die_with_parent(cmd: &mut Command) {
+    use std::os::unix::process::CommandExt;
+    // SAFETY: the closure runs in the forked child before exec and only calls
+    // `prctl`, which is async-signal-safe; it allocates nothing and takes no locks.
+    unsafe {
+        cmd.pre_exec(|| {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+                return Err(std::io::Error::last_os_error());
+            }
+            Ok(())
+        });
+    }
+}
+
+/// A running child, killed and reaped on drop; its stderr goes to `log`.
+pub struct ChildGuard {
+    pub name: String,
+    pub log: PathBuf,
+    child: Option<Child>,
+}
+
+impl ChildGuard {
+    /// Spawns `bin args…` with stdin closed, stdout piped if `pipe_stdout`, stderr to `log`.
+    pub fn spawn(
+        name: &str,
+        bin: &Path,
+        args: &[String],
+        log: &Path,
+        pipe_stdout: bool,
+    ) -> Result<ChildGuard, ProcessError> {
+        let spawn_err = |source| ProcessError::Spawn {
+            name: name.into(),
+            bin: bin.to_path_buf(),
+            source,
+        };
+        let err = std::fs::File::create(log).map_err(|source| ProcessError::Write {
+            path: log.to_path_buf(),
+            source,
+        })?;
+        let mut cmd = Command::new(bin);
+        die_with_parent(&mut cmd);
+        let child = cmd
+            .args(args)
+            .env(
+                "RUST_LOG",
+                std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into()),
+            )
+            .stdin(Stdio::null())
+            .stdout(if pipe_stdout {
+                Stdio::piped()
+            } else {
+                Stdio::null()
+            })
+            .stderr(err)
+            .spawn()
+            .map_err(spawn_err)?;
+        Ok(ChildGuard {
+            name: name.into(),
+            log: log.to_path_buf(),
+            child: Some(child),
+        })
+    }
+
+    /// The child's exit status if it has exited.
+    pub fn try_wait(&mut self) -> Option<ExitStatus> {
+        self.child
+            .as_mut()
+            .and_then(|c| c.try_wait().ok().flatten())
+    }
+
+    /// Waits up to `timeout` for the child to exit; kills it after that.
+    pub fn wait_or_kill(&mut self, timeout: Duration) -> Option<ExitStatus> {
+        let until = Instant::now() + timeout;
+        while Instant::now() < until {
+            if let Some(s) = self.try_wait() {
+                return Some(s);
+            }
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        self.kill();
+        None
+    }
+
+    /// Takes the child's piped stdout.
+    pub fn take_stdout(&mut self) -> Option<std::process::ChildStdout> {
+        self.child.as_mut().and_then(|c| c.stdout.take())
+    }
+
+    /// The last `max` bytes of the child's stderr log.
+    pub fn log_tail(&self, max: usize) -> String {
+        let text = std::fs::read_to_string(&self.log).unwrap_or_default();
+        let start = text.len().saturating_sub(max);
+        let start = (start..text.len())
+            .find(|&i| text.is_char_boundary(i))
+            .unwrap_or(text.len());
+        text.get(start..).unwrap_or_default().to_string()
+    }
+
+    /// Kills (SIGKILL) and reaps the child if it still runs.
+    pub fn kill(&mut self) {
+        if let Some(mut c) = self.child.take() {
+            if c.try_wait().ok().flatten().is_none() {
+                let _ = c.kill();
+            }
+            let _ = c.wait();
+        }
+    }
+}
+
+impl Drop for ChildGuard {
+    fn drop(&mut self) {
+        self.kill();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_missing_binary_names_where_it_looked_and_how_to_build_it() {
+        let e = find_binary("no_such_outrider_binary", "OUTRIDER_TEST_NEVER_SET")
+            .expect_err("not there");
+        let msg = e.to_string();
+        assert!(msg.contains("no_such_outrider_binary"), "{msg}");
+        assert!(
+            msg.contains("cargo build -p base_daemon -p agent_fw"),
+            "{msg}"
+        );
+        assert!(msg.contains("OUTRIDER_TEST_NEVER_SET"), "{msg}");
+    }
+
+    #[test]
+    fn the_guard_kills_its_child_on_drop() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let mut g = ChildGuard::spawn(
+            "sleep",
+            Path::new("/bin/sleep"),
+            &["30".to_string()],
+            &dir.path().join("sleep.log"),
+            false,
+        )
+        .expect("spawn sleep");
+        assert!(g.try_wait().is_none(), "sleep runs");
+        let pid = g.child.as_ref().map(Child::id).expect("pid");
+        drop(g);
+        // Reaped: the pid no longer names our child.
+        let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
+        assert!(!status.contains("State:\tS"), "still sleeping: {status}");
+    }
+}

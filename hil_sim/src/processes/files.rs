@@ -1,0 +1,168 @@
+//! The files a process run hands its children: per-agent `agent.toml` (the same
+//! `AgentConfig` the lockstep runner flashes, written in `agent_fw`'s config
+//! format), the link keys (`KEY_DIR/<agent>.key` for the daemon, the same key for
+//! the agent) and a fresh journal path.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use agent_fw::agent::AgentConfig;
+use base_daemon::load::Vehicle as VehicleKind;
+
+use super::ProcessError;
+
+/// Where one agent's files are.
+#[derive(Clone, Debug)]
+pub struct AgentFiles {
+    pub config: PathBuf,
+    pub key: PathBuf,
+    pub nv: PathBuf,
+}
+
+/// 64 hex digits of a key, as both programs read it.
+pub fn key_hex(key: &[u8; 32]) -> String {
+    key.iter().fold(String::with_capacity(64), |mut s, b| {
+        let _ = write!(s, "{b:02x}");
+        s
+    })
+}
+
+fn vehicle_name(kind: VehicleKind) -> &'static str {
+    match kind {
+        VehicleKind::Scout => "scout",
+        VehicleKind::Heavy => "heavy",
+        VehicleKind::Other => "other",
+    }
+}
+
+/// The `agent.toml` text for `cfg` (paths relative to the config file). The
+/// agent's link timeouts are stretched by `time_scale` (when above 1): the base's
+/// heartbeats come on the wall clock, so the agent's simulated clock sees them
+/// `time_scale` times further apart.
+pub fn agent_toml(
+    cfg: &AgentConfig,
+    kind: VehicleKind,
+    key_file: &str,
+    nv_dir: &str,
+    time_scale: f64,
+) -> String {
+    let mut s = String::new();
+    let _ = writeln!(s, "# Written by hil_sim --processes.");
+    let _ = writeln!(s, "agent = {}", cfg.agent.0);
+    let _ = writeln!(s, "vehicle = \"{}\"", vehicle_name(kind));
+    let _ = writeln!(s, "key_file = \"{key_file}\"");
+    let _ = writeln!(s, "nv_path = \"{nv_dir}\"");
+    let _ = writeln!(s, "start_node = {}", cfg.start_node.0);
+    let _ = writeln!(s, "control_period_ms = {}", cfg.control_period_ms);
+    let _ = writeln!(s, "telemetry_period_ms = {}", cfg.telemetry_period_ms);
+    let _ = writeln!(s, "mppi_batch = \"light\"");
+    let _ = writeln!(
+        s,
+        "\n[datum]\nlat = {:?}\nlon = {:?}",
+        cfg.datum.lat_deg(),
+        cfg.datum.lon_deg()
+    );
+    if let Some(p) = cfg.initial_pose {
+        let _ = writeln!(
+            s,
+            "\n[initial_pose]\nx = {:?}\ny = {:?}\nyaw = {:?}\nsigma_m = {:?}\nyaw_sigma_rad = {:?}",
+            p.x, p.y, p.yaw, cfg.initial_pose_sigma_m, cfg.initial_yaw_sigma_rad
+        );
+    }
+    let stretch = |ms: u32| (f64::from(ms) * time_scale.max(1.0)).ceil() as u32;
+    let _ = writeln!(
+        s,
+        "\n[link]\nheartbeat_interval_ms = {}\ndegraded_after_ms = {}\nlost_after_ms = {}",
+        cfg.session.heartbeat_interval_ms,
+        stretch(cfg.session.degraded_after_ms),
+        stretch(cfg.session.lost_after_ms)
+    );
+    let l = &cfg.nav.limits;
+    let _ = writeln!(
+        s,
+        "\n[limits]\nmax_v = {:?}\nmax_omega = {:?}\nmax_accel = {:?}\nmax_alpha = {:?}\ntrack_width = {:?}",
+        l.max_v, l.max_omega, l.max_accel, l.max_alpha, l.track_width
+    );
+    s
+}
+
+fn write(path: &Path, text: &str) -> Result<(), ProcessError> {
+    std::fs::write(path, text).map_err(|source| ProcessError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+fn mkdir(path: &Path) -> Result<(), ProcessError> {
+    std::fs::create_dir_all(path).map_err(|source| ProcessError::Write {
+        path: path.to_path_buf(),
+        source,
+    })
+}
+
+/// Writes agent `name`'s config and key under `dir/<name>/` and the daemon's copy
+/// of the key as `key_dir/<name>.key`.
+pub fn write_agent(
+    dir: &Path,
+    key_dir: &Path,
+    name: &str,
+    cfg: &AgentConfig,
+    kind: VehicleKind,
+    key: &[u8; 32],
+    time_scale: f64,
+) -> Result<AgentFiles, ProcessError> {
+    let adir = dir.join(name);
+    let nv = adir.join("nv");
+    mkdir(&nv)?;
+    mkdir(key_dir)?;
+    let hex = key_hex(key) + "\n";
+    let key_path = adir.join("link.key");
+    write(&key_path, &hex)?;
+    write(&key_dir.join(format!("{name}.key")), &hex)?;
+    let config = adir.join("agent.toml");
+    write(
+        &config,
+        &agent_toml(cfg, kind, "link.key", "nv", time_scale),
+    )?;
+    Ok(AgentFiles {
+        config,
+        key: key_path,
+        nv,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use shared_msgs::{AgentId, GeoPoint, NodeId, VehicleClass};
+
+    #[test]
+    fn the_written_config_loads_back_as_the_same_agent_config() {
+        let mut cfg = AgentConfig::new(
+            AgentId(2),
+            VehicleClass::Heavy,
+            GeoPoint::from_degrees(42.1, -71.2),
+            NodeId(3),
+        );
+        cfg.initial_pose = Some(agent_fw::types::Pose {
+            x: 1.5,
+            y: -2.0,
+            yaw: 0.25,
+        });
+        cfg.nav.limits.max_v = 0.7;
+        let text = agent_toml(&cfg, VehicleKind::Heavy, "k.key", "nv", 2.0);
+        let back = agent_fw::host::config::parse(&text, Path::new("agent.toml"), Path::new("/x"))
+            .expect("parses");
+        assert_eq!(back.agent.agent, AgentId(2));
+        assert_eq!(back.agent.start_node, NodeId(3));
+        assert_eq!(back.agent.initial_pose, cfg.initial_pose);
+        assert_eq!(back.agent.nav.limits, cfg.nav.limits);
+        assert_eq!(back.agent.datum, cfg.datum);
+        assert_eq!(back.key_file, Path::new("/x/k.key"));
+        let (a, b) = (&back.agent.session, &cfg.session);
+        assert_eq!(a.heartbeat_interval_ms, b.heartbeat_interval_ms);
+        assert_eq!(a.degraded_after_ms, 2 * b.degraded_after_ms);
+        assert_eq!(a.lost_after_ms, 2 * b.lost_after_ms);
+        assert_eq!(key_hex(&[0xab; 32]).len(), 64);
+    }
+}
