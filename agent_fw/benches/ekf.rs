@@ -61,8 +61,7 @@ fn bench_ekf(c: &mut Criterion) {
 }
 
 fn bench_gps(c: &mut Criterion) {
-    let path =
-        std::env::var("OUTRIDER_NMEA_DIR").unwrap_or_else(|_| "/work/shared/data/nmea".into());
+    let path = std::env::var("OUTRIDER_NMEA_DIR").unwrap_or_else(|_| default_nmea_dir());
     let Ok(bytes) = std::fs::read(format!("{path}/neo-m8n.log")) else {
         eprintln!("no capture at {path}; skipping the GPS parse bench");
         return;
@@ -82,3 +81,13 @@ fn bench_gps(c: &mut Criterion) {
 
 criterion_group!(benches, bench_ekf, bench_gps);
 criterion_main!(benches);
+
+/// The receiver captures: `shared/` beside the repository checkout, else `/work/shared`.
+fn default_nmea_dir() -> String {
+    let beside = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/nmea");
+    if std::path::Path::new(beside).is_dir() {
+        beside.to_string()
+    } else {
+        "/work/shared/data/nmea".to_string()
+    }
+}

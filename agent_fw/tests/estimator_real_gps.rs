@@ -25,8 +25,7 @@ fn estimator_on_a_real_standing_receiver_holds_position_without_inventing_headin
 }
 
 fn replay(name: &str, expected_fixes: u32, wheels: bool) {
-    let dir =
-        std::env::var("OUTRIDER_NMEA_DIR").unwrap_or_else(|_| "/work/shared/data/nmea".into());
+    let dir = std::env::var("OUTRIDER_NMEA_DIR").unwrap_or_else(|_| default_nmea_dir());
     let bytes = std::fs::read(format!("{dir}/{name}")).expect("capture");
     // Datum about 100 m south-west of the receiver.
     let frame = LocalFrame::new(GeoPoint::from_degrees(44.0682, -121.3154));
@@ -65,4 +64,14 @@ fn replay(name: &str, expected_fixes: u32, wheels: bool) {
         p.x > 80.0 && p.y > 80.0,
         "{name}: datum offset not applied: {p:?}"
     );
+}
+
+/// The receiver captures: `shared/` beside the repository checkout, else `/work/shared`.
+fn default_nmea_dir() -> String {
+    let beside = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/nmea");
+    if std::path::Path::new(beside).is_dir() {
+        beside.to_string()
+    } else {
+        "/work/shared/data/nmea".to_string()
+    }
 }

@@ -11,7 +11,7 @@ use agent_fw::gps::{EPOCH_HOLD_MS, FixMode, FixQuality, GpsFix, GpsReceiver, Gps
 fn data_dir() -> PathBuf {
     std::env::var_os("OUTRIDER_NMEA_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from("/work/shared/data/nmea"))
+        .unwrap_or_else(|| PathBuf::from(default_nmea_dir()))
 }
 
 /// One gpsd TPV report.
@@ -249,4 +249,14 @@ fn gps_sentence_order_within_an_epoch_does_not_matter() {
     assert_eq!(ours.len(), 23);
     assert!(ours.iter().all(|f| f.speed_mps.is_some()));
     assert_eq!(ours, theirs);
+}
+
+/// The receiver captures: `shared/` beside the repository checkout, else `/work/shared`.
+fn default_nmea_dir() -> String {
+    let beside = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/nmea");
+    if std::path::Path::new(beside).is_dir() {
+        beside.to_string()
+    } else {
+        "/work/shared/data/nmea".to_string()
+    }
 }

@@ -5,11 +5,9 @@
 use agent_fw::gps::{EPOCH_HOLD_MS, GpsFix, GpsReceiver, GpsStats, LINE_CAPACITY};
 use proptest::prelude::*;
 
-const CAPTURE: &str = "/work/shared/data/nmea/neo-m8n.log";
-
 fn capture() -> Vec<u8> {
-    let dir = std::env::var("OUTRIDER_NMEA_DIR").ok();
-    let path = dir.map_or(CAPTURE.to_string(), |d| format!("{d}/neo-m8n.log"));
+    let dir = std::env::var("OUTRIDER_NMEA_DIR").unwrap_or_else(|_| default_nmea_dir());
+    let path = format!("{dir}/neo-m8n.log");
     std::fs::read(&path).unwrap_or_else(|e| panic!("{path}: {e}"))
 }
 
@@ -223,4 +221,14 @@ fn gps_endless_text_without_terminator_is_dropped_and_input_recovers() {
     let (fixes, stats) = run(&bytes, 100);
     assert_eq!(stats.overflow, 1);
     assert_eq!(fixes.len(), run(&capture(), 100).0.len());
+}
+
+/// The receiver captures: `shared/` beside the repository checkout, else `/work/shared`.
+fn default_nmea_dir() -> String {
+    let beside = concat!(env!("CARGO_MANIFEST_DIR"), "/../../shared/data/nmea");
+    if std::path::Path::new(beside).is_dir() {
+        beside.to_string()
+    } else {
+        "/work/shared/data/nmea".to_string()
+    }
 }

@@ -51,6 +51,15 @@ pub fn mission(name: &str, graph: Graph, agents: Vec<AgentSpec>, rollouts: u32) 
 
 /// A path to a benchmark instance shipped in the shared directory.
 pub fn benchmark(rel: &str) -> std::path::PathBuf {
+    if let Some(d) = std::env::var_os("OUTRIDER_CTP_DIR") {
+        return std::path::PathBuf::from(d).join(rel);
+    }
+    // `shared/` sits beside the repository checkout.
+    let beside =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../shared/benchmarks/ctp");
+    if beside.is_dir() {
+        return beside.join(rel);
+    }
     std::path::Path::new("/work/shared/benchmarks/ctp").join(rel)
 }
 
