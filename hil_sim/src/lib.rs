@@ -2,6 +2,7 @@
 //!
 //! - [`world`]: the terrain raster built from the mission graph and one weather.
 //! - [`vehicle`]: skid-steer dynamics, the motors' stand-in.
+//! - [`hardware`]: one robot's vehicle + sensors and the tick both runners share.
 //! - [`sensors`]: GPS (NMEA bytes), IMU + odometry, LIDAR stand-ins.
 //! - [`setup`]: mission + scenario + weather → a world.
 //! - [`lockstep`]: the in-process lockstep runner (coordinator, agents, world on one clock).
@@ -11,6 +12,7 @@
 //! - [`noise`]: seeded noise streams.
 //! - [`scenario`]: scenario files (weather, obstacles, radio, fault timeline).
 pub mod demo;
+pub mod hardware;
 pub mod lockstep;
 pub mod noise;
 pub mod processes;

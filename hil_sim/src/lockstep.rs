@@ -30,12 +30,11 @@ use shared_msgs::nvstore::{NvBlobStore, NvKey, RamStore};
 use shared_msgs::session::{Event, LinkState, Session, SessionConfig};
 use shared_msgs::{AgentId, Message, NodeId, PrimitiveKind, VehicleClass};
 
+use crate::hardware::{Hardware, Measured};
 use crate::scenario::{FaultKind, FaultSpec};
-use crate::sensors::gps::{GpsFault, GpsParams, GpsSim, GpsTruth};
-use crate::sensors::imu::{ImuParams, ImuSim};
-use crate::sensors::lidar::{LidarParams, LidarSim};
+use crate::sensors::gps::GpsFault;
 use crate::setup::Setup;
-use crate::vehicle::{Vehicle, VehicleParams};
+use crate::vehicle::VehicleParams;
 
 /// Simulation tick, ms (the IMU rate).
 pub const TICK_MS: u64 = 10;
@@ -179,10 +178,7 @@ struct Robot {
     key: [u8; 32],
     agent: Box<SimAgent>,
     nv: RamStore,
-    vehicle: Vehicle,
-    gps: GpsSim,
-    imu: ImuSim,
-    lidar: LidarSim,
+    hw: Hardware,
     up: FaultyChannel,
     down: FaultyChannel,
     base: Session<BASE_WINDOW>,
@@ -370,10 +366,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             key,
             agent: Box::new(agent),
             nv,
-            vehicle: Vehicle::new(params, start.0, start.1, yaw),
-            gps: GpsSim::new(GpsParams::default(), frame, seed, stream + 1),
-            imu: ImuSim::new(ImuParams::default(), seed, stream + 2),
-            lidar: LidarSim::new(LidarParams::default(), seed, stream + 3),
+            hw: Hardware::new(params, (start.0, start.1, yaw), frame, seed, stream),
             up: FaultyChannel::new(radio_config(setup, seed ^ (stream + 4), faults, &spec.id)),
             down: FaultyChannel::new(radio_config(setup, seed ^ (stream + 5), faults, &spec.id)),
             base: Session::new(SessionConfig::new(AgentId::BASE, id), LinkKey(key), 1, 0),
@@ -389,7 +382,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
 
     let max_ms = (settings.max_sim_s * 1000.0) as u64;
     let mut buf = [0u8; 512];
-    let mut gps_bytes = Vec::with_capacity(512);
+    let mut measured = Measured::default();
     let mut summary: Option<MissionSummary> = None;
     let mut now = 0u64;
     let mut events: Vec<String> = Vec::new();
@@ -405,7 +398,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
         for r in robots.iter_mut() {
             // Faults of this instant.
             let mut gps_fault = None;
-            r.vehicle.stalled = false;
+            r.hw.vehicle.stalled = false;
             let name = r.name.clone();
             for (fi, f) in faults.iter().enumerate().filter(|(_, f)| f.agent == name) {
                 match f.kind {
@@ -417,47 +410,33 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
                     }
                     FaultKind::GpsDropout if f.active(t_s) => gps_fault = Some(GpsFault::Dropout),
                     FaultKind::GpsFixLoss if f.active(t_s) => gps_fault = Some(GpsFault::FixLoss),
-                    FaultKind::MotorStall if f.active(t_s) => r.vehicle.stalled = true,
+                    FaultKind::MotorStall if f.active(t_s) => r.hw.vehicle.stalled = true,
                     FaultKind::Reboot if t_s >= f.at_s && !r.rebooted[fi] => {
                         r.rebooted[fi] = true;
-                        r.vehicle.command(now, agent_fw::types::MotorCommand::STOP);
+                        r.hw.vehicle
+                            .command(now, agent_fw::types::MotorCommand::STOP);
                         r.boot(now, false)?;
                     }
                     _ => {}
                 }
             }
             // Physics and sensors.
-            r.vehicle.step(now, TICK_MS as f64 / 1000.0, &setup.world);
-            let (v, w) = (
-                r.vehicle.state.v(&r.vehicle.params),
-                r.vehicle.state.omega(&r.vehicle.params),
-            );
-            let st = r.vehicle.state;
-            gps_bytes.clear();
-            r.gps.poll(
+            r.hw.step(
                 now,
-                &GpsTruth {
-                    e: st.x,
-                    n: st.y,
-                    speed_mps: v,
-                    course: st.yaw,
-                },
+                TICK_MS as f64 / 1000.0,
+                &setup.world,
                 gps_fault,
-                &mut gps_bytes,
+                &mut measured,
             );
-            let (imu, odom) = match r.imu.poll(now, v, w) {
-                Some((i, o)) => (Some(i), Some(o)),
-                None => (None, None),
-            };
-            let scan = r.lidar.poll(now, &setup.world, st.x, st.y, st.yaw);
+            let st = r.hw.vehicle.state;
             let inputs = SensorInputs {
-                gps_bytes: &gps_bytes,
-                imu,
-                odom,
-                scan: scan.as_ref(),
+                gps_bytes: &measured.gps,
+                imu: measured.imu,
+                odom: measured.odom,
+                scan: measured.scan.as_ref(),
             };
             let act = r.agent.step(now, &inputs);
-            r.vehicle.command(now, act.motor);
+            r.hw.vehicle.command(now, act.motor);
             if let Some(rec) = act.persist {
                 let _ = r.nv.write(NvKey::ExecutorState, rec.bytes());
             }
@@ -550,10 +529,10 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
     let (mut dropped, mut corrupted) = (0, 0);
     for (r, s) in robots.iter_mut().zip(&summary.agents) {
         if let Some(since) = r.wait_since.take() {
-            let st = r.vehicle.state;
+            let st = r.hw.vehicle.state;
             r.waits.push(((st.x, st.y), (now - since) as f64 / 1000.0));
         }
-        let st = r.vehicle.state;
+        let st = r.hw.vehicle.state;
         r.trajectory.push((st.x, st.y));
         for c in [&r.up, &r.down] {
             let cs = c.stats();
@@ -565,7 +544,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             id: r.name.clone(),
             graph_distance_m: round3(s.graph_distance_m),
             wait_s: round3(s.wait_s),
-            driven_m: round3(r.vehicle.odometer),
+            driven_m: round3(r.hw.vehicle.odometer),
             finished_at_s: s
                 .finished_at_s
                 .filter(|_| matches!(s.finish, Some(FinishReason::AtGoal)))

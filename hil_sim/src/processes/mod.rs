@@ -34,17 +34,14 @@ use base_daemon::planner;
 use shared_msgs::geo::LocalFrame;
 
 use crate::demo::DemoReport;
+use crate::hardware::{Hardware, Measured};
 use crate::lockstep::{
     self, AgentReport, GOAL_TRUTH_TOLERANCE_M, RunReport, TICK_MS, TRACE_PERIOD_MS, Timing, round3,
 };
-use crate::sensors::gps::{GpsParams, GpsSim};
-use crate::sensors::imu::{ImuParams, ImuSim};
-use crate::sensors::lidar::{LidarParams, LidarSim};
 use crate::setup::Setup;
-use crate::vehicle::Vehicle;
 use bridge::Bridge;
 use children::{AGENT_FW_ENV, BASE_DAEMON_ENV, ChildGuard, find_binary};
-use robot::{Hardware, SensorLink};
+use robot::{SensorLink, encode_tick};
 
 /// Default ratio of simulated to wall time.
 pub const DEFAULT_TIME_SCALE: f64 = 1.0;
@@ -130,6 +127,7 @@ pub struct ProcessRun {
 struct Robot {
     name: String,
     hw: Hardware,
+    measured: Measured,
     link: SensorLink,
     bridge: Bridge,
     goal: (f64, f64),
@@ -210,12 +208,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         })?;
         let start = m.graph.node(spec.start).enu;
         let yaw = cfg.initial_pose.map_or(0.0, |p| f64::from(p.yaw));
-        let hw = Hardware {
-            vehicle: Vehicle::new(params, start.0, start.1, yaw),
-            gps: GpsSim::new(GpsParams::default(), frame, seed, stream + 1),
-            imu: ImuSim::new(ImuParams::default(), seed, stream + 2),
-            lidar: LidarSim::new(LidarParams::default(), seed, stream + 3),
-        };
+        let hw = Hardware::new(params, (start.0, start.1, yaw), frame, seed, stream);
         pending.push((cfg, f, bridge, listener, hw, start));
     }
 
@@ -294,6 +287,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         robots.push(Robot {
             name: spec.id.clone(),
             hw,
+            measured: Measured::default(),
             link,
             bridge,
             goal,
@@ -322,13 +316,15 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         clock.store(now, Ordering::Relaxed);
         for r in robots.iter_mut() {
             let out = r.link.outbox();
-            r.hw.step(now, dt, &setup.world, out).map_err(|e| match e {
-                ProcessError::Protocol { why, .. } => ProcessError::Protocol {
-                    agent: r.name.clone(),
-                    why,
+            encode_tick(&mut r.hw, now, dt, &setup.world, &mut r.measured, out).map_err(
+                |e| match e {
+                    ProcessError::Protocol { why, .. } => ProcessError::Protocol {
+                        agent: r.name.clone(),
+                        why,
+                    },
+                    e => e,
                 },
-                e => e,
-            })?;
+            )?;
             r.link.flush()?;
         }
         for r in robots.iter_mut() {

@@ -3,9 +3,9 @@
 //! sensor protocol (`agent_fw::host::simproto`): each tick the sensor data, then
 //! `Tick`; the agent's `Motor` answer drives the vehicle.
 //!
-//! The physics-and-sensors step mirrors the lockstep runner's (a few lines: step
-//! the vehicle, poll GPS, IMU + odometry and LIDAR); the scenario's hardware
-//! fault timeline is not applied here (radio faults are, in the bridge).
+//! The physics-and-sensors step is the lockstep runner's ([`crate::hardware`]);
+//! the scenario's hardware fault timeline is not applied here (radio faults are,
+//! in the bridge).
 
 use std::io::{ErrorKind, Read};
 use std::net::{TcpListener, TcpStream};
@@ -14,10 +14,7 @@ use std::time::{Duration, Instant};
 use agent_fw::host::simproto::{AgentToSim, FrameDecoder, SimToAgent, encode};
 use agent_fw::types::MotorCommand;
 
-use crate::sensors::gps::{GpsSim, GpsTruth};
-use crate::sensors::imu::ImuSim;
-use crate::sensors::lidar::LidarSim;
-use crate::vehicle::Vehicle;
+use crate::hardware::{Hardware, Measured};
 use crate::world::World;
 
 use super::ProcessError;
@@ -27,14 +24,6 @@ pub const MOTOR_TIMEOUT: Duration = Duration::from_secs(20);
 /// How long an agent may take to connect after it was started.
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(30);
 
-/// The simulated hardware of one robot.
-pub struct Hardware {
-    pub vehicle: Vehicle,
-    pub gps: GpsSim,
-    pub imu: ImuSim,
-    pub lidar: LidarSim,
-}
-
 /// A robot's sensor connection.
 pub struct SensorLink {
     pub agent: String,
@@ -43,51 +32,35 @@ pub struct SensorLink {
     out: Vec<u8>,
 }
 
-impl Hardware {
-    /// Moves the vehicle one tick and encodes what the sensors measured at `now`,
-    /// followed by `Tick`, into `out`.
-    pub fn step(
-        &mut self,
-        now: u64,
-        dt_s: f64,
-        world: &World,
-        out: &mut Vec<u8>,
-    ) -> Result<(), ProcessError> {
-        self.vehicle.step(now, dt_s, world);
-        let p = &self.vehicle.params;
-        let (v, w) = (self.vehicle.state.v(p), self.vehicle.state.omega(p));
-        let st = self.vehicle.state;
-        let mut gps = Vec::new();
-        self.gps.poll(
-            now,
-            &GpsTruth {
-                e: st.x,
-                n: st.y,
-                speed_mps: v,
-                course: st.yaw,
-            },
-            None,
-            &mut gps,
-        );
-        let mut put = |m: &SimToAgent| -> Result<(), ProcessError> {
-            out.extend_from_slice(&encode(m).map_err(|e| ProcessError::Protocol {
-                agent: String::new(),
-                why: e.to_string(),
-            })?);
-            Ok(())
-        };
-        if !gps.is_empty() {
-            put(&SimToAgent::Gps(gps))?;
-        }
-        if let Some((imu, odom)) = self.imu.poll(now, v, w) {
-            put(&SimToAgent::Imu(imu.into()))?;
-            put(&SimToAgent::Odom(odom.into()))?;
-        }
-        if let Some(scan) = self.lidar.poll(now, world, st.x, st.y, st.yaw) {
-            put(&SimToAgent::Scan((&scan).into()))?;
-        }
-        put(&SimToAgent::Tick { now_ms: now })
+/// Moves `hw` one tick and encodes what its sensors measured at `now`, followed by
+/// `Tick`, into `out` (the simulator sensor protocol).
+pub fn encode_tick(
+    hw: &mut Hardware,
+    now: u64,
+    dt_s: f64,
+    world: &World,
+    measured: &mut Measured,
+    out: &mut Vec<u8>,
+) -> Result<(), ProcessError> {
+    hw.step(now, dt_s, world, None, measured);
+    let mut put = |m: &SimToAgent| -> Result<(), ProcessError> {
+        out.extend_from_slice(&encode(m).map_err(|e| ProcessError::Protocol {
+            agent: String::new(),
+            why: e.to_string(),
+        })?);
+        Ok(())
+    };
+    if !measured.gps.is_empty() {
+        put(&SimToAgent::Gps(measured.gps.clone()))?;
     }
+    if let (Some(imu), Some(odom)) = (measured.imu, measured.odom) {
+        put(&SimToAgent::Imu(imu.into()))?;
+        put(&SimToAgent::Odom(odom.into()))?;
+    }
+    if let Some(scan) = &measured.scan {
+        put(&SimToAgent::Scan(scan.into()))?;
+    }
+    put(&SimToAgent::Tick { now_ms: now })
 }
 
 impl SensorLink {
