@@ -87,16 +87,7 @@ impl SerialGps {
                 out.extend_from_slice(self.buf.get(..n).unwrap_or(&[]));
                 Ok(())
             }
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    io::ErrorKind::WouldBlock
-                        | io::ErrorKind::TimedOut
-                        | io::ErrorKind::Interrupted
-                ) =>
-            {
-                Ok(())
-            }
+            Err(e) if super::no_data_yet(&e) => Ok(()),
             Err(source) => Err(GpsError::Read {
                 path: self.path.clone(),
                 source,

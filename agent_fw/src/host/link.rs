@@ -143,16 +143,7 @@ impl HostLink {
         };
         match r {
             Ok(n) => Ok(n),
-            Err(e)
-                if matches!(
-                    e.kind(),
-                    io::ErrorKind::WouldBlock
-                        | io::ErrorKind::TimedOut
-                        | io::ErrorKind::Interrupted
-                ) =>
-            {
-                Ok(0)
-            }
+            Err(e) if super::no_data_yet(&e) => Ok(0),
             // A UDP peer that is not listening yet shows up as a refused connection.
             Err(e) if e.kind() == io::ErrorKind::ConnectionRefused => Ok(0),
             Err(source) => Err(LinkError::Io {

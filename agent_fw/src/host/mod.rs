@@ -19,3 +19,14 @@ pub mod run;
 pub mod sensors;
 pub mod signals;
 pub mod simproto;
+
+/// A read that found nothing yet (non-blocking or timed-out port, or a signal):
+/// not an error for a polling loop.
+pub(crate) fn no_data_yet(e: &std::io::Error) -> bool {
+    matches!(
+        e.kind(),
+        std::io::ErrorKind::WouldBlock
+            | std::io::ErrorKind::TimedOut
+            | std::io::ErrorKind::Interrupted
+    )
+}
