@@ -37,6 +37,18 @@ fn run(args: &[&str]) -> Output {
         .expect("run agent_fw")
 }
 
+/// Runs the program with `--config cfg --link link --sensors none`.
+fn run_config(cfg: &std::path::Path, link: &str) -> Output {
+    run(&[
+        "--config",
+        cfg.to_str().expect("utf8"),
+        "--link",
+        link,
+        "--sensors",
+        "none",
+    ])
+}
+
 fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
@@ -45,14 +57,7 @@ fn stderr(o: &Output) -> String {
 fn missing_key_file_exits_nonzero_naming_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     let cfg = write_config(dir.path(), "absent.key");
-    let o = run(&[
-        "--config",
-        cfg.to_str().expect("utf8"),
-        "--link",
-        "udp:127.0.0.1:9",
-        "--sensors",
-        "none",
-    ]);
+    let o = run_config(&cfg, "udp:127.0.0.1:9");
     assert!(!o.status.success());
     let err = stderr(&o);
     assert!(
@@ -66,14 +71,7 @@ fn short_key_file_exits_nonzero_saying_what_is_wrong() {
     let dir = tempfile::tempdir().expect("tempdir");
     std::fs::write(dir.path().join("short.key"), "0011\n").expect("key");
     let cfg = write_config(dir.path(), "short.key");
-    let o = run(&[
-        "--config",
-        cfg.to_str().expect("utf8"),
-        "--link",
-        "udp:127.0.0.1:9",
-        "--sensors",
-        "none",
-    ]);
+    let o = run_config(&cfg, "udp:127.0.0.1:9");
     assert!(!o.status.success());
     let err = stderr(&o);
     assert!(
@@ -87,14 +85,7 @@ fn missing_serial_port_exits_nonzero_naming_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
     let cfg = write_config(dir.path(), "k.key");
-    let o = run(&[
-        "--config",
-        cfg.to_str().expect("utf8"),
-        "--link",
-        "serial:/dev/outrider-no-such-port@115200",
-        "--sensors",
-        "none",
-    ]);
+    let o = run_config(&cfg, "serial:/dev/outrider-no-such-port@115200");
     assert!(!o.status.success());
     let err = stderr(&o);
     assert!(err.contains("/dev/outrider-no-such-port"), "{err}");

@@ -27,7 +27,7 @@ use shared_msgs::fault::{FaultConfig, FaultyChannel};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::geo::LocalFrame;
 use shared_msgs::nvstore::{NvBlobStore, NvKey, RamStore};
-use shared_msgs::session::{Event, LinkState, Session, SessionConfig};
+use shared_msgs::session::{Event, Session, SessionConfig};
 use shared_msgs::{AgentId, Message, NodeId, PrimitiveKind, VehicleClass};
 
 use crate::hardware::{Hardware, Measured};
@@ -680,15 +680,7 @@ fn route_event(coord: &mut Coordinator, now: u64, agent: AgentId, ev: Event) {
         Event::Message(Message::MacroResult(r)) => coord.handle_result(now, agent, r).map(|_| ()),
         Event::Message(_) => Ok(()),
         Event::Telemetry(t) => coord.handle_telemetry(agent, t),
-        Event::LinkState(s) => coord.handle_link_state(
-            now,
-            agent,
-            match s {
-                LinkState::Ok => LinkStatus::Up,
-                LinkState::Degraded => LinkStatus::Degraded,
-                LinkState::Lost => LinkStatus::Lost,
-            },
-        ),
+        Event::LinkState(s) => coord.handle_link_state(now, agent, LinkStatus::from(s)),
         Event::PeerHeartbeat(_) | Event::PeerRestarted { .. } => Ok(()),
     };
 }

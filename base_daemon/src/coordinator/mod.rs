@@ -92,6 +92,17 @@ pub enum LinkStatus {
     Lost,
 }
 
+impl From<shared_msgs::session::LinkState> for LinkStatus {
+    fn from(s: shared_msgs::session::LinkState) -> Self {
+        use shared_msgs::session::LinkState;
+        match s {
+            LinkState::Ok => LinkStatus::Up,
+            LinkState::Degraded => LinkStatus::Degraded,
+            LinkState::Lost => LinkStatus::Lost,
+        }
+    }
+}
+
 /// Where the team is in the interrupt round.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub enum Phase {

@@ -24,7 +24,6 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, SystemTime, UNIX_EPOCH};
 
 use shared_msgs::nvstore::{FileStore, next_session};
-use shared_msgs::session::LinkState;
 use tokio::sync::mpsc;
 
 use crate::coordinator::{
@@ -400,12 +399,7 @@ fn handle_link_event(coord: &mut Coordinator, ev: link::FromLink) {
         link::LinkEvent::Telemetry(t) => coord.handle_telemetry(ev.agent, t),
         link::LinkEvent::State(s) => {
             tracing::info!(agent = %name, link = %s, "link state");
-            let status = match s {
-                LinkState::Ok => LinkStatus::Up,
-                LinkState::Degraded => LinkStatus::Degraded,
-                LinkState::Lost => LinkStatus::Lost,
-            };
-            coord.handle_link_state(now, ev.agent, status)
+            coord.handle_link_state(now, ev.agent, LinkStatus::from(s))
         }
         link::LinkEvent::Restarted(session) => {
             tracing::info!(agent = %name, session, "agent restarted");
