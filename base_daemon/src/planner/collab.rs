@@ -14,6 +14,10 @@
 //!   each iteration draws a weather consistent with the belief (conditioned on
 //!   every goal being reachable), walks the tree in the team simulator, adds
 //!   one node and finishes with the optimistic team policy (an upper bound).
+//!   Values are backed up as in MaxUCT (Keller & Helmert 2013): an arm's value
+//!   is the outcome-weighted value of its children and a node's value is that
+//!   of its best well-visited arm, so a deep branch's good choice is not
+//!   diluted by the exploration around it (UCT's plain means are).
 //!   At the root the `j`-th visit of every candidate uses the same `j`-th
 //!   weather (common random numbers). Actions whose lower bound exceeds the
 //!   best mean are pruned. The subtree of the realised outcome is reused at
@@ -52,6 +56,12 @@ pub const UCB_C: f64 = 1.0;
 pub const MAX_SAMPLE_TRIES: usize = 4096;
 /// Root iterations at most `MAX_ITER_FACTOR × rollouts`.
 pub const MAX_ITER_FACTOR: usize = 32;
+/// Root iterations at least `MIN_ITER_FACTOR × rollouts`: a decision with few
+/// candidates still grows its tree deep enough to tell them apart.
+pub const MIN_ITER_FACTOR: usize = 16;
+/// A node's value is the best of its arms visited at least this fraction of
+/// its most visited arm (the max backup over barely sampled arms is biased low).
+pub const VALUE_VISIT_FRACTION: f64 = 0.3;
 /// Candidates visited fewer than this fraction of the most visited one are
 /// not chosen at the root.
 pub const MIN_VISIT_FRACTION: f64 = 0.25;
@@ -63,20 +73,13 @@ struct Arm {
     /// Lower bound on the makespan (absolute mission time).
     lb: f64,
     n: u32,
-    /// Sum of the makespans (absolute mission time) seen through this arm.
-    sum: f64,
-    /// Outcome state key → node index.
-    children: Vec<(u64, usize)>,
-}
-
-impl Arm {
-    fn mean(&self) -> f64 {
-        if self.n == 0 {
-            f64::INFINITY
-        } else {
-            self.sum / self.n as f64
-        }
-    }
+    /// Outcome state key → (node index, times reached).
+    children: Vec<(u64, usize, u32)>,
+    /// Iterations the simulator rejected this action in.
+    fails: u32,
+    /// Backed-up value (absolute mission time): the outcome-weighted values of
+    /// the children; infinite until visited.
+    q: f64,
 }
 
 #[derive(Clone, Debug)]
@@ -85,6 +88,40 @@ struct Node {
     /// None until the node is first visited after its expansion.
     arms: Option<Vec<Arm>>,
     visits: u32,
+    /// Rollouts evaluated from this node while it was a leaf.
+    leaf_n: u32,
+    leaf_sum: f64,
+    /// Backed-up value (absolute mission time).
+    value: f64,
+}
+
+impl Node {
+    fn new(now_s: f64) -> Self {
+        Node {
+            now_s,
+            arms: None,
+            visits: 0,
+            leaf_n: 0,
+            leaf_sum: 0.0,
+            value: f64::INFINITY,
+        }
+    }
+
+    /// The value once expanded: the best well-visited arm's (see
+    /// [`VALUE_VISIT_FRACTION`]); before, the mean of its rollouts.
+    fn backed_up(&self) -> f64 {
+        let Some(arms) = self.arms.as_ref() else {
+            return self.value;
+        };
+        let max_n = arms.iter().map(|a| a.n).max().unwrap_or(0);
+        if max_n == 0 {
+            return self.value;
+        }
+        arms.iter()
+            .filter(|a| a.n > 0 && a.n as f64 >= VALUE_VISIT_FRACTION * max_n as f64)
+            .map(|a| a.q)
+            .fold(f64::INFINITY, f64::min)
+    }
 }
 
 /// The `collab` planner.
@@ -281,8 +318,9 @@ fn joint_candidates(
                 joint,
                 lb,
                 n: 0,
-                sum: 0.0,
                 children: Vec::new(),
+                fails: 0,
+                q: f64::INFINITY,
             });
         }
     };
@@ -356,7 +394,7 @@ fn arms_for(sim: &TeamSim<'_>, max_wait_s: f64, params: &Params) -> Vec<Arm> {
 /// UCB choice at a node (minimising), skipping arms whose bound exceeds the best mean.
 fn select(node: &Node, params: &Params) -> usize {
     let Some(arms) = &node.arms else { return 0 };
-    let best_mean = arms.iter().map(Arm::mean).fold(f64::INFINITY, f64::min);
+    let best_mean = arms.iter().map(|a| a.q).fold(f64::INFINITY, f64::min);
     if let Some(i) = arms.iter().position(|a| a.n == 0 && a.lb < best_mean) {
         return i;
     }
@@ -364,10 +402,10 @@ fn select(node: &Node, params: &Params) -> usize {
     let scale = (best_mean - node.now_s).abs().max(1e-9);
     let mut best = (0, f64::INFINITY);
     for (i, a) in arms.iter().enumerate() {
-        if a.n == 0 || (a.lb > best_mean && a.mean() > best_mean) {
+        if a.n == 0 || (a.lb > best_mean && a.q > best_mean) {
             continue;
         }
-        let score = a.mean() - params.ucb_c * scale * (ln_n / a.n as f64).sqrt();
+        let score = a.q - params.ucb_c * scale * (ln_n / a.n as f64).sqrt();
         if score < best.1 {
             best = (i, score);
         }
@@ -389,11 +427,7 @@ impl Collab {
             return child;
         }
         self.arena.clear();
-        self.arena.push(Node {
-            now_s,
-            arms: None,
-            visits: 0,
-        });
+        self.arena.push(Node::new(now_s));
         0
     }
 
@@ -414,10 +448,11 @@ impl Collab {
             start.now_s,
             limits,
         );
-        let mut path: Vec<(usize, usize)> = Vec::new();
+        let mut path: Vec<(usize, usize, Option<usize>)> = Vec::new();
         let mut node = self.last_root;
         let mut arm = Some(root_arm);
         let mut failed = false;
+        let mut leaf = None;
         while !sim.all_done() {
             if self.arena[node].arms.is_none() {
                 let arms = arms_for(&sim, limits.max_wait_s, &self.params);
@@ -430,12 +465,13 @@ impl Collab {
                 .arms
                 .as_ref()
                 .and_then(|arms| arms.get(a))
-                .map(|x| x.joint.clone())
+                .map(|x| &x.joint)
             else {
+                leaf = Some(node);
                 break;
             };
-            path.push((node, a));
-            if sim.step(&joint).is_err() {
+            if sim.step(joint).is_err() {
+                path.push((node, a, None));
                 failed = true;
                 break;
             }
@@ -446,41 +482,77 @@ impl Collab {
                 .and_then(|arms| arms.get(a))
                 .and_then(|x| x.children.iter().find(|c| c.0 == key).map(|c| c.1));
             match existing {
-                Some(child) => node = child,
+                Some(child) => {
+                    path.push((node, a, Some(child)));
+                    node = child;
+                    if sim.all_done() {
+                        leaf = Some(child);
+                    }
+                }
                 None => {
                     let child = self.arena.len();
-                    self.arena.push(Node {
-                        now_s: sim.now_s,
-                        arms: None,
-                        visits: 0,
-                    });
+                    self.arena.push(Node::new(sim.now_s));
                     if let Some(x) = self.arena[node]
                         .arms
                         .as_mut()
                         .and_then(|arms| arms.get_mut(a))
                     {
-                        x.children.push((key, child));
+                        x.children.push((key, child, 0));
                     }
+                    path.push((node, a, Some(child)));
+                    leaf = Some(child);
                     break;
                 }
             }
         }
         let value = if failed || run_policy(&mut sim, self.params.risk).is_err() {
-            // An action the simulator rejects is never worth choosing.
-            f64::MAX / 4.0
+            FAIL_VALUE
         } else {
             sim.makespan_s()
         };
-        for (n, a) in path {
+        if let Some(l) = leaf {
+            let nd = &mut self.arena[l];
+            nd.leaf_n += 1;
+            nd.leaf_sum += value;
+            nd.value = nd.leaf_sum / nd.leaf_n as f64;
+        }
+        for &(n, a, child) in path.iter().rev() {
+            let child_values: Vec<(u32, f64)> = self.arena[n]
+                .arms
+                .as_ref()
+                .and_then(|arms| arms.get(a))
+                .map(|x| {
+                    x.children
+                        .iter()
+                        .map(|c| {
+                            let k = c.2 + u32::from(Some(c.1) == child);
+                            (k, self.arena[c.1].value)
+                        })
+                        .collect()
+                })
+                .unwrap_or_default();
             let nd = &mut self.arena[n];
             nd.visits += 1;
             if let Some(x) = nd.arms.as_mut().and_then(|arms| arms.get_mut(a)) {
                 x.n += 1;
-                x.sum += value;
+                if child.is_none() {
+                    x.fails += 1;
+                }
+                for (c, (k, _)) in x.children.iter_mut().zip(&child_values) {
+                    c.2 = *k;
+                }
+                let total: f64 = child_values.iter().map(|&(k, v)| k as f64 * v).sum::<f64>()
+                    + x.fails as f64 * FAIL_VALUE;
+                x.q = total / x.n as f64;
             }
+            nd.value = nd.backed_up();
         }
     }
 }
+
+/// The value of an action the simulator rejects: never worth choosing, and
+/// small enough that sums of it stay finite.
+const FAIL_VALUE: f64 = 1e30;
 
 /// True when one more unit of work (the mean of the `done` units since
 /// `loop_start`) would overrun the wall-time cap that started at `t0`.
@@ -614,7 +686,7 @@ impl Collab {
             self.arena[root].arms = Some(arms);
         }
         let n_arms = self.arena[root].arms.as_ref().map_or(1, Vec::len);
-        let iterations = m * n_arms.min(MAX_ITER_FACTOR);
+        let iterations = m * n_arms.clamp(MIN_ITER_FACTOR, MAX_ITER_FACTOR);
         let search_start = Instant::now();
         for it in 0..iterations {
             if over_budget(t0, cap, search_start, it) {
@@ -648,13 +720,13 @@ impl Collab {
         let mut choice = 0;
         let mut best = f64::INFINITY;
         for (i, a) in arms.iter().enumerate() {
-            if a.n > 0 && a.n as f64 >= MIN_VISIT_FRACTION * max_n as f64 && a.mean() < best {
+            if a.n > 0 && a.n as f64 >= MIN_VISIT_FRACTION * max_n as f64 && a.q < best {
                 choice = i;
-                best = a.mean();
+                best = a.q;
             }
         }
         let arm = &arms[choice];
-        let est = arm.mean() - req.now_s;
+        let est = arm.q - req.now_s;
         let joint = arm.joint.clone();
         self.last = Some((root, choice));
         finish(joint, Some(est))
