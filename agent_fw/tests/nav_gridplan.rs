@@ -221,6 +221,9 @@ fn start_inside_the_inflation_can_plan_out() {
     assert!(r.is_ok(), "{r:?}");
 }
 
+/// Tolerance on the goal region's rim, metres.
+const RIM_M: f32 = 1e-3;
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(24))]
 
@@ -243,14 +246,22 @@ proptest! {
         let goal = g.cell_to_world(gx, gy);
         let mut path = Path::new();
         let r = p.plan(&g, g.cell_to_world(sx, sy), goal, radius, &mut path);
-        let reference = reference_cost(p.costmap(), &cfg, (sx, sy), goal, radius);
-        match (r, reference) {
-            (Ok(r), Some(d)) => {
-                prop_assert!((f64::from(r.cost_m) - d).abs() < 1e-3 * (1.0 + d), "{} vs {d}", r.cost_m);
+        // A cell centre on the region's rim (to float rounding) may count on
+        // either side: the cost must lie between the references for a region
+        // a hair larger and a hair smaller.
+        let lo = reference_cost(p.costmap(), &cfg, (sx, sy), goal, radius + RIM_M);
+        let hi = reference_cost(p.costmap(), &cfg, (sx, sy), goal, (radius - RIM_M).max(0.0));
+        match (r, lo, hi) {
+            (Ok(r), Some(lo), hi) => {
+                let c = f64::from(r.cost_m);
+                prop_assert!(c >= lo - 1e-3 * (1.0 + lo), "{c} below the optimum {lo}");
+                if let Some(hi) = hi {
+                    prop_assert!(c <= hi + 1e-3 * (1.0 + hi), "{c} above the optimum {hi}");
+                }
                 prop_assert!(!path.is_empty());
             }
-            (Err(PlanError::NoPath), None) => {}
-            (r, d) => prop_assert!(false, "planner {r:?}, reference {d:?}"),
+            (Err(PlanError::NoPath), _, None) => {}
+            (r, lo, hi) => prop_assert!(false, "planner {r:?}, reference {lo:?}..{hi:?}"),
         }
     }
 }
