@@ -5,7 +5,7 @@ mod planner_support;
 use base_daemon::eval::{EvalConfig, EvalError, EvalReport, evaluate, evaluate_with};
 use base_daemon::planner::PlanError;
 use base_daemon::sim::random::random_mission;
-use planner_support::{agent, graph, mission};
+use planner_support::{agent, assert_never_below_clairvoyant, graph, mission};
 
 fn config(planners: &[&str], trials: usize, seed: u64) -> EvalConfig {
     EvalConfig {
@@ -25,18 +25,6 @@ fn timeless(mut r: EvalReport) -> EvalReport {
         p.max_plan_ms = 0.0;
     }
     r
-}
-
-fn assert_never_below_clairvoyant(r: &EvalReport) {
-    for (i, t) in r.per_trial.iter().enumerate() {
-        let c = t.makespan.get("clairvoyant").unwrap();
-        for (name, v) in &t.makespan.0 {
-            assert!(
-                *v >= c - 1e-9 * (1.0 + c),
-                "trial {i}: {name} {v} beats clairvoyant {c}"
-            );
-        }
-    }
 }
 
 #[test]

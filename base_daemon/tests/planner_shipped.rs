@@ -7,7 +7,7 @@ mod planner_support;
 use base_daemon::eval::{EvalConfig, EvalReport, evaluate_with};
 use base_daemon::graph::Mission;
 use base_daemon::load::{load_ctp, load_mission};
-use planner_support::{benchmark, example};
+use planner_support::{assert_never_below_clairvoyant, benchmark, example};
 
 fn run(m: &Mission, trials: usize) -> EvalReport {
     let config = EvalConfig {
@@ -45,15 +45,7 @@ fn assert_not_worse_than_baseline(what: &str, r: &EvalReport) {
         mean("collab"),
         mean("baseline")
     );
-    for (i, t) in r.per_trial.iter().enumerate() {
-        let c = t.makespan.get("clairvoyant").unwrap();
-        for (name, v) in &t.makespan.0 {
-            assert!(
-                *v >= c - 1e-9 * (1.0 + c),
-                "{what}, trial {i}: {name} {v} beats clairvoyant {c}"
-            );
-        }
-    }
+    assert_never_below_clairvoyant(r);
 }
 
 #[test]

@@ -70,3 +70,17 @@ pub fn example(rel: &str) -> std::path::PathBuf {
         .join("examples")
         .join(rel)
 }
+
+/// Asserts that no planner of `r` beats the clairvoyant bound on any trial.
+pub fn assert_never_below_clairvoyant(r: &base_daemon::eval::EvalReport) {
+    for (i, t) in r.per_trial.iter().enumerate() {
+        let c = t.makespan.get("clairvoyant").unwrap();
+        for (name, v) in &t.makespan.0 {
+            assert!(
+                *v >= c - 1e-9 * (1.0 + c),
+                "{}, trial {i}: {name} {v} beats clairvoyant {c}",
+                r.instance
+            );
+        }
+    }
+}
