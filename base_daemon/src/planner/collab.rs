@@ -20,7 +20,7 @@
 //!   diluted by the exploration around it (UCT's plain means are).
 //!   At the root the `j`-th visit of every candidate uses the same `j`-th
 //!   weather (common random numbers). Actions whose lower bound exceeds the
-//!   best mean are pruned. The subtree of the realised outcome is reused at
+//!   best value are pruned. The subtree of the realised outcome is reused at
 //!   the next decision.
 //! - A cheap exit: when the optimistic policy matches the clairvoyant bound on
 //!   every sampled weather, information has no value and it is returned at once.
@@ -448,7 +448,7 @@ impl Collab {
             start.now_s,
             limits,
         );
-        let mut path: Vec<(usize, usize, Option<usize>)> = Vec::new();
+        let mut path: Vec<(usize, usize)> = Vec::new();
         let mut node = self.last_root;
         let mut arm = Some(root_arm);
         let mut failed = false;
@@ -470,37 +470,37 @@ impl Collab {
                 leaf = Some(node);
                 break;
             };
-            if sim.step(joint).is_err() {
-                path.push((node, a, None));
+            let stepped = sim.step(joint);
+            path.push((node, a));
+            let next = self.arena.len();
+            let Some(x) = self.arena[node]
+                .arms
+                .as_mut()
+                .and_then(|arms| arms.get_mut(a))
+            else {
+                break;
+            };
+            if stepped.is_err() {
+                x.fails += 1;
                 failed = true;
                 break;
             }
             let key = sim.state_key();
-            let existing = self.arena[node]
-                .arms
-                .as_ref()
-                .and_then(|arms| arms.get(a))
-                .and_then(|x| x.children.iter().find(|c| c.0 == key).map(|c| c.1));
+            let existing = x.children.iter_mut().find(|c| c.0 == key).map(|c| {
+                c.2 += 1;
+                c.1
+            });
             match existing {
                 Some(child) => {
-                    path.push((node, a, Some(child)));
                     node = child;
                     if sim.all_done() {
                         leaf = Some(child);
                     }
                 }
                 None => {
-                    let child = self.arena.len();
+                    x.children.push((key, next, 1));
                     self.arena.push(Node::new(sim.now_s));
-                    if let Some(x) = self.arena[node]
-                        .arms
-                        .as_mut()
-                        .and_then(|arms| arms.get_mut(a))
-                    {
-                        x.children.push((key, child, 0));
-                    }
-                    path.push((node, a, Some(child)));
-                    leaf = Some(child);
+                    leaf = Some(next);
                     break;
                 }
             }
@@ -516,33 +516,24 @@ impl Collab {
             nd.leaf_sum += value;
             nd.value = nd.leaf_sum / nd.leaf_n as f64;
         }
-        for &(n, a, child) in path.iter().rev() {
-            let child_values: Vec<(u32, f64)> = self.arena[n]
+        // Back up: each arm on the path takes the count-weighted value of its
+        // children (plus its failures), each node its best well-visited arm.
+        for &(n, a) in path.iter().rev() {
+            let total = self.arena[n]
                 .arms
                 .as_ref()
                 .and_then(|arms| arms.get(a))
-                .map(|x| {
+                .map_or(0.0, |x| {
                     x.children
                         .iter()
-                        .map(|c| {
-                            let k = c.2 + u32::from(Some(c.1) == child);
-                            (k, self.arena[c.1].value)
-                        })
-                        .collect()
-                })
-                .unwrap_or_default();
+                        .map(|c| c.2 as f64 * self.arena[c.1].value)
+                        .sum::<f64>()
+                        + x.fails as f64 * FAIL_VALUE
+                });
             let nd = &mut self.arena[n];
             nd.visits += 1;
             if let Some(x) = nd.arms.as_mut().and_then(|arms| arms.get_mut(a)) {
                 x.n += 1;
-                if child.is_none() {
-                    x.fails += 1;
-                }
-                for (c, (k, _)) in x.children.iter_mut().zip(&child_values) {
-                    c.2 = *k;
-                }
-                let total: f64 = child_values.iter().map(|&(k, v)| k as f64 * v).sum::<f64>()
-                    + x.fails as f64 * FAIL_VALUE;
                 x.q = total / x.n as f64;
             }
             nd.value = nd.backed_up();
