@@ -391,18 +391,18 @@ fn arms_for(sim: &TeamSim<'_>, max_wait_s: f64, params: &Params) -> Vec<Arm> {
     )
 }
 
-/// UCB choice at a node (minimising), skipping arms whose bound exceeds the best mean.
+/// UCB choice at a node (minimising), skipping arms whose bound exceeds the best value.
 fn select(node: &Node, params: &Params) -> usize {
     let Some(arms) = &node.arms else { return 0 };
-    let best_mean = arms.iter().map(|a| a.q).fold(f64::INFINITY, f64::min);
-    if let Some(i) = arms.iter().position(|a| a.n == 0 && a.lb < best_mean) {
+    let best_q = arms.iter().map(|a| a.q).fold(f64::INFINITY, f64::min);
+    if let Some(i) = arms.iter().position(|a| a.n == 0 && a.lb < best_q) {
         return i;
     }
     let ln_n = (node.visits.max(1) as f64).ln();
-    let scale = (best_mean - node.now_s).abs().max(1e-9);
+    let scale = (best_q - node.now_s).abs().max(1e-9);
     let mut best = (0, f64::INFINITY);
     for (i, a) in arms.iter().enumerate() {
-        if a.n == 0 || (a.lb > best_mean && a.q > best_mean) {
+        if a.n == 0 || (a.lb > best_q && a.q > best_q) {
             continue;
         }
         let score = a.q - params.ucb_c * scale * (ln_n / a.n as f64).sqrt();
