@@ -41,14 +41,7 @@ impl GpsSpec {
         let rest = spec
             .strip_prefix("serial:")
             .ok_or(bad("unknown GPS kind"))?;
-        let (path, baud) = rest.rsplit_once('@').ok_or(bad("missing @BAUD"))?;
-        if path.is_empty() {
-            return Err(bad("empty serial port path"));
-        }
-        let baud: u32 = baud.parse().map_err(|_| bad("baud rate is not a number"))?;
-        if baud == 0 {
-            return Err(bad("baud rate must be positive"));
-        }
+        let (path, baud) = super::link::parse_serial_port(rest).map_err(bad)?;
         Ok(GpsSpec {
             path: path.to_string(),
             baud,

@@ -41,14 +41,7 @@ impl LinkSpec {
             problem,
         };
         if let Some(rest) = spec.strip_prefix("serial:") {
-            let (path, baud) = rest.rsplit_once('@').ok_or(bad("missing @BAUD"))?;
-            if path.is_empty() {
-                return Err(bad("empty serial port path"));
-            }
-            let baud: u32 = baud.parse().map_err(|_| bad("baud rate is not a number"))?;
-            if baud == 0 {
-                return Err(bad("baud rate must be positive"));
-            }
+            let (path, baud) = parse_serial_port(rest).map_err(bad)?;
             Ok(LinkSpec::Serial {
                 path: path.to_string(),
                 baud,
@@ -179,4 +172,18 @@ impl HostLink {
             }),
         }
     }
+}
+
+/// The `PATH@BAUD` part of a `serial:PATH@BAUD` argument (`--link` and `--gps`),
+/// or what is wrong with it.
+pub(crate) fn parse_serial_port(rest: &str) -> Result<(&str, u32), &'static str> {
+    let (path, baud) = rest.rsplit_once('@').ok_or("missing @BAUD")?;
+    if path.is_empty() {
+        return Err("empty serial port path");
+    }
+    let baud: u32 = baud.parse().map_err(|_| "baud rate is not a number")?;
+    if baud == 0 {
+        return Err("baud rate must be positive");
+    }
+    Ok((path, baud))
 }
