@@ -9,11 +9,14 @@
 //! - [`nvstore`]: the persisted boot counter that makes session ids (nonces) unique.
 //! - [`session`]: the sans-IO link session (selective repeat, telemetry, heartbeats).
 //! - [`fault`]: a seeded one-way faulty radio channel (loss, outages, 57600 baud…).
+//! - `files` (std): bounded file reads with a size cap per kind of file.
 //! - [`linksim`]: a deterministic two-peer link simulator over two faulty channels.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
 
 pub mod fault;
+#[cfg(feature = "std")]
+pub mod files;
 pub mod frame;
 pub mod geo;
 pub mod ids;

@@ -1,0 +1,148 @@
+//! Bounded file reads for every host program (std only).
+//!
+//! Every file an operator names (mission, graph, agent config, key, image,
+//! journal, scenario) is read through [`read_capped`]: a size cap per kind of
+//! file, checked before and while reading, so that `graph = "/dev/zero"` or a
+//! 4 GB file is refused with an error naming the file instead of exhausting
+//! memory. The caps are named constants here, in one place.
+
+use std::fmt;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// Mission TOML files.
+pub const MAX_MISSION_FILE: u64 = 1 << 20;
+/// Graph files (GeoJSON, CTP benchmark format).
+pub const MAX_GRAPH_FILE: u64 = 64 << 20;
+/// Agent and scenario configuration files.
+pub const MAX_CONFIG_FILE: u64 = 1 << 20;
+/// Key files (link keys, signing keys): a few hundred bytes at most.
+pub const MAX_KEY_FILE: u64 = 4 << 10;
+/// Firmware images and the binaries inside them.
+pub const MAX_IMAGE_FILE: u64 = 256 << 20;
+/// The base station's journal.
+pub const MAX_JOURNAL_FILE: u64 = 1 << 30;
+
+/// Why a bounded read failed. Always names the file.
+#[derive(Debug)]
+pub enum FileError {
+    /// The file could not be opened or read.
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    /// The file holds more than `cap` bytes (checked while reading, so devices
+    /// and growing files are caught too).
+    TooLarge { path: PathBuf, cap: u64 },
+    /// The file is not valid UTF-8 (text reads only).
+    NotUtf8 { path: PathBuf },
+}
+
+impl FileError {
+    /// The file the error is about.
+    pub fn path(&self) -> &Path {
+        match self {
+            FileError::Io { path, .. }
+            | FileError::TooLarge { path, .. }
+            | FileError::NotUtf8 { path } => path,
+        }
+    }
+}
+
+impl fmt::Display for FileError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        match self {
+            FileError::Io { path, source } => write!(f, "{}: {source}", path.display()),
+            FileError::TooLarge { path, cap } => write!(
+                f,
+                "{}: file is larger than the {cap}-byte limit for this kind of file",
+                path.display()
+            ),
+            FileError::NotUtf8 { path } => write!(f, "{}: file is not valid UTF-8", path.display()),
+        }
+    }
+}
+
+impl std::error::Error for FileError {
+    fn source(&self) -> Option<&(dyn std::error::Error + 'static)> {
+        match self {
+            FileError::Io { source, .. } => Some(source),
+            _ => None,
+        }
+    }
+}
+
+/// Reads at most `cap` bytes of `path`; a longer file is refused with
+/// [`FileError::TooLarge`] after reading at most `cap + 1` bytes.
+pub fn read_capped(path: &Path, cap: u64) -> Result<Vec<u8>, FileError> {
+    let io = |source| FileError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    read_capped_from(file, path, cap)
+}
+
+/// [`read_capped`] for an already open reader (e.g. a descriptor that is then
+/// verified and executed as it is); `path` names it in errors.
+pub fn read_capped_from(reader: impl Read, path: &Path, cap: u64) -> Result<Vec<u8>, FileError> {
+    let mut buf = Vec::new();
+    reader
+        .take(cap.saturating_add(1))
+        .read_to_end(&mut buf)
+        .map_err(|source| FileError::Io {
+            path: path.to_path_buf(),
+            source,
+        })?;
+    if buf.len() as u64 > cap {
+        return Err(FileError::TooLarge {
+            path: path.to_path_buf(),
+            cap,
+        });
+    }
+    Ok(buf)
+}
+
+/// [`read_capped`] as UTF-8 text.
+pub fn read_text_capped(path: &Path, cap: u64) -> Result<String, FileError> {
+    String::from_utf8(read_capped(path, cap)?).map_err(|_| FileError::NotUtf8 {
+        path: path.to_path_buf(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn device_without_end_is_refused_by_the_cap() {
+        let err = read_capped(Path::new("/dev/zero"), 1024).unwrap_err();
+        assert!(matches!(err, FileError::TooLarge { cap: 1024, .. }), "{err}");
+        assert!(err.to_string().starts_with("/dev/zero: "), "{err}");
+    }
+
+    #[test]
+    fn file_at_the_cap_is_read_and_one_byte_more_is_not() {
+        let dir = std::env::temp_dir().join(format!("outrider-files-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("f");
+        std::fs::write(&p, [7u8; 16]).unwrap();
+        assert_eq!(read_capped(&p, 16).unwrap().len(), 16);
+        assert!(matches!(
+            read_capped(&p, 15),
+            Err(FileError::TooLarge { cap: 15, .. })
+        ));
+        std::fs::write(&p, [0xff, 0xfe]).unwrap();
+        assert!(matches!(
+            read_text_capped(&p, 16),
+            Err(FileError::NotUtf8 { .. })
+        ));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn missing_file_names_the_path() {
+        let err = read_capped(Path::new("/nonexistent/outrider.toml"), 10).unwrap_err();
+        assert!(err.to_string().starts_with("/nonexistent/outrider.toml: "), "{err}");
+    }
+}
