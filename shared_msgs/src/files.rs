@@ -36,6 +36,9 @@ pub enum FileError {
     TooLarge { path: PathBuf, cap: u64 },
     /// The file is not valid UTF-8 (text reads only).
     NotUtf8 { path: PathBuf },
+    /// A secret (key) file that its group or others may read or write, as ssh
+    /// refuses it; `mode` is the file's permission bits.
+    Permissions { path: PathBuf, mode: u32 },
 }
 
 impl FileError {
@@ -44,7 +47,8 @@ impl FileError {
         match self {
             FileError::Io { path, .. }
             | FileError::TooLarge { path, .. }
-            | FileError::NotUtf8 { path } => path,
+            | FileError::NotUtf8 { path }
+            | FileError::Permissions { path, .. } => path,
         }
     }
 }
@@ -59,6 +63,13 @@ impl fmt::Display for FileError {
                 path.display()
             ),
             FileError::NotUtf8 { path } => write!(f, "{}: file is not valid UTF-8", path.display()),
+            FileError::Permissions { path, mode } => write!(
+                f,
+                "{}: permissions {mode:04o} are too open: a key file must not be accessible \
+                 by group or others (chmod 600 {})",
+                path.display(),
+                path.display()
+            ),
         }
     }
 }
@@ -103,6 +114,26 @@ pub fn read_capped_from(reader: impl Read, path: &Path, cap: u64) -> Result<Vec<
     Ok(buf)
 }
 
+/// Reads a secret (a key file): refused unless only its owner may access it
+/// (no group or other permission bits, as ssh requires of private keys), then
+/// read as [`read_capped`] does from the same open descriptor.
+pub fn read_secret_capped(path: &Path, cap: u64) -> Result<Vec<u8>, FileError> {
+    use std::os::unix::fs::PermissionsExt;
+    let io = |source| FileError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(io)?;
+    let mode = file.metadata().map_err(io)?.permissions().mode() & 0o7777;
+    if mode & 0o077 != 0 {
+        return Err(FileError::Permissions {
+            path: path.to_path_buf(),
+            mode,
+        });
+    }
+    read_capped_from(file, path, cap)
+}
+
 /// [`read_capped`] as UTF-8 text.
 pub fn read_text_capped(path: &Path, cap: u64) -> Result<String, FileError> {
     String::from_utf8(read_capped(path, cap)?).map_err(|_| FileError::NotUtf8 {
@@ -137,6 +168,27 @@ mod tests {
             read_text_capped(&p, 16),
             Err(FileError::NotUtf8 { .. })
         ));
+        let _ = std::fs::remove_dir_all(&dir);
+    }
+
+    #[test]
+    fn secret_readable_by_others_is_refused() {
+        use std::os::unix::fs::PermissionsExt;
+        let dir = std::env::temp_dir().join(format!("outrider-secret-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let p = dir.join("k.key");
+        std::fs::write(&p, b"secret").unwrap();
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o644)).unwrap();
+        let err = read_secret_capped(&p, 64).unwrap_err();
+        assert!(matches!(err, FileError::Permissions { mode: 0o644, .. }), "{err}");
+        assert!(err.to_string().contains("0644"), "{err}");
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o640)).unwrap();
+        assert!(matches!(
+            read_secret_capped(&p, 64),
+            Err(FileError::Permissions { mode: 0o640, .. })
+        ));
+        std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
+        assert_eq!(read_secret_capped(&p, 64).unwrap(), b"secret");
         let _ = std::fs::remove_dir_all(&dir);
     }
 
