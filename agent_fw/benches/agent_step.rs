@@ -31,7 +31,7 @@ fn boot() -> Box<FlightAgent> {
         agent_fw::agent::AgentConfig::new(AgentId(1), VehicleClass::Scout, datum, NodeId(0));
     cfg.initial_pose = Some(Default::default());
     let mut nv = RamStore::new();
-    Box::new(FlightAgent::new(cfg, LinkKey([1; 32]), &mut nv, 0).expect("boot"))
+    Box::new(FlightAgent::new(cfg, LinkKey::new([1; 32]), [7; 32], &mut nv, 0).expect("boot"))
 }
 
 fn inputs(now: u64, gps: bool) -> SensorInputs<'static> {
@@ -57,8 +57,8 @@ fn start_goto(agent: &mut FlightAgent, now: u64) {
     let frame = LocalFrame::new(GeoPoint::from_degrees(42.3601, -71.0942));
     let mut base = Session::<8>::new(
         SessionConfig::new(AgentId::BASE, AgentId(1)),
-        LinkKey([1; 32]),
-        1,
+        LinkKey::new([1; 32]),
+        [9; 32],
         now,
     );
     let node = |id: u16, via: Option<u16>, e: f32| PathNode {

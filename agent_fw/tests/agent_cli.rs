@@ -8,7 +8,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 use std::time::{Duration, Instant};
 
-use agent_fw::host::run::{HEALTH_FILE_ENV, WRONG_KEY_WARNING};
+use agent_fw::host::run::{HEALTH_FILE_ENV, NO_ANSWER_WARNING};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::schema::SCHEMA_HASH;
@@ -135,6 +135,8 @@ struct UdpBase {
     agent_addr: Option<std::net::SocketAddr>,
     hellos: u32,
     start: Instant,
+    /// Every datagram the base sent (what an eavesdropper records).
+    recorded: Vec<Vec<u8>>,
 }
 
 impl UdpBase {
@@ -147,10 +149,11 @@ impl UdpBase {
         cfg.heartbeat_interval_ms = 100;
         UdpBase {
             socket,
-            session: Session::new(cfg, key, 1, 0),
+            session: Session::new(cfg, key, [3; 32], 0),
             agent_addr: None,
             hellos: 0,
             start: Instant::now(),
+            recorded: Vec::new(),
         }
     }
 
@@ -187,6 +190,7 @@ impl UdpBase {
             let mut out = [0u8; MAX_WIRE_FRAME];
             while let Some(n) = self.session.poll_transmit(now, &mut out) {
                 let _ = self.socket.send_to(&out[..n], addr);
+                self.recorded.push(out[..n].to_vec());
             }
         }
     }
@@ -246,14 +250,80 @@ fn udp_handshake_creates_the_health_file_and_sigterm_stops_cleanly() {
     );
 }
 
+/// Everything the base sent to an agent (its handshake answer, its Welcome, a
+/// Stop), replayed to the rebooted agent with no base running: the agent
+/// never completes a handshake, so it never writes the health file that
+/// would confirm a trial image.
+#[test]
+fn recorded_base_traffic_replayed_after_a_reboot_never_makes_the_agent_healthy() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let health = dir.path().join("healthy");
+    let mut base = UdpBase::new(LinkKey::from_hex(KEY_HEX).expect("key"));
+    let child = spawn_agent(dir.path(), base.port(), &health);
+    let deadline = Instant::now() + PATIENCE;
+    while !health.exists() && Instant::now() < deadline {
+        base.service();
+    }
+    assert!(
+        health.exists(),
+        "the genuine handshake made the agent healthy"
+    );
+    let now = base.now();
+    let _ = base.session.send(
+        now,
+        Message::Control(shared_msgs::Control {
+            kind: shared_msgs::ControlKind::Stop,
+        }),
+    );
+    let until = Instant::now() + Duration::from_millis(500);
+    while Instant::now() < until {
+        base.service();
+    }
+    let _ = terminate(child);
+    std::fs::remove_file(&health).expect("remove health file");
+    let recording = std::mem::take(&mut base.recorded);
+    assert!(
+        recording.len() > 3,
+        "recorded {} datagrams",
+        recording.len()
+    );
+
+    // Reboot; the attacker owns the base's port and replays the recording to
+    // wherever the agent's datagrams come from, over and over.
+    let socket = base.socket;
+    let child = spawn_agent(
+        dir.path(),
+        socket.local_addr().expect("addr").port(),
+        &health,
+    );
+    let until = Instant::now() + Duration::from_secs(4);
+    let mut buf = [0u8; 2048];
+    let mut replayed = 0;
+    while Instant::now() < until {
+        if let Ok((_, from)) = socket.recv_from(&mut buf) {
+            for d in &recording {
+                let _ = socket.send_to(d, from);
+                replayed += 1;
+            }
+        }
+    }
+    let out = terminate(child);
+    let err = stderr(&out);
+    assert!(replayed > recording.len(), "the replay reached the agent");
+    assert!(!health.exists(), "a replay made the agent healthy:\n{err}");
+    let boot = std::fs::read_to_string(dir.path().join("nv/boot_counter")).expect("boot counter");
+    assert_eq!(boot.trim(), "2", "the agent rebooted");
+}
+
 #[test]
 fn wrong_key_is_reported_and_the_agent_keeps_running() {
     let dir = tempfile::tempdir().expect("tempdir");
     let health = dir.path().join("healthy");
-    let mut base = UdpBase::new(LinkKey([0x77; 32]));
+    let mut base = UdpBase::new(LinkKey::new([0x77; 32]));
     let mut child = spawn_agent(dir.path(), base.port(), &health);
-    // The base's heartbeats (every 100 ms) all fail authentication at the agent.
-    let until = Instant::now() + Duration::from_secs(3);
+    // The agent's handshake initiations all fail authentication at the base,
+    // which therefore never answers.
+    let until = Instant::now() + Duration::from_secs(5);
     while Instant::now() < until {
         base.service();
     }
@@ -263,9 +333,17 @@ fn wrong_key_is_reported_and_the_agent_keeps_running() {
     );
     let out = terminate(child);
     let err = stderr(&out);
-    assert!(err.contains(WRONG_KEY_WARNING), "{err}");
+    assert!(err.contains(NO_ANSWER_WARNING), "{err}");
     assert!(!health.exists(), "no handshake with a wrong key");
     assert_eq!(base.hellos, 0);
+    assert!(
+        base.session
+            .stats()
+            .rejects
+            .get(shared_msgs::frame::RejectReason::Auth)
+            >= 3,
+        "the base sees the agent's initiations fail authentication"
+    );
 }
 
 #[test]

@@ -129,11 +129,14 @@ fn key_file_errors_name_the_path_and_the_problem() {
     let raw = dir.path().join("raw.key");
     std::fs::write(&raw, [0xA5u8; 32]).expect("write");
     let k = load_key(&raw).expect("raw 32-byte key");
-    assert_eq!(k.0, [0xA5; 32]);
+    assert_eq!(k.expose_secret(), &[0xA5; 32]);
 
     let hex = dir.path().join("hex.key");
     std::fs::write(&hex, format!("  {}\n", "0f".repeat(32))).expect("write");
-    assert_eq!(load_key(&hex).expect("hex key").0, [0x0f; 32]);
+    assert_eq!(
+        load_key(&hex).expect("hex key").expose_secret(),
+        &[0x0f; 32]
+    );
 }
 
 #[test]

@@ -145,6 +145,75 @@ fn a_mission_over_udp_links_completes() {
     assert_mission_done(&f, &logs);
 }
 
+/// Another socket sends a junk byte to each link's UDP port every 50 ms all
+/// mission long. The reply address follows only authenticated frames of the
+/// live session, so the junk sender receives nothing and the mission completes.
+#[test]
+fn junk_datagrams_from_elsewhere_never_redirect_a_udp_link() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
+    let mut f = fixture();
+    let mut args: Vec<String> = f
+        .args()
+        .into_iter()
+        .filter(|a| !a.contains("=serial:"))
+        .collect();
+    while let Some(i) = args.iter().position(|a| a == "--link") {
+        args.remove(i);
+    }
+    let mut ports = Vec::new();
+    for a in f.mission.agents.clone() {
+        let free = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+        let addr = free.local_addr().unwrap();
+        drop(free);
+        args.push("--link".into());
+        args.push(format!("{}=udp:{addr}", a.id));
+        ports.push(addr);
+    }
+    let mut d = f.daemon_with(&args);
+    let stop = Arc::new(AtomicBool::new(false));
+    let received = Arc::new(AtomicUsize::new(0));
+    let attacker = {
+        let (stop, received, ports) = (stop.clone(), received.clone(), ports.clone());
+        std::thread::spawn(move || {
+            let junk = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
+            junk.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+            let mut buf = [0u8; 2048];
+            while !stop.load(Ordering::Relaxed) {
+                for p in &ports {
+                    let _ = junk.send_to(&[0x42], p);
+                }
+                if let Ok(n) = junk.recv(&mut buf) {
+                    received.fetch_add(n, Ordering::Relaxed);
+                }
+            }
+        })
+    };
+    let agents: Vec<AgentThread> = ports
+        .iter()
+        .enumerate()
+        .map(|(i, addr)| f.agent_on(i, UdpPort::new(*addr)))
+        .collect();
+    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    stop.store(true, Ordering::Relaxed);
+    attacker.join().unwrap();
+    let out = stdout_of(&mut d);
+    let logs: Vec<_> = agents.into_iter().map(AgentThread::stop).collect();
+    assert!(
+        status.is_some_and(|s| s.success()),
+        "{status:?}\n{}",
+        f.log()
+    );
+    assert!(out.contains("completed"), "{out}");
+    assert_mission_done(&f, &logs);
+    assert_eq!(
+        received.load(Ordering::Relaxed),
+        0,
+        "the daemon sent frames to the junk sender"
+    );
+    assert!(!f.log().contains("link=lost"), "{}", f.log());
+}
+
 #[test]
 fn link_specs_parse_and_bad_ones_are_named() {
     let l: LinkSpec = "jackal=serial:/dev/ttyUSB0@57600".parse().unwrap();

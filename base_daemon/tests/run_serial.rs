@@ -11,7 +11,6 @@ use std::time::{Duration, Instant};
 
 use base_daemon::journal::Journal;
 use shared_msgs::PROTOCOL_VERSION;
-use shared_msgs::frame::LinkKey;
 
 use support::daemon::*;
 use support::files::{key_for, write_keys};
@@ -187,7 +186,7 @@ fn expect_in_log(f: &Fixture, d: &mut Child, needle: &str) {
 fn a_wrong_key_is_reported_as_an_authentication_failure() {
     let mut f = fixture();
     let mut d = f.daemon();
-    let _a = f.agent(0, LinkKey([0xEE; 32]), PROTOCOL_VERSION);
+    let _a = f.agent(0, [0xEE; 32], PROTOCOL_VERSION);
     let _b = f.agent(1, key_for(1), PROTOCOL_VERSION);
     expect_in_log(
         &f,

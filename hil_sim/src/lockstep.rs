@@ -27,7 +27,7 @@ use shared_msgs::fault::{FaultConfig, FaultyChannel};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::geo::LocalFrame;
 use shared_msgs::nvstore::{NvBlobStore, NvKey, RamStore};
-use shared_msgs::session::{Event, Session, SessionConfig};
+use shared_msgs::session::{Event, Session, SessionConfig, entropy};
 use shared_msgs::{AgentId, Message, NodeId, PrimitiveKind, VehicleClass};
 
 use crate::hardware::{Hardware, Measured};
@@ -192,6 +192,16 @@ struct Robot {
     rebooted: Vec<bool>,
 }
 
+/// A simulated agent's boot entropy: reproducible from the run's seed (its
+/// link key is derived from it) and distinct for every boot of the robot.
+fn agent_entropy(key: &[u8; 32], id: AgentId, nv: &RamStore) -> [u8; 32] {
+    use shared_msgs::nvstore::NvStore;
+    let boot = nv.clone().load_boot_counter().unwrap_or(0);
+    let mut seed = [0u8; 8];
+    seed.copy_from_slice(&key[..8]);
+    entropy::simulated(u64::from_le_bytes(seed), u32::from(id.0), boot)
+}
+
 pub(crate) fn link_key(seed: u64, agent: u8) -> [u8; 32] {
     let mut k = [0u8; 32];
     let mut x = base_daemon::sim::weather::derive_seed(seed, 0x11_4B_00 + agent as u64);
@@ -292,12 +302,12 @@ impl Robot {
             // After a reboot the robot knows only what GPS tells it.
             cfg.initial_pose = None;
         }
-        let agent = SimAgent::new(cfg, LinkKey(self.key), &mut self.nv, now).map_err(|e| {
-            RunError::Boot {
+        let entropy = agent_entropy(&self.key, cfg.agent, &self.nv);
+        let agent = SimAgent::new(cfg, LinkKey::new(self.key), entropy, &mut self.nv, now)
+            .map_err(|e| RunError::Boot {
                 agent: self.name.clone(),
                 why: format!("{e:?}"),
-            }
-        })?;
+            })?;
         *self.agent = agent;
         Ok(())
     }
@@ -354,9 +364,12 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
         let yaw = cfg.initial_pose.map(|p| p.yaw as f64).unwrap_or(0.0);
         let key = link_key(seed, id.0);
         let mut nv = RamStore::new();
-        let agent = SimAgent::new(cfg, LinkKey(key), &mut nv, 0).map_err(|e| RunError::Boot {
-            agent: spec.id.clone(),
-            why: format!("{e:?}"),
+        let entropy = agent_entropy(&key, id, &nv);
+        let agent = SimAgent::new(cfg, LinkKey::new(key), entropy, &mut nv, 0).map_err(|e| {
+            RunError::Boot {
+                agent: spec.id.clone(),
+                why: format!("{e:?}"),
+            }
         })?;
         let stream = 100 * (i as u64 + 1);
         robots.push(Robot {
@@ -369,7 +382,12 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             hw: Hardware::new(params, (start.0, start.1, yaw), frame, seed, stream),
             up: FaultyChannel::new(radio_config(setup, seed ^ (stream + 4), faults, &spec.id)),
             down: FaultyChannel::new(radio_config(setup, seed ^ (stream + 5), faults, &spec.id)),
-            base: Session::new(SessionConfig::new(AgentId::BASE, id), LinkKey(key), 1, 0),
+            base: Session::new(
+                SessionConfig::new(AgentId::BASE, id),
+                LinkKey::new(key),
+                entropy::simulated(seed, 0x100 + u32::from(id.0), 1),
+                0,
+            ),
             backlog: Default::default(),
             goal: m.graph.node(spec.goal).enu,
             route: vec![spec.start],

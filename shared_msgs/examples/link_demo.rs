@@ -17,7 +17,7 @@ use shared_msgs::frame::{LinkKey, RejectReason};
 use shared_msgs::linksim::{LinkSim, Side, SimApp, bulk_transfer};
 use shared_msgs::nvstore::{RamStore, next_session};
 use shared_msgs::schema::{SCHEMA_HASH, check_hello, check_welcome};
-use shared_msgs::session::{Event, LinkState, Session, SessionConfig, SessionStats};
+use shared_msgs::session::{Event, LinkState, Session, SessionConfig, SessionStats, entropy};
 use shared_msgs::{
     AgentId, AgentState, CommandId, EdgeId, Enu, Epoch, EstimatorHealth, GeoPoint, Hello,
     Interrupt, MacroAction, MacroKind, MacroResult, Message, MessageTag, NodeId, Observation,
@@ -403,7 +403,12 @@ impl SimApp<WINDOW> for Mission {
     }
 }
 
-fn sessions(key: &LinkKey) -> Result<(Session<WINDOW>, Session<WINDOW>, RamStore), String> {
+/// The demo's link key (a fixed demo value; real keys come from key files).
+fn key() -> LinkKey {
+    LinkKey::new([0x5a; 32])
+}
+
+fn sessions(seed: u64) -> Result<(Session<WINDOW>, Session<WINDOW>, RamStore), String> {
     let mut base_store = RamStore::with_boot_counter(41);
     let mut agent_store = RamStore::with_boot_counter(6);
     let base_id = next_session(&mut base_store).map_err(|e| format!("base boot counter: {e}"))?;
@@ -411,15 +416,21 @@ fn sessions(key: &LinkKey) -> Result<(Session<WINDOW>, Session<WINDOW>, RamStore
         next_session(&mut agent_store).map_err(|e| format!("agent boot counter: {e}"))?;
     Ok((
         Session::new(
-            SessionConfig::new(AgentId::BASE, AGENT),
-            key.clone(),
-            base_id,
+            SessionConfig {
+                boot_hint: base_id,
+                ..SessionConfig::new(AgentId::BASE, AGENT)
+            },
+            key(),
+            entropy::simulated(seed, 0, base_id),
             0,
         ),
         Session::new(
-            SessionConfig::new(AGENT, AgentId::BASE),
-            key.clone(),
-            agent_id,
+            SessionConfig {
+                boot_hint: agent_id,
+                ..SessionConfig::new(AGENT, AgentId::BASE)
+            },
+            key(),
+            entropy::simulated(seed, 1, agent_id),
             0,
         ),
         agent_store,
@@ -580,7 +591,7 @@ fn print_summary(o: &Options, sim: &LinkSim<WINDOW, 64>, m: &Mission, exactly_on
 
 /// Saturates the link with macro-actions at the chosen loss (no outage) and
 /// compares with a loss-free run: the reliable class's goodput.
-fn print_bulk_goodput(o: &Options, key: &LinkKey) {
+fn print_bulk_goodput(o: &Options) {
     let run = |loss: f32| {
         let mut f = FaultConfig {
             loss,
@@ -590,8 +601,18 @@ fn print_bulk_goodput(o: &Options, key: &LinkKey) {
             f.seed ^= 0xa5a5_5a5a;
             f
         });
-        let base = Session::new(SessionConfig::new(AgentId::BASE, AGENT), key.clone(), 1, 0);
-        let agent = Session::new(SessionConfig::new(AGENT, AgentId::BASE), key.clone(), 1, 0);
+        let base = Session::new(
+            SessionConfig::new(AgentId::BASE, AGENT),
+            key(),
+            entropy::simulated(o.seed, 0, 1),
+            0,
+        );
+        let agent = Session::new(
+            SessionConfig::new(AGENT, AgentId::BASE),
+            key(),
+            entropy::simulated(o.seed, 1, 1),
+            0,
+        );
         let mut sim: LinkSim<WINDOW, 64> = LinkSim::new(0, base, agent, a, b);
         bulk_transfer(&mut sim, &macro_action(2, 1, 0), 200, 3_600_000)
     };
@@ -624,8 +645,7 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let key = LinkKey([0x5a; 32]);
-    let (base, agent, mut agent_store) = match sessions(&key) {
+    let (base, agent, mut agent_store) = match sessions(o.seed) {
         Ok(v) => v,
         Err(e) => {
             eprintln!("link_demo: {e}");
@@ -646,7 +666,7 @@ fn main() -> ExitCode {
         next_command: 1,
         epoch: 1,
         interrupt_sent: false,
-        boot: sim.b.session_id(),
+        boot: sim.b.config().boot_hint,
         running: None,
         interrupt_for: None,
         last_command: None,
@@ -668,7 +688,15 @@ fn main() -> ExitCode {
         };
         sim.replace(
             Side::B,
-            Session::new(SessionConfig::new(AGENT, AgentId::BASE), key.clone(), id, t),
+            Session::new(
+                SessionConfig {
+                    boot_hint: id,
+                    ..SessionConfig::new(AGENT, AgentId::BASE)
+                },
+                key(),
+                entropy::simulated(o.seed, 1, id),
+                t,
+            ),
         );
         m.boot = id;
         m.running = None;
@@ -686,7 +714,7 @@ fn main() -> ExitCode {
     sorted.dedup();
     let exactly_once = sorted.len() == seen.len();
     print_summary(&o, &sim, &m, exactly_once);
-    print_bulk_goodput(&o, &key);
+    print_bulk_goodput(&o);
     if exactly_once {
         ExitCode::SUCCESS
     } else {

@@ -148,7 +148,10 @@ mod tests {
     #[test]
     fn device_without_end_is_refused_by_the_cap() {
         let err = read_capped(Path::new("/dev/zero"), 1024).unwrap_err();
-        assert!(matches!(err, FileError::TooLarge { cap: 1024, .. }), "{err}");
+        assert!(
+            matches!(err, FileError::TooLarge { cap: 1024, .. }),
+            "{err}"
+        );
         assert!(err.to_string().starts_with("/dev/zero: "), "{err}");
     }
 
@@ -180,7 +183,10 @@ mod tests {
         std::fs::write(&p, b"secret").unwrap();
         std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o644)).unwrap();
         let err = read_secret_capped(&p, 64).unwrap_err();
-        assert!(matches!(err, FileError::Permissions { mode: 0o644, .. }), "{err}");
+        assert!(
+            matches!(err, FileError::Permissions { mode: 0o644, .. }),
+            "{err}"
+        );
         assert!(err.to_string().contains("0644"), "{err}");
         std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o640)).unwrap();
         assert!(matches!(
@@ -195,6 +201,9 @@ mod tests {
     #[test]
     fn missing_file_names_the_path() {
         let err = read_capped(Path::new("/nonexistent/outrider.toml"), 10).unwrap_err();
-        assert!(err.to_string().starts_with("/nonexistent/outrider.toml: "), "{err}");
+        assert!(
+            err.to_string().starts_with("/nonexistent/outrider.toml: "),
+            "{err}"
+        );
     }
 }

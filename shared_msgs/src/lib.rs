@@ -32,4 +32,4 @@ pub use ids::{AgentId, CommandId, EdgeId, Epoch, NodeId};
 pub use msg::*;
 
 /// Version of the wire protocol; exchanged in [`msg::Hello`], mismatches are refused.
-pub const PROTOCOL_VERSION: u16 = 1;
+pub const PROTOCOL_VERSION: u16 = 2;

@@ -30,6 +30,9 @@ pub enum MessageTag {
     Welcome = 0x0002,
     Ack = 0x0003,
     Heartbeat = 0x0004,
+    HandshakeInit = 0x0005,
+    HandshakeResponse = 0x0006,
+    HandshakeRequest = 0x0007,
     Telemetry = 0x0010,
     MacroAction = 0x0020,
     Interrupt = 0x0021,
@@ -38,11 +41,14 @@ pub enum MessageTag {
 }
 
 impl MessageTag {
-    pub const ALL: [MessageTag; 9] = [
+    pub const ALL: [MessageTag; 12] = [
         MessageTag::Hello,
         MessageTag::Welcome,
         MessageTag::Ack,
         MessageTag::Heartbeat,
+        MessageTag::HandshakeInit,
+        MessageTag::HandshakeResponse,
+        MessageTag::HandshakeRequest,
         MessageTag::Telemetry,
         MessageTag::MacroAction,
         MessageTag::Interrupt,
@@ -54,11 +60,25 @@ impl MessageTag {
         MessageTag::ALL.iter().copied().find(|t| *t as u16 == v)
     }
 
+    /// Handshake messages: authenticated with the link's handshake MAC key,
+    /// never encrypted, never part of a session's stream.
+    pub fn is_handshake(self) -> bool {
+        matches!(
+            self,
+            MessageTag::HandshakeInit
+                | MessageTag::HandshakeResponse
+                | MessageTag::HandshakeRequest
+        )
+    }
+
     pub fn class(self) -> TrafficClass {
         match self {
-            MessageTag::Ack | MessageTag::Heartbeat | MessageTag::Telemetry => {
-                TrafficClass::Telemetry
-            }
+            MessageTag::Ack
+            | MessageTag::Heartbeat
+            | MessageTag::HandshakeInit
+            | MessageTag::HandshakeResponse
+            | MessageTag::HandshakeRequest
+            | MessageTag::Telemetry => TrafficClass::Telemetry,
             MessageTag::Hello
             | MessageTag::Welcome
             | MessageTag::MacroAction
@@ -279,6 +299,38 @@ pub struct Heartbeat {
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default, Serialize, Deserialize)]
 pub struct Ack;
 
+/// Initiator (agent) → responder (base): opens a handshake with a fresh nonce.
+/// Replaying one achieves nothing: the answer carries the responder's own
+/// fresh nonce, and only someone holding the link key can use it.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HandshakeInit {
+    /// The initiator's fresh random nonce (its challenge to the responder).
+    pub nonce: [u8; crate::frame::HANDSHAKE_NONCE_LEN],
+    /// The initiator's boot counter: a diagnostic hint, never relied on for uniqueness.
+    pub boot: u32,
+}
+
+/// Responder → initiator: answers one [`HandshakeInit`] (its nonce echoed
+/// under the MAC) with the responder's own fresh nonce (its challenge, which
+/// the initiator answers by sending under the new session keys).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HandshakeResponse {
+    pub init_nonce: [u8; crate::frame::HANDSHAKE_NONCE_LEN],
+    pub nonce: [u8; crate::frame::HANDSHAKE_NONCE_LEN],
+}
+
+/// Responder → initiator: "I hold no session with you, start a handshake"
+/// (after a base restart). It names the data frame the responder could not
+/// open; the initiator honours it only if that frame is one it sent recently,
+/// so a recorded request replayed later is ignored.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+pub struct HandshakeRequest {
+    /// Session key id of the frame that could not be opened.
+    pub session: u32,
+    /// Its frame number.
+    pub seq: u32,
+}
+
 /// Operator commands relayed by the base.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
 pub enum ControlKind {
@@ -306,6 +358,9 @@ pub enum Message {
     Welcome(Welcome),
     Ack(Ack),
     Heartbeat(Heartbeat),
+    HandshakeInit(HandshakeInit),
+    HandshakeResponse(HandshakeResponse),
+    HandshakeRequest(HandshakeRequest),
     Telemetry(Telemetry),
     MacroAction(MacroAction),
     Interrupt(Interrupt),
@@ -320,6 +375,9 @@ impl Message {
             Message::Welcome(_) => MessageTag::Welcome,
             Message::Ack(_) => MessageTag::Ack,
             Message::Heartbeat(_) => MessageTag::Heartbeat,
+            Message::HandshakeInit(_) => MessageTag::HandshakeInit,
+            Message::HandshakeResponse(_) => MessageTag::HandshakeResponse,
+            Message::HandshakeRequest(_) => MessageTag::HandshakeRequest,
             Message::Telemetry(_) => MessageTag::Telemetry,
             Message::MacroAction(_) => MessageTag::MacroAction,
             Message::Interrupt(_) => MessageTag::Interrupt,

@@ -9,7 +9,7 @@ use std::sync::OnceLock;
 use common::*;
 use proptest::prelude::*;
 use shared_msgs::frame::{
-    self, CRC_LEN, DecodeError, HEADER_LEN, Header, LinkKey, MAX_ENCODED, RejectCounts,
+    self, AeadKey, CRC_LEN, DecodeError, HEADER_LEN, Header, MAX_ENCODED, RejectCounts,
     RejectReason, crc32c,
 };
 use shared_msgs::*;
@@ -180,9 +180,9 @@ fn splice_of_unstuffed_parts_with_repaired_crc_fails_authentication() {
 
 #[test]
 fn wrong_key_is_auth_failure() {
-    let mut other = test_key().0;
+    let mut other = test_key_bytes();
     other[31] ^= 0x80;
-    let other = LinkKey(other);
+    let other = AeadKey::new(&other);
     for (_, _, body) in sample_frames() {
         assert_eq!(frame::decode(&other, body), Err(DecodeError::Auth));
     }

@@ -4,7 +4,7 @@
 mod session_support;
 
 use session_support::*;
-use shared_msgs::frame::{self, Header, LinkKey, RejectReason, WIRE_VERSION};
+use shared_msgs::frame::{self, AeadKey, FrameAuth, Header, RejectReason, WIRE_VERSION};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::session::{Event, LinkState, SendError, Session};
 use shared_msgs::{Ack, AgentId, Message, MessageTag, TrafficClass};
@@ -47,10 +47,12 @@ fn messages(events: &[Event]) -> Vec<u32> {
         .collect()
 }
 
-fn decode_all(frames: &[Vec<u8>]) -> Vec<(Header, Message)> {
+/// The headers of `frames` (data frames cannot be opened without the session keys).
+fn headers(frames: &[Vec<u8>]) -> Vec<Header> {
     frames
         .iter()
-        .filter_map(|f| frame::decode(&key(), &f[..f.len() - 1]).ok())
+        .filter_map(|f| frame::parse(&f[..f.len() - 1]).ok())
+        .map(|s| *s.header())
         .collect()
 }
 
@@ -67,24 +69,45 @@ fn connected() -> (Session<WINDOW>, Session<WINDOW>) {
 }
 
 #[test]
-fn first_frame_is_a_heartbeat_and_link_comes_up() {
+fn handshake_comes_first_then_heartbeats_bring_the_link_up() {
     let mut a = base(1, 0);
     let mut b = agent(1, 0);
-    let f = drain_tx(&mut a, 0);
-    let decoded = decode_all(&f);
-    assert_eq!(decoded.len(), 1);
-    assert_eq!(decoded[0].0.tag, MessageTag::Heartbeat);
-    assert_eq!(b.link_state(), LinkState::Lost, "nothing heard yet");
-    b.handle_bytes(0, &f[0]);
-    assert_eq!(
-        drain_events(&mut b),
-        vec![Event::LinkState(LinkState::Ok), {
-            let Message::Heartbeat(hb) = decoded[0].1 else {
-                unreachable!()
-            };
-            Event::PeerHeartbeat(hb)
-        }]
+    assert!(
+        drain_tx(&mut a, 0).is_empty(),
+        "the responder waits for an Init"
     );
+    let init = drain_tx(&mut b, 0);
+    assert_eq!(
+        headers(&init).iter().map(|h| h.tag).collect::<Vec<_>>(),
+        [MessageTag::HandshakeInit],
+        "nothing but the Init before a session exists"
+    );
+    let Ok((_, Message::HandshakeInit(_))) =
+        frame::decode(&key().handshake_key(), &init[0][..init[0].len() - 1])
+    else {
+        panic!("the Init is authenticated with the handshake key");
+    };
+    assert_eq!(b.link_state(), LinkState::Lost, "nothing heard yet");
+    a.handle_bytes(0, &init[0]);
+    let resp = drain_tx(&mut a, 0);
+    assert_eq!(
+        headers(&resp).iter().map(|h| h.tag).collect::<Vec<_>>(),
+        [MessageTag::HandshakeResponse],
+        "the responder sends nothing else before the session is confirmed"
+    );
+    assert!(!a.is_established());
+    b.handle_bytes(0, &resp[0]);
+    assert!(b.is_established());
+    assert_eq!(drain_events(&mut b), vec![Event::LinkState(LinkState::Ok)]);
+    let confirm = drain_tx(&mut b, 0);
+    assert_eq!(headers(&confirm)[0].tag, MessageTag::Heartbeat);
+    assert_eq!(headers(&confirm)[0].session, b.session_id().unwrap());
+    confirm.iter().for_each(|f| a.handle_bytes(0, f));
+    assert!(a.is_established());
+    assert_eq!(a.session_id(), b.session_id());
+    let ev = drain_events(&mut a);
+    assert_eq!(ev[0], Event::LinkState(LinkState::Ok));
+    assert!(matches!(ev[1], Event::PeerHeartbeat(_)), "{ev:?}");
 }
 
 #[test]
@@ -95,7 +118,7 @@ fn interrupt_queued_last_is_transmitted_and_delivered_first() {
     }
     assert_eq!(a.send(1, interrupt(7)), Ok(()));
     let frames = drain_tx(&mut a, 1);
-    let tags: Vec<MessageTag> = decode_all(&frames).iter().map(|(h, _)| h.tag).collect();
+    let tags: Vec<MessageTag> = headers(&frames).iter().map(|h| h.tag).collect();
     assert_eq!(
         tags,
         [
@@ -173,9 +196,9 @@ fn stale_telemetry_expires_instead_of_being_sent() {
     let (mut a, _) = connected();
     assert_eq!(a.send(1, telemetry(1)), Ok(()));
     let late = 2 + u64::from(a.config().telemetry_max_age_ms);
-    let tags: Vec<MessageTag> = decode_all(&drain_tx(&mut a, late))
+    let tags: Vec<MessageTag> = headers(&drain_tx(&mut a, late))
         .iter()
-        .map(|(h, _)| h.tag)
+        .map(|h| h.tag)
         .collect();
     assert!(!tags.contains(&MessageTag::Telemetry), "{tags:?}");
     assert_eq!(a.stats().telemetry_expired, 1);
@@ -186,9 +209,9 @@ fn reliable_data_goes_before_telemetry() {
     let (mut a, _) = connected();
     assert_eq!(a.send(1, telemetry(1)), Ok(()));
     assert_eq!(a.send(1, result(1)), Ok(()));
-    let tags: Vec<MessageTag> = decode_all(&drain_tx(&mut a, 1))
+    let tags: Vec<MessageTag> = headers(&drain_tx(&mut a, 1))
         .iter()
-        .map(|(h, _)| h.tag)
+        .map(|h| h.tag)
         .collect();
     assert_eq!(tags, [MessageTag::MacroResult, MessageTag::Telemetry]);
 }
@@ -207,10 +230,10 @@ fn pure_ack_after_the_ack_delay_when_nothing_to_piggyback() {
     let due = b.poll_timeout().unwrap_or(u64::MAX);
     assert_eq!(due, 1 + u64::from(b.config().ack_delay_ms));
     let frames = drain_tx(&mut b, due);
-    let d = decode_all(&frames);
+    let d = headers(&frames);
     assert_eq!(d.len(), 1);
-    assert_eq!(d[0].0.tag, MessageTag::Ack);
-    assert_eq!(d[0].0.class, TrafficClass::Telemetry);
+    assert_eq!(d[0].tag, MessageTag::Ack);
+    assert_eq!(d[0].class, TrafficClass::Telemetry);
     frames.iter().for_each(|f| a.handle_bytes(due, f));
     assert_eq!(a.in_flight(), 0);
     assert!(a.rtt().srtt_ms().is_some(), "RTT sampled");
@@ -229,12 +252,12 @@ fn lost_frame_is_retransmitted_after_rto_and_delivered_once() {
         "no RTT sample yet"
     );
     a.handle_timeout(rto - 1);
-    let early = decode_all(&drain_tx(&mut a, rto - 1));
-    assert!(early.iter().all(|(h, _)| h.tag != MessageTag::MacroAction));
+    let early = headers(&drain_tx(&mut a, rto - 1));
+    assert!(early.iter().all(|h| h.tag != MessageTag::MacroAction));
     a.handle_timeout(rto);
     let again: Vec<Vec<u8>> = drain_tx(&mut a, rto)
         .into_iter()
-        .filter(|f| decode_all(std::slice::from_ref(f))[0].0.tag == MessageTag::MacroAction)
+        .filter(|f| headers(std::slice::from_ref(f))[0].tag == MessageTag::MacroAction)
         .collect();
     assert_eq!(again.len(), 1);
     assert_eq!(a.stats().link.retransmits, 1);
@@ -248,7 +271,7 @@ fn lost_frame_is_retransmitted_after_rto_and_delivered_once() {
 }
 
 /// A frame as the peer would send it, with arbitrary header fields.
-fn craft(key: &LinkKey, header: Header, msg: &Message) -> Vec<u8> {
+fn craft<'k>(key: impl Into<FrameAuth<'k>>, header: Header, msg: &Message) -> Vec<u8> {
     let mut buf = [0u8; MAX_WIRE_FRAME];
     let n = frame::encode(key, &header, msg, &mut buf).unwrap_or(0);
     buf[..n].to_vec()
@@ -274,14 +297,15 @@ fn agent_header(session: u32, seq: u32, tag: MessageTag) -> Header {
 fn wrong_key_replay_forgery_downgrade_misaddress_and_stale_session_are_refused() {
     let (mut a, mut b) = connected();
     let rejected = |a: &Session<WINDOW>, r| a.stats().rejects.get(r);
+    let live = a.session_id().unwrap();
 
-    // Wrong key.
-    let wrong = LinkKey([0x13; 32]);
+    // Wrong key (under the live session's id).
+    let wrong = AeadKey::new(&[0x13; 32]);
     a.handle_bytes(
         5,
         &craft(
             &wrong,
-            agent_header(1, 500, MessageTag::MacroResult),
+            agent_header(live, 500, MessageTag::MacroResult),
             &result(1),
         ),
     );
@@ -311,32 +335,30 @@ fn wrong_key_replay_forgery_downgrade_misaddress_and_stale_session_are_refused()
     assert_eq!(rejected(&a, RejectReason::Auth), 2);
 
     // Downgrade: an older protocol version byte.
-    let mut old = agent_header(1, 600, MessageTag::MacroResult);
+    let mut old = agent_header(live, 600, MessageTag::MacroResult);
     old.version = WIRE_VERSION - 1;
-    a.handle_bytes(9, &craft(&key(), old, &result(3)));
+    a.handle_bytes(9, &craft(&wrong, old, &result(3)));
     assert_eq!(rejected(&a, RejectReason::Version), 1);
 
-    // Misaddressed: right key, addressed to another agent.
-    let mut other = agent_header(1, 601, MessageTag::MacroResult);
+    // Misaddressed: addressed to another agent (refused before any key is tried).
+    let mut other = agent_header(live, 601, MessageTag::MacroResult);
     other.dst = AgentId(9);
-    a.handle_bytes(9, &craft(&key(), other, &result(3)));
+    a.handle_bytes(9, &craft(&wrong, other, &result(3)));
     assert_eq!(rejected(&a, RejectReason::Misaddressed), 1);
 
-    // Stale session: right key, a lower (older) session id than the peer's.
+    // Stale session: after the agent reboots, a recorded frame of the old
+    // session (under the old keys) is refused by its key id alone.
     let mut b2 = agent(2, 10);
     exchange(&mut a, &mut b2, 10);
-    a.handle_bytes(
-        11,
-        &craft(
-            &key(),
-            agent_header(1, 700, MessageTag::Heartbeat),
-            &Message::Heartbeat(shared_msgs::Heartbeat {
-                uptime_ms: 1,
-                stats: Default::default(),
-            }),
-        ),
+    assert_ne!(a.session_id(), Some(live));
+    let stale_before = rejected(&a, RejectReason::StaleSession);
+    assert_eq!(b.send(10, result(5)), Ok(()));
+    let old_session = drain_tx(&mut b, 10);
+    old_session.iter().for_each(|f| a.handle_bytes(11, f));
+    assert_eq!(
+        rejected(&a, RejectReason::StaleSession),
+        stale_before + old_session.len() as u32
     );
-    assert_eq!(rejected(&a, RejectReason::StaleSession), 1);
 
     // The legitimate (new) peer still gets through both ways.
     let events = drain_events(&mut a);
@@ -370,8 +392,12 @@ fn peer_reboot_is_detected_and_both_streams_resynchronise() {
     let mut b = agent(2, 100);
     exchange(&mut a, &mut b, 100);
     let ev = drain_events(&mut a);
-    assert!(ev.contains(&Event::PeerRestarted { session: 2 }), "{ev:?}");
-    assert_eq!(a.peer_session(), Some(2));
+    let new = b.session_id().unwrap();
+    assert!(
+        ev.contains(&Event::PeerRestarted { session: new }),
+        "{ev:?}"
+    );
+    assert_eq!(a.session_id(), Some(new));
     // The new agent gets what was in flight (rseq continues; it synced from the base).
     assert_eq!(messages(&drain_events(&mut b)), [3]);
     // And the new agent's own stream (rseq from 0 again) is accepted by the base.
@@ -396,9 +422,11 @@ fn restart_event_comes_after_the_old_incarnations_pending_messages() {
     let pos_old = ev
         .iter()
         .position(|e| matches!(e, Event::Message(m) if command_of(m) == Some(1)));
-    let pos_restart = ev
-        .iter()
-        .position(|e| *e == Event::PeerRestarted { session: 5 });
+    let pos_restart = ev.iter().position(|e| {
+        *e == Event::PeerRestarted {
+            session: b.session_id().unwrap(),
+        }
+    });
     let pos_new = ev
         .iter()
         .position(|e| matches!(e, Event::Message(m) if command_of(m) == Some(2)));
@@ -440,9 +468,9 @@ fn silence_degrades_then_loses_the_link_and_a_frame_restores_it() {
 }
 
 #[test]
-fn a_session_with_a_window_of_8_fits_in_4_kib() {
+fn a_session_with_a_window_of_8_fits_in_6_kib() {
     let size = core::mem::size_of::<Session<8>>();
-    assert!(size <= 4096, "Session<8> is {size} bytes");
+    assert!(size <= 6144, "Session<8> is {size} bytes");
 }
 
 #[test]

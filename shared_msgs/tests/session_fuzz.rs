@@ -51,6 +51,7 @@ proptest! {
     fn garbage_between_frames_costs_nothing(garbage in prop::collection::vec(prop::collection::vec(1u8..=255, 1..300), 5)) {
         let mut a = base(1, 0);
         let mut b = agent(1, 0);
+        handshake(&mut a, &mut b, 0);
         let mut buf = [0u8; MAX_WIRE_FRAME];
         for c in 0..5 {
             prop_assert_eq!(a.send(0, action(c)), Ok(()));

@@ -32,6 +32,7 @@ fn reboot_run(seed: u64, loss: f32, dup: f32, reorder: f32, corrupt: f32, reboot
     sim.run_until(reboot_at, &mut app);
     let old_agent_got = std::mem::take(&mut app.delivered[1]);
     let now = sim.now();
+    let base_had_session = sim.a.is_established();
     sim.replace(Side::B, agent(2, now));
     app.sent[1] = 0;
     let base_got_before = app.delivered[0].len();
@@ -64,7 +65,20 @@ fn reboot_run(seed: u64, loss: f32, dup: f32, reorder: f32, corrupt: f32, reboot
         got[..split].windows(2).all(|w| w[0] < w[1]),
         "seed {seed}: {got:?}"
     );
-    assert_eq!(app.restarts[0], [2], "seed {seed}");
+    // The base saw the new agent's session replace the old one exactly once.
+    // If the reboot came before the base had confirmed the old agent's
+    // session, the new one may be its first (no restart), or replace the old
+    // one that late frames of the old agent confirmed after all.
+    let new_session = sim.b.session_id().expect("the new agent has a session");
+    let restarts = &app.restarts[0];
+    assert!(
+        restarts.iter().all(|s| *s == new_session) && restarts.len() <= 1,
+        "seed {seed}: {restarts:?}"
+    );
+    assert!(
+        !base_had_session || restarts.len() == 1,
+        "seed {seed}: {restarts:?}"
+    );
     // Agent: nothing lost across the two incarnations, in order within each.
     let new_agent_got = &app.delivered[1];
     assert!(

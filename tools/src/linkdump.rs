@@ -1,6 +1,12 @@
 //! `linkdump`: decode a captured radio byte stream with the link key, one line
 //! per frame, and count rejected frames by reason.
 //!
+//! Data frames are sealed under per-session keys that a handshake derives from
+//! the link key and both sides' nonces, so linkdump follows the handshakes in
+//! the capture: a base's `HandshakeResponse` (which carries both nonces) makes
+//! the frames of that session readable. Frames of a session whose handshake
+//! is not in the capture are counted as `stale_session`.
+//!
 //! The key file holds 64 hex digits (whitespace ignored) or 32 raw bytes. A
 //! capture is raw bytes or hex text (auto-detected: only hex digits and
 //! whitespace, an even number of digits).
@@ -9,8 +15,13 @@ use std::fmt::Write as _;
 use std::io::{self, Read, Write};
 use std::path::{Path, PathBuf};
 
-use shared_msgs::TrafficClass;
-use shared_msgs::frame::{self, KeyError, LinkAccumulator, LinkKey, RejectCounts, RejectReason};
+use std::collections::HashMap;
+
+use shared_msgs::frame::{
+    self, DecodeError, Header, KeyError, LinkAccumulator, LinkKey, MacKey, RejectCounts,
+    RejectReason, SessionSecrets,
+};
+use shared_msgs::{AgentId, Message, TrafficClass};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LinkdumpError {
@@ -107,8 +118,47 @@ pub struct Summary {
     pub trailing: usize,
 }
 
+/// The sessions whose handshakes the capture showed so far.
+struct Sessions<'k> {
+    key: &'k LinkKey,
+    mac: MacKey,
+    /// Session id → (initiator, its keys).
+    known: HashMap<u32, (AgentId, SessionSecrets)>,
+}
+
+impl Sessions<'_> {
+    fn decode(&mut self, body: &[u8]) -> Result<(Header, Message), DecodeError> {
+        let sealed = frame::parse(body)?;
+        let h = *sealed.header();
+        if h.tag.is_handshake() {
+            let msg = sealed.open(&self.mac)?;
+            if let Message::HandshakeResponse(r) = &msg {
+                // The response goes responder → initiator and carries both nonces.
+                let secrets = self.key.session_keys(h.dst, h.src, &r.init_nonce, &r.nonce);
+                self.known.insert(secrets.id, (h.dst, secrets));
+            }
+            return Ok((h, msg));
+        }
+        let (initiator, secrets) = self
+            .known
+            .get(&h.session)
+            .ok_or(DecodeError::UnknownSession(h.session))?;
+        let key = if h.src == *initiator {
+            &secrets.initiator_to_responder
+        } else {
+            &secrets.responder_to_initiator
+        };
+        Ok((h, sealed.open(key)?))
+    }
+}
+
 /// Decodes every frame of `stream`, writing one line per frame and then the summary.
 pub fn dump(key: &LinkKey, stream: &[u8], out: &mut impl Write) -> Result<Summary, LinkdumpError> {
+    let mut sessions = Sessions {
+        key,
+        mac: key.handshake_key(),
+        known: HashMap::new(),
+    };
     let mut acc = LinkAccumulator::new();
     let mut summary = Summary::default();
     let mut index = 0u32;
@@ -130,7 +180,7 @@ pub fn dump(key: &LinkKey, stream: &[u8], out: &mut impl Write) -> Result<Summar
             }
             continue;
         };
-        let line = match frame::decode(key, body) {
+        let line = match sessions.decode(body) {
             Ok((h, msg)) => {
                 summary.accepted += 1;
                 let class = match h.class {

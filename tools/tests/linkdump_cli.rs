@@ -1,12 +1,13 @@
-//! Runs the `linkdump` binary on captures built with the real encoder: valid
-//! frames, garbage, a corrupted frame, a frame under another key; and its
-//! errors for missing, short or invalid keys and unreadable captures.
+//! Runs the `linkdump` binary on captures built with the real encoder: a
+//! handshake, then valid frames of its session, garbage, a corrupted frame, a
+//! frame under another key; and its errors for missing, short or invalid keys
+//! and unreadable captures.
 
 use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
-use shared_msgs::frame::{self, Header, LinkKey, WIRE_VERSION};
+use shared_msgs::frame::{self, AeadKey, FrameAuth, Header, LinkKey, WIRE_VERSION};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::*;
 
@@ -16,12 +17,38 @@ fn key() -> LinkKey {
     LinkKey::from_hex(KEY_HEX).unwrap()
 }
 
-fn framed(key: &LinkKey, seq: u32, msg: &Message) -> Vec<u8> {
+const NI: [u8; 16] = [0x11; 16];
+const NR: [u8; 16] = [0x22; 16];
+
+/// The session keys the handshake of [`capture`] derives.
+fn session() -> frame::SessionSecrets {
+    key().session_keys(AgentId(3), AgentId::BASE, &NI, &NR)
+}
+
+fn handshake_frame(src: AgentId, dst: AgentId, msg: &Message) -> Vec<u8> {
+    let header = Header {
+        version: WIRE_VERSION,
+        src,
+        dst,
+        session: 0,
+        seq: 0,
+        ack: 0,
+        ack_bits: 0,
+        class: msg.class(),
+        tag: msg.tag(),
+        rseq: 0,
+    };
+    let mut out = [0u8; MAX_WIRE_FRAME];
+    let n = frame::encode(&key().handshake_key(), &header, msg, &mut out).unwrap();
+    out[..n].to_vec()
+}
+
+fn framed<'k>(key: impl Into<FrameAuth<'k>>, seq: u32, msg: &Message) -> Vec<u8> {
     let header = Header {
         version: WIRE_VERSION,
         src: AgentId(3),
         dst: AgentId::BASE,
-        session: 9,
+        session: session().id,
         seq,
         ack: 4,
         ack_bits: 0b101,
@@ -46,24 +73,38 @@ fn telemetry(i: u8) -> Message {
     })
 }
 
-/// 3 good frames, garbage, 1 corrupted frame, 1 frame under another key.
+/// A handshake, 3 good frames, garbage, 1 corrupted frame, 1 frame under another key.
 fn capture() -> Vec<u8> {
-    let k = key();
-    let mut c = framed(&k, 1, &telemetry(1));
+    let s = session();
+    let k = &s.initiator_to_responder;
+    let mut c = handshake_frame(
+        AgentId(3),
+        AgentId::BASE,
+        &Message::HandshakeInit(HandshakeInit { nonce: NI, boot: 1 }),
+    );
+    c.extend(handshake_frame(
+        AgentId::BASE,
+        AgentId(3),
+        &Message::HandshakeResponse(HandshakeResponse {
+            init_nonce: NI,
+            nonce: NR,
+        }),
+    ));
+    c.extend(framed(k, 1, &telemetry(1)));
     c.extend([0x13, 0x37, 0xca, 0xfe, 0x00]);
     c.extend(framed(
-        &k,
+        k,
         2,
         &Message::Interrupt(Interrupt {
             epoch: Epoch(5),
             command: CommandId(11),
         }),
     ));
-    let mut bad = framed(&k, 3, &telemetry(3));
+    let mut bad = framed(k, 3, &telemetry(3));
     bad[10] ^= 0x04;
     c.extend(bad);
-    c.extend(framed(&LinkKey([9; 32]), 4, &telemetry(4)));
-    c.extend(framed(&k, 5, &telemetry(5)));
+    c.extend(framed(&AeadKey::new(&[9; 32]), 4, &telemetry(4)));
+    c.extend(framed(k, 5, &telemetry(5)));
     c
 }
 
@@ -95,18 +136,28 @@ fn check_dump(out: &Output) {
         "{stdout}\n{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let ok_lines: Vec<&str> = stdout.lines().filter(|l| l.contains(" ok ")).collect();
+    let ok_lines: Vec<&str> = stdout
+        .lines()
+        .filter(|l| l.contains(" ok ") && !l.contains("Handshake"))
+        .collect();
     assert_eq!(ok_lines.len(), 3, "{stdout}");
+    let handshakes = stdout
+        .lines()
+        .filter(|l| l.contains(" ok ") && l.contains("Handshake"));
+    assert_eq!(handshakes.count(), 2, "{stdout}");
     assert!(
-        ok_lines[0].contains("3->0 session=9 seq=1 rseq=101 ack=4")
-            && ok_lines[0].contains("Telemetry")
+        ok_lines[0].contains(&format!(
+            "3->0 session={} seq=1 rseq=101 ack=4",
+            session().id
+        )) && ok_lines[0].contains("Telemetry"),
+        "{stdout}"
     );
     assert!(
         ok_lines[1].contains("seq=2")
             && ok_lines[1].contains("Interrupt(Interrupt { epoch: Epoch(5)")
     );
     assert!(ok_lines[2].contains("seq=5"));
-    assert!(stdout.contains("accepted: 3"), "{stdout}");
+    assert!(stdout.contains("accepted: 5"), "{stdout}");
     // garbage → cobs, corrupted byte → crc, other key → auth.
     let rejected = stdout.lines().find(|l| l.starts_with("rejected:")).unwrap();
     assert_eq!(rejected, "rejected: 3 cobs=1 crc=1 auth=1");
@@ -123,7 +174,7 @@ fn dumps_a_raw_capture_file() {
 #[test]
 fn dumps_hex_on_stdin_with_a_raw_key_file() {
     let dir = tempfile::tempdir().unwrap();
-    let key = write(dir.path(), "link.key", &key().0);
+    let key = write(dir.path(), "link.key", key().expose_secret());
     let hex_text: String = capture()
         .chunks(16)
         .map(|c| hex::encode(c) + "\n")

@@ -18,7 +18,7 @@ fn overlong_garbage_is_counted_as_overflow_and_unfinished_tail_reported() {
     stream.push(0);
     stream.extend_from_slice(&[1, 2, 3]);
     let mut out = Vec::new();
-    let summary = dump(&LinkKey([1; 32]), &stream, &mut out).unwrap();
+    let summary = dump(&LinkKey::new([1; 32]), &stream, &mut out).unwrap();
     let text = String::from_utf8(out).unwrap();
     assert_eq!(summary.accepted, 0);
     assert_eq!(summary.rejected.get(RejectReason::Overflow), 1, "{text}");

@@ -41,7 +41,9 @@ pub extern "C" fn _start() -> ! {
         NodeId(0),
     );
     let mut slot = MaybeUninit::<ProofAgent>::uninit();
-    if let Ok(agent) = ProofAgent::new_in(&mut slot, cfg, LinkKey([0; 32]), &mut nv, 0) {
+    if let Ok(agent) =
+        ProofAgent::new_in(&mut slot, cfg, LinkKey::new([0; 32]), [0; 32], &mut nv, 0)
+    {
         let gps = core::hint::black_box(
             b"$GPGGA,000000.00,4221.6000,N,07105.4000,W,1,08,0.9,10.0,M,0.0,M,,*00\r\n",
         );

@@ -110,7 +110,8 @@ impl<E: fmt::Debug + fmt::Display> std::error::Error for AgentError<E> {}
 /// What happened at boot besides success.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub struct BootReport {
-    /// The session id (boot counter) of this boot.
+    /// The boot counter of this boot (a hint carried in the handshake; the
+    /// session's keys come from fresh nonces, never from this counter).
     pub session_id: u32,
     /// A record was found and restored.
     pub restored: bool,
@@ -179,9 +180,15 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
     /// Boots the agent: bumps the boot counter in `nv` (the session id), restores the
     /// executor record, places the agent at the start node on a first boot, queues
     /// the Hello. `Agent` is large: prefer [`Self::new_in`] or `Box::new` on the host.
+    ///
+    /// `entropy` is 32 bytes from a real random source, fresh at every boot:
+    /// the OS RNG on Linux, the board's TRNG on a microcontroller. It seeds the
+    /// link handshake's nonces; a board that cannot supply it cannot run this
+    /// firmware securely (the boot counter in `nv` is only a hint).
     pub fn new<S: NvBlobStore>(
         config: AgentConfig,
         key: LinkKey,
+        entropy: [u8; 32],
         nv: &mut S,
         now_ms: u64,
     ) -> Result<Self, AgentError<S::Error>> {
@@ -235,7 +242,8 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
             }
             None => (0.0, 0.0),
         };
-        let session = Session::new(cfg.session, key, session_id, now_ms);
+        cfg.session.boot_hint = session_id;
+        let session = Session::new(cfg.session, key, entropy, now_ms);
         let mut agent = Agent {
             frame,
             session,
@@ -271,10 +279,11 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
         slot: &'a mut MaybeUninit<Self>,
         config: AgentConfig,
         key: LinkKey,
+        entropy: [u8; 32],
         nv: &mut S,
         now_ms: u64,
     ) -> Result<&'a mut Self, AgentError<S::Error>> {
-        let agent = Self::new(config, key, nv, now_ms)?;
+        let agent = Self::new(config, key, entropy, nv, now_ms)?;
         Ok(slot.write(agent))
     }
 
@@ -453,6 +462,9 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
             Message::Hello(_)
             | Message::Ack(_)
             | Message::Heartbeat(_)
+            | Message::HandshakeInit(_)
+            | Message::HandshakeResponse(_)
+            | Message::HandshakeRequest(_)
             | Message::Telemetry(_)
             | Message::MacroResult(_) => {}
         }

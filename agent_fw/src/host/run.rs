@@ -33,6 +33,9 @@ pub const TICK: Duration = Duration::from_millis(10);
 pub const SIM_POLL: Duration = Duration::from_millis(5);
 /// Authentication failures, with no frame accepted, before the wrong-key warning.
 pub const WRONG_KEY_REJECTS: u32 = 5;
+/// Unanswered handshake initiations before the no-answer warning (with the
+/// handshake's backoff, 3 attempts take about 3 s).
+pub const UNANSWERED_HANDSHAKES: u32 = 3;
 /// Link reads per loop iteration (each up to one buffer).
 const MAX_READS_PER_TICK: usize = 16;
 /// The environment variable naming the health file.
@@ -40,6 +43,10 @@ pub const HEALTH_FILE_ENV: &str = "OUTRIDER_HEALTH_FILE";
 
 /// The exact warning logged for a wrong key (tests look for it).
 pub const WRONG_KEY_WARNING: &str = "frames from the base fail authentication: wrong key?";
+/// The exact warning logged while no handshake is answered (tests look for it).
+/// A base holding another key stays silent, like a base that is not running.
+pub const NO_ANSWER_WARNING: &str =
+    "the base answers no handshake: is it running, and does it hold this agent's link key?";
 
 /// What the loop needs.
 pub struct RunOptions {
@@ -71,6 +78,8 @@ pub enum RunError {
     Sim { addr: String, source: SimProtoError },
     #[error(transparent)]
     Gps(#[from] GpsError),
+    #[error("cannot seed the link handshake: {0}")]
+    Entropy(std::io::Error),
     #[error("health file {path}: {source}")]
     Health {
         path: PathBuf,
@@ -140,16 +149,18 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
             gps: opts.gps,
         },
     };
+    let entropy = shared_msgs::session::entropy::os().map_err(RunError::Entropy)?;
     let agent = Box::new(Agent::<GW, GH, K, T>::new(
         opts.config.agent,
         opts.key,
+        entropy,
         &mut nv,
         0,
     )?);
     let boot = agent.boot_report();
     tracing::info!(
         agent = agent_id,
-        session = boot.session_id,
+        boot = boot.session_id,
         restored = boot.restored,
         link = opts.link.name(),
         "agent booted, saying Hello"
@@ -294,12 +305,19 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, 
                 write_health_file(path, self.agent.config().agent.0)?;
             }
         }
-        if !self.warned_key
-            && self.agent.frames_accepted() == 0
-            && self.agent.auth_failures() >= WRONG_KEY_REJECTS
-        {
-            self.warned_key = true;
-            tracing::warn!(rejected = self.agent.auth_failures(), "{WRONG_KEY_WARNING}");
+        if !self.warned_key && self.agent.frames_accepted() == 0 {
+            let stats = self.agent.session().stats();
+            if self.agent.auth_failures() >= WRONG_KEY_REJECTS {
+                self.warned_key = true;
+                tracing::warn!(rejected = self.agent.auth_failures(), "{WRONG_KEY_WARNING}");
+            } else if stats.handshakes == 0 && stats.handshake_frames_sent >= UNANSWERED_HANDSHAKES
+            {
+                self.warned_key = true;
+                tracing::warn!(
+                    attempts = stats.handshake_frames_sent,
+                    "{NO_ANSWER_WARNING}"
+                );
+            }
         }
         match self.agent.handshake_error() {
             Some(e) if !self.warned_handshake => {

@@ -46,7 +46,7 @@ pub fn config() -> AgentConfig {
 }
 
 pub fn key() -> LinkKey {
-    LinkKey(KEY)
+    LinkKey::new(KEY)
 }
 
 pub fn path_node(node: u16, via: Option<u16>, e: f32, n: f32) -> PathNode {
@@ -95,7 +95,7 @@ impl Base {
             session: Session::new(
                 SessionConfig::new(AgentId::BASE, AGENT),
                 key,
-                session_id,
+                shared_msgs::session::entropy::simulated(0xBA5E, 0, session_id),
                 now,
             ),
             hellos: Vec::new(),
@@ -215,13 +215,23 @@ pub struct Rig {
     pub persists: u32,
 }
 
+/// The agent's boot entropy in tests: distinct per boot (from the store's
+/// boot counter, as a real board's TRNG would be distinct anyway).
+fn agent_entropy(nv: &RamStore) -> [u8; 32] {
+    use shared_msgs::nvstore::NvStore;
+    let boot = nv.clone().load_boot_counter().unwrap_or(0);
+    shared_msgs::session::entropy::simulated(0xA6E7, 1, boot)
+}
+
 impl Rig {
     pub fn new() -> Self {
         Self::with_store(RamStore::new(), config())
     }
 
     pub fn with_store(mut nv: RamStore, cfg: AgentConfig) -> Self {
-        let agent = Box::new(TestAgent::new(cfg, key(), &mut nv, 0).expect("agent boots"));
+        let agent = Box::new(
+            TestAgent::new(cfg, key(), agent_entropy(&nv), &mut nv, 0).expect("agent boots"),
+        );
         Rig {
             agent,
             base: Base::new(key(), 1, 0),
@@ -238,7 +248,8 @@ impl Rig {
 
     /// Reboots the agent on the same NV store (the base keeps its session).
     pub fn reboot(&mut self, cfg: AgentConfig) {
-        *self.agent = TestAgent::new(cfg, key(), &mut self.nv, self.now).expect("agent reboots");
+        *self.agent = TestAgent::new(cfg, key(), agent_entropy(&self.nv), &mut self.nv, self.now)
+            .expect("agent reboots");
     }
 
     fn pump(&mut self) {

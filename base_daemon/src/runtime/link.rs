@@ -158,7 +158,10 @@ pub struct LinkTask {
     pub agent: AgentId,
     pub name: String,
     pub key: LinkKey,
-    pub session_id: u32,
+    /// The base's boot counter (a diagnostic hint in the handshake).
+    pub boot: u32,
+    /// Fresh OS randomness for this link's handshake nonces.
+    pub entropy: [u8; 32],
     pub transport: Transport,
     pub events: mpsc::Sender<FromLink>,
     pub messages: mpsc::UnboundedReceiver<Message>,
@@ -201,7 +204,8 @@ impl LinkTask {
             agent,
             name,
             key,
-            session_id,
+            boot,
+            entropy,
             mut transport,
             events,
             mut messages,
@@ -210,9 +214,12 @@ impl LinkTask {
         let epoch = Instant::now();
         let now = move || u64::try_from(epoch.elapsed().as_millis()).unwrap_or(u64::MAX);
         let mut session: Session<WINDOW> = Session::new(
-            SessionConfig::new(AgentId::BASE, agent),
+            SessionConfig {
+                boot_hint: boot,
+                ..SessionConfig::new(AgentId::BASE, agent)
+            },
             key,
-            session_id,
+            entropy,
             now(),
         );
         let mut backlog: VecDeque<Message> = VecDeque::new();
@@ -230,9 +237,9 @@ impl LinkTask {
                 }
                 backlog.pop_front();
             }
-            while let Some(n) = session.poll_transmit(now(), &mut frame) {
+            while let Some((n, kind)) = session.poll_transmit_kind(now(), &mut frame) {
                 let Some(bytes) = frame.get(..n) else { break };
-                if let Err(e) = transport.send(bytes).await {
+                if let Err(e) = transport.send(bytes, kind).await {
                     tracing::debug!(agent = %name, error = %e, "send failed");
                 }
             }
@@ -281,7 +288,10 @@ impl LinkTask {
                 .map(|t| super::deadline_instant(t, now()));
             tokio::select! {
                 r = transport.recv() => match r {
-                    Ok(bytes) => session.handle_bytes(now(), &bytes),
+                    Ok(bytes) => {
+                        session.handle_bytes(now(), &bytes);
+                        transport.accepted(session.received());
+                    }
                     Err(e) => {
                         tracing::error!(agent = %name, error = %e, "link transport failed");
                         tokio::time::sleep(Duration::from_millis(200)).await;

@@ -105,6 +105,8 @@ pub enum RunError {
     Journal(#[from] JournalError),
     #[error("cannot resume from the journal: {0}")]
     Resume(#[from] ResumeError),
+    #[error("cannot seed the link handshakes from the OS RNG: {0}")]
+    Entropy(std::io::Error),
     #[error("boot counter in {dir}: {why}")]
     State { dir: PathBuf, why: String },
     #[error(transparent)]
@@ -233,7 +235,8 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 agent,
                 name: spec.agent.clone(),
                 key,
-                session_id,
+                boot: session_id,
+                entropy: shared_msgs::session::entropy::os().map_err(RunError::Entropy)?,
                 transport,
                 events: ev_tx.clone(),
                 messages: rx,

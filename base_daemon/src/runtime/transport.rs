@@ -1,12 +1,19 @@
 //! Byte transports under a link session: a serial port (a blocking reader and
 //! a blocking writer thread bridged to tokio channels) and a UDP socket (tokio).
 //! Both carry whole COBS frames; the session splits the byte stream at 0x00.
+//!
+//! UDP peers roam as in QUIC and WireGuard: without a pinned `,PEER`, the
+//! address frames go to changes only when a datagram carried a frame
+//! authenticated under the live session ([`Transport::accepted`]); a
+//! handshake answer goes to the source of the handshake message it answers.
+//! Junk or replayed datagrams from elsewhere never redirect the link.
 
 use std::io::{Read, Write};
 use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::time::Duration;
 
+use shared_msgs::session::{FrameKind, Received};
 use tokio::net::UdpSocket;
 use tokio::sync::mpsc;
 
@@ -22,8 +29,9 @@ pub const MAX_DATAGRAM: usize = 2048;
 pub enum TransportSpec {
     /// A serial device (or pseudo-terminal) at a baud rate.
     Serial { path: PathBuf, baud: u32 },
-    /// A UDP socket bound to `bind`; it answers `peer` if given, otherwise the
-    /// source of the latest datagram (the agent's radio).
+    /// A UDP socket bound to `bind`; it answers `peer` if given (pinned),
+    /// otherwise the source of the latest datagram that carried an
+    /// authenticated frame of the live session (roaming).
     Udp {
         bind: SocketAddr,
         peer: Option<SocketAddr>,
@@ -67,8 +75,13 @@ pub enum Transport {
     },
     Udp {
         socket: UdpSocket,
+        /// Where frames of the live session go.
         peer: Option<SocketAddr>,
         fixed_peer: bool,
+        /// Where handshake answers go: the source of the latest authentic handshake message.
+        handshake_peer: Option<SocketAddr>,
+        /// Source of the datagram most recently returned by `recv`.
+        last_from: Option<SocketAddr>,
         buf: Vec<u8>,
     },
 }
@@ -90,6 +103,8 @@ impl Transport {
                     socket,
                     peer: *peer,
                     fixed_peer: peer.is_some(),
+                    handshake_peer: None,
+                    last_from: None,
                     buf: vec![0; MAX_DATAGRAM],
                 })
             }
@@ -108,29 +123,80 @@ impl Transport {
             },
             Transport::Udp {
                 socket,
-                peer,
                 fixed_peer,
+                last_from,
                 buf,
+                peer,
+                ..
             } => {
                 let (n, from) = socket.recv_from(buf).await?;
-                if !*fixed_peer {
-                    *peer = Some(from);
+                // A pinned peer's link takes datagrams from that address only.
+                if *fixed_peer && Some(from) != *peer {
+                    *last_from = None;
+                    return Ok(Vec::new());
                 }
+                *last_from = Some(from);
                 Ok(buf.get(..n).map(<[u8]>::to_vec).unwrap_or_default())
             }
         }
     }
 
-    /// Sends one frame (dropped while a UDP link has no peer yet).
-    pub async fn send(&mut self, frame: &[u8]) -> std::io::Result<()> {
+    /// What the session accepted from the datagram `recv` returned last: an
+    /// authenticated live frame moves the peer address there (unless pinned),
+    /// an authentic handshake message makes it the target of the answer.
+    pub fn accepted(&mut self, received: Received) {
+        if let Transport::Udp {
+            peer,
+            fixed_peer,
+            handshake_peer,
+            last_from,
+            ..
+        } = self
+            && let Some(from) = *last_from
+        {
+            if received.live > 0 && !*fixed_peer && *peer != Some(from) {
+                if peer.is_some() {
+                    tracing::info!(from = %from, "UDP peer moved (authenticated)");
+                }
+                *peer = Some(from);
+            }
+            if received.handshake > 0 {
+                *handshake_peer = Some(from);
+            }
+        }
+    }
+
+    /// The address frames of the live session go to (UDP), if known.
+    pub fn peer(&self) -> Option<SocketAddr> {
+        match self {
+            Transport::Udp { peer, .. } => *peer,
+            Transport::Serial { .. } => None,
+        }
+    }
+
+    /// Sends one frame (dropped while a UDP link has no address for it yet).
+    pub async fn send(&mut self, frame: &[u8], kind: FrameKind) -> std::io::Result<()> {
         match self {
             Transport::Serial { tx, .. } => tx.send(frame.to_vec()).map_err(|_| {
                 std::io::Error::new(std::io::ErrorKind::BrokenPipe, "serial writer thread ended")
             }),
-            Transport::Udp { socket, peer, .. } => match peer {
-                Some(p) => socket.send_to(frame, *p).await.map(|_| ()),
-                None => Ok(()),
-            },
+            Transport::Udp {
+                socket,
+                peer,
+                fixed_peer,
+                handshake_peer,
+                ..
+            } => {
+                let to = match kind {
+                    FrameKind::Data => *peer,
+                    FrameKind::Handshake if *fixed_peer => *peer,
+                    FrameKind::Handshake => handshake_peer.or(*peer),
+                };
+                match to {
+                    Some(p) => socket.send_to(frame, p).await.map(|_| ()),
+                    None => Ok(()),
+                }
+            }
         }
     }
 }

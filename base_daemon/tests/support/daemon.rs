@@ -12,7 +12,6 @@ use base_daemon::journal::Journal;
 use base_daemon::planner::baseline::Baseline;
 use serialport::{SerialPort, TTYPort};
 use shared_msgs::PROTOCOL_VERSION;
-use shared_msgs::frame::LinkKey;
 
 use super::files::{key_for, pty_mission, pty_weather, write_keys, write_mission};
 use super::harness::{Harness, sim_config};
@@ -111,7 +110,7 @@ impl Fixture {
         std::fs::read_to_string(self.log_path(self.runs)).unwrap_or_default()
     }
 
-    pub fn script(&self, i: usize, key: LinkKey, protocol_version: u16) -> AgentScript {
+    pub fn script(&self, i: usize, key: [u8; 32], protocol_version: u16) -> AgentScript {
         let m = &self.mission;
         AgentScript {
             id: Coordinator::agent_id(i),
@@ -126,7 +125,7 @@ impl Fixture {
         }
     }
 
-    pub fn agent(&mut self, i: usize, key: LinkKey, protocol_version: u16) -> AgentThread {
+    pub fn agent(&mut self, i: usize, key: [u8; 32], protocol_version: u16) -> AgentThread {
         let script = self.script(i, key, protocol_version);
         spawn(
             script,

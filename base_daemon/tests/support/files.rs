@@ -5,7 +5,6 @@ use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use base_daemon::graph::Mission;
-use shared_msgs::frame::LinkKey;
 
 /// Writes `mission` as `DIR/NAME.geojson` + `DIR/NAME.toml` (planner `planner`);
 /// returns the TOML path. Edge lengths are written as `length_m`.
@@ -58,9 +57,9 @@ pub fn write_mission(dir: &Path, m: &Mission, planner: &str) -> PathBuf {
     path
 }
 
-/// A deterministic key per agent index.
-pub fn key_for(i: usize) -> LinkKey {
-    LinkKey([0x11 * (i as u8 + 1); 32])
+/// A deterministic key per agent index (its bytes).
+pub fn key_for(i: usize) -> [u8; 32] {
+    [0x11 * (i as u8 + 1); 32]
 }
 
 /// Writes `DIR/<agent>.key` for every agent; returns DIR.
@@ -68,7 +67,7 @@ pub fn write_keys(dir: &Path, m: &Mission) -> PathBuf {
     let kd = dir.join("keys");
     std::fs::create_dir_all(&kd).unwrap();
     for (i, a) in m.agents.iter().enumerate() {
-        let hex: String = key_for(i).0.iter().map(|b| format!("{b:02x}")).collect();
+        let hex: String = key_for(i).iter().map(|b| format!("{b:02x}")).collect();
         std::fs::write(kd.join(format!("{}.key", a.id)), format!("{hex}\n")).unwrap();
     }
     kd

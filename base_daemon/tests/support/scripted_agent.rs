@@ -30,7 +30,8 @@ use super::exec::{Weather, execute};
 #[derive(Clone)]
 pub struct AgentScript {
     pub id: AgentId,
-    pub key: LinkKey,
+    /// The link key's bytes (a script is cloned; a `LinkKey` is not).
+    pub key: [u8; 32],
     pub speed_mps: f64,
     pub start: NodeId,
     pub graph: Graph,
@@ -117,9 +118,12 @@ fn run(sc: AgentScript, mut port: impl Port, log: Arc<Mutex<AgentLog>>, stop: Ar
     let t0 = Instant::now();
     let now = || t0.elapsed().as_millis() as u64;
     let mut session: Session<8> = Session::new(
-        SessionConfig::new(sc.id, AgentId::BASE),
-        sc.key.clone(),
-        sc.boot,
+        SessionConfig {
+            boot_hint: sc.boot,
+            ..SessionConfig::new(sc.id, AgentId::BASE)
+        },
+        LinkKey::new(sc.key),
+        shared_msgs::session::entropy::simulated(u64::from(sc.id.0), 1, sc.boot),
         now(),
     );
     let mut node = sc.start;
@@ -219,8 +223,8 @@ fn run(sc: AgentScript, mut port: impl Port, log: Arc<Mutex<AgentLog>>, stop: Ar
             }
         }
         // First contact or a restarted base: say Hello with our state.
-        if session.peer_session() != peer {
-            peer = session.peer_session();
+        if session.session_id() != peer {
+            peer = session.session_id();
             outbox.push(Message::Hello(hello(node, &executed, &pending)));
             log.lock().unwrap().hellos_sent += 1;
         }

@@ -12,10 +12,9 @@ use serde::de::DeserializeOwned;
 use crate::limits::MAX_WIRE_FRAME;
 use crate::msg::Message;
 
-use super::auth::{self, TAG_LEN};
+use super::auth::{FrameAuth, TAG_LEN};
 use super::error::{DecodeError, EncodeError};
 use super::header::{HEADER_LEN, Header};
-use super::key::LinkKey;
 
 /// Bytes of the CRC-32C trailer.
 pub const CRC_LEN: usize = 4;
@@ -85,6 +84,9 @@ fn serialize_message(msg: &Message, buf: &mut [u8]) -> Result<usize, EncodeError
         Message::Welcome(m) => serialize(m, buf),
         Message::Ack(m) => serialize(m, buf),
         Message::Heartbeat(m) => serialize(m, buf),
+        Message::HandshakeInit(m) => serialize(m, buf),
+        Message::HandshakeResponse(m) => serialize(m, buf),
+        Message::HandshakeRequest(m) => serialize(m, buf),
         Message::Telemetry(m) => serialize(m, buf),
         Message::MacroAction(m) => serialize(m, buf),
         Message::Interrupt(m) => serialize(m, buf),
@@ -109,6 +111,9 @@ pub fn decode_payload(tag: crate::MessageTag, bytes: &[u8]) -> Result<Message, D
         T::Welcome => Message::Welcome(deserialize(bytes)?),
         T::Ack => Message::Ack(deserialize(bytes)?),
         T::Heartbeat => Message::Heartbeat(deserialize(bytes)?),
+        T::HandshakeInit => Message::HandshakeInit(deserialize(bytes)?),
+        T::HandshakeResponse => Message::HandshakeResponse(deserialize(bytes)?),
+        T::HandshakeRequest => Message::HandshakeRequest(deserialize(bytes)?),
         T::Telemetry => Message::Telemetry(deserialize(bytes)?),
         T::MacroAction => Message::MacroAction(deserialize(bytes)?),
         T::Interrupt => Message::Interrupt(deserialize(bytes)?),
@@ -123,8 +128,8 @@ pub fn decode_payload(tag: crate::MessageTag, bytes: &[u8]) -> Result<Message, D
 /// Refuses (never truncates) a frame above [`MAX_WIRE_FRAME`] with
 /// [`EncodeError::TooLarge`]; `header.tag` must equal `msg.tag()`.
 /// `header.version` is written as given (the caller sets [`super::WIRE_VERSION`]).
-pub fn encode(
-    key: &LinkKey,
+pub fn encode<'k>(
+    auth: impl Into<FrameAuth<'k>>,
     header: &Header,
     msg: &Message,
     out: &mut [u8],
@@ -138,15 +143,15 @@ pub fn encode(
     let mut frame = [0u8; MAX_UNSTUFFED];
     let body = frame.get_mut(HEADER_LEN..).unwrap_or_default();
     let n = serialize_message(msg, body)?;
-    seal_and_frame(key, header, &mut frame, n, out)
+    seal_and_frame(auth.into(), header, &mut frame, n, out)
 }
 
 /// Like [`encode`], for a payload already serialized by [`encode_payload`]
 /// (e.g. a queued reliable message being retransmitted): produces the same
 /// frame `encode` would. `header.tag` must name the body's message type; a
 /// body of another type is refused by the receiver ([`DecodeError::Payload`]).
-pub fn encode_raw(
-    key: &LinkKey,
+pub fn encode_raw<'k>(
+    auth: impl Into<FrameAuth<'k>>,
     header: &Header,
     body: &[u8],
     out: &mut [u8],
@@ -163,13 +168,13 @@ pub fn encode_raw(
         .get_mut(HEADER_LEN..HEADER_LEN + n)
         .ok_or(EncodeError::Payload)?
         .copy_from_slice(body);
-    seal_and_frame(key, header, &mut frame, n, out)
+    seal_and_frame(auth.into(), header, &mut frame, n, out)
 }
 
 /// `frame[HEADER_LEN..HEADER_LEN + n]` holds the plaintext payload: writes the
 /// header, seals, appends tag and CRC, COBS-encodes into `out` with the delimiter.
 fn seal_and_frame(
-    key: &LinkKey,
+    auth: FrameAuth<'_>,
     header: &Header,
     frame: &mut [u8; MAX_UNSTUFFED],
     n: usize,
@@ -187,7 +192,9 @@ fn seal_and_frame(
     let (head, rest) = frame.split_at_mut(HEADER_LEN);
     head.copy_from_slice(&header.to_bytes(payload_len));
     let (payload, trailer) = rest.split_at_mut(n);
-    let tag = auth::seal(key, &header.nonce(), head, payload).ok_or(EncodeError::Seal)?;
+    let tag = auth
+        .seal(&header.nonce(), head, payload)
+        .ok_or(EncodeError::Seal)?;
     let (tag_area, crc_area) = trailer.split_at_mut(TAG_LEN);
     tag_area.copy_from_slice(&tag);
     let mut digest = CRC32C.digest();
@@ -214,9 +221,53 @@ fn seal_and_frame(
     Ok(needed)
 }
 
-/// Decodes one frame: the COBS bytes of one frame *without* its 0x00 delimiter
-/// (as [`super::FrameAccumulator`] yields them).
-pub fn decode(key: &LinkKey, frame: &[u8]) -> Result<(Header, Message), DecodeError> {
+/// A frame whose framing, CRC and header checked out, not yet authenticated:
+/// the receiver picks the key from its [`Header`] (the message tag says
+/// handshake or data, the session field names the session key), then
+/// [`SealedFrame::open`]s it.
+pub struct SealedFrame {
+    header: Header,
+    buf: [u8; MAX_UNSTUFFED],
+    body_len: usize,
+}
+
+impl SealedFrame {
+    /// The cleartext header (authenticated only once [`Self::open`] succeeds).
+    pub fn header(&self) -> &Header {
+        &self.header
+    }
+
+    /// Verifies the tag under `auth`, decrypts and decodes the payload.
+    /// The frame is left as it was, so a caller may try another key.
+    pub fn open<'k>(&self, auth: impl Into<FrameAuth<'k>>) -> Result<Message, DecodeError> {
+        let auth = auth.into();
+        let n = self.body_len;
+        let head = self
+            .buf
+            .get(..HEADER_LEN)
+            .ok_or(DecodeError::Short { len: n })?;
+        let mut payload = [0u8; MAX_PAYLOAD];
+        let body = payload.get_mut(..n).ok_or(DecodeError::Short { len: n })?;
+        body.copy_from_slice(
+            self.buf
+                .get(HEADER_LEN..HEADER_LEN + n)
+                .ok_or(DecodeError::Short { len: n })?,
+        );
+        let tag: &[u8; TAG_LEN] = self
+            .buf
+            .get(HEADER_LEN + n..HEADER_LEN + n + TAG_LEN)
+            .and_then(|t| t.try_into().ok())
+            .ok_or(DecodeError::Short { len: n })?;
+        if !auth.open(&self.header.nonce(), head, body, tag) {
+            return Err(DecodeError::Auth);
+        }
+        decode_payload(self.header.tag, body)
+    }
+}
+
+/// Checks one frame's framing, CRC and header: the COBS bytes of one frame
+/// *without* its 0x00 delimiter (as [`super::FrameAccumulator`] yields them).
+pub fn parse(frame: &[u8]) -> Result<SealedFrame, DecodeError> {
     if frame.len() > MAX_ENCODED {
         return Err(DecodeError::TooLong { len: frame.len() });
     }
@@ -226,21 +277,21 @@ pub fn decode(key: &LinkKey, frame: &[u8]) -> Result<(Header, Message), DecodeEr
     let mut buf = [0u8; MAX_UNSTUFFED];
     let report = cobs::decode(frame, &mut buf).map_err(|_| DecodeError::Cobs)?;
     let len = report.frame_size();
-    let unstuffed = buf.get_mut(..len).ok_or(DecodeError::Cobs)?;
-
+    let short = DecodeError::Short { len };
+    let unstuffed = buf.get(..len).ok_or(DecodeError::Cobs)?;
     let body_len = len
         .checked_sub(HEADER_LEN + TAG_LEN + CRC_LEN)
-        .ok_or(DecodeError::Short { len })?;
-    let short = DecodeError::Short { len };
-    let (covered, crc_bytes) = unstuffed.split_at_mut_checked(len - CRC_LEN).ok_or(short)?;
-    let expected = u32::from_le_bytes((&*crc_bytes).try_into().map_err(|_| short)?);
+        .ok_or(short)?;
+    let (covered, crc_bytes) = unstuffed.split_at_checked(len - CRC_LEN).ok_or(short)?;
+    let expected = u32::from_le_bytes(crc_bytes.try_into().map_err(|_| short)?);
     let got = crc32c(covered);
     if expected != got {
         return Err(DecodeError::Crc { expected, got });
     }
-
-    let (head, rest) = covered.split_at_mut_checked(HEADER_LEN).ok_or(short)?;
-    let head: &[u8; HEADER_LEN] = (&*head).try_into().map_err(|_| short)?;
+    let head: &[u8; HEADER_LEN] = covered
+        .get(..HEADER_LEN)
+        .and_then(|h| h.try_into().ok())
+        .ok_or(short)?;
     let (header, declared) = Header::parse(head)?;
     if usize::from(declared) != body_len {
         return Err(DecodeError::Length {
@@ -248,11 +299,19 @@ pub fn decode(key: &LinkKey, frame: &[u8]) -> Result<(Header, Message), DecodeEr
             actual: body_len,
         });
     }
-    let (payload, tag) = rest.split_at_mut_checked(body_len).ok_or(short)?;
-    let tag: &[u8; TAG_LEN] = (&*tag).try_into().map_err(|_| short)?;
-    if !auth::open(key, &header.nonce(), head, payload, tag) {
-        return Err(DecodeError::Auth);
-    }
-    let msg = decode_payload(header.tag, payload)?;
-    Ok((header, msg))
+    Ok(SealedFrame {
+        header,
+        buf,
+        body_len,
+    })
+}
+
+/// Decodes one frame under a known key: [`parse`], then [`SealedFrame::open`].
+pub fn decode<'k>(
+    auth: impl Into<FrameAuth<'k>>,
+    frame: &[u8],
+) -> Result<(Header, Message), DecodeError> {
+    let sealed = parse(frame)?;
+    let msg = sealed.open(auth.into())?;
+    Ok((sealed.header, msg))
 }

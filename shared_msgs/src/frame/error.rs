@@ -68,6 +68,8 @@ pub enum DecodeError {
     Auth,
     /// Authentic, but the payload is not a valid postcard encoding of the tag's type.
     Payload,
+    /// A data frame of a session whose keys the decoder does not hold.
+    UnknownSession(u32),
 }
 
 impl DecodeError {
@@ -84,6 +86,7 @@ impl DecodeError {
             DecodeError::Length { .. } => RejectReason::Length,
             DecodeError::Auth => RejectReason::Auth,
             DecodeError::Payload => RejectReason::Payload,
+            DecodeError::UnknownSession(_) => RejectReason::StaleSession,
         }
     }
 }
@@ -113,6 +116,10 @@ impl fmt::Display for DecodeError {
             ),
             DecodeError::Auth => f.write_str("authentication failed (wrong key or forged frame)"),
             DecodeError::Payload => f.write_str("payload does not decode as its tag's message"),
+            DecodeError::UnknownSession(id) => write!(
+                f,
+                "data frame of session {id:#010x}, whose handshake is not known (not in this capture?)"
+            ),
         }
     }
 }
@@ -143,15 +150,19 @@ pub enum RejectReason {
     Replay,
     /// Destination is not this endpoint (or source not the expected peer).
     Misaddressed,
-    /// Session id older than the peer's current session.
+    /// A data frame under a session key this endpoint does not hold (an old
+    /// session, a forged id, or none established yet).
     StaleSession,
     /// Accumulator overflow: bytes without a delimiter longer than any frame.
     Overflow,
+    /// An authentic handshake message that answers no challenge of ours, or
+    /// came faster than the handshake rate limit.
+    Handshake,
 }
 
 impl RejectReason {
     /// Number of reasons (length of a counter table).
-    pub const COUNT: usize = 14;
+    pub const COUNT: usize = 15;
     /// Every reason, in index order.
     pub const ALL: [RejectReason; RejectReason::COUNT] = [
         RejectReason::Cobs,
@@ -168,6 +179,7 @@ impl RejectReason {
         RejectReason::Misaddressed,
         RejectReason::StaleSession,
         RejectReason::Overflow,
+        RejectReason::Handshake,
     ];
 
     /// Index into a `[_; RejectReason::COUNT]` table.
@@ -192,6 +204,7 @@ impl RejectReason {
             RejectReason::Misaddressed => "misaddressed",
             RejectReason::StaleSession => "stale_session",
             RejectReason::Overflow => "overflow",
+            RejectReason::Handshake => "handshake",
         }
     }
 }

@@ -21,22 +21,24 @@
 //! - Heartbeats (session-owned) both ways every `heartbeat_interval_ms`, carrying
 //!   [`crate::msg::LinkStats`]; [`LinkState`] Ok → Degraded → Lost by silence, as events.
 //!
-//! Reboots: each frame carries the sender's session id (its boot counter). A
-//! higher id from the peer means it restarted: the replay window and the
-//! reliable receive stream are reset, [`Event::PeerRestarted`] is emitted after
-//! the messages already in order from the old incarnation, and a heartbeat is
-//! sent at once. A lower id is refused as [`RejectReason::StaleSession`]. The
-//! receive stream re-synchronises from the `rseq` of the peer's non-reliable
-//! frames (its send base), so neither side renumbers anything. Each session
-//! numbers its reliable messages from [`reliable::initial_rseq`] (TCP-ISN
-//! style), so acks the peer still sends for this side's previous incarnation
-//! acknowledge nothing in the new one. Messages of ours
-//! that were in flight to the old incarnation are delivered to the new one:
-//! exactly-once across reboots is the application's (by command id).
+//! Sessions and keys ([`handshake`]): nothing but handshake messages moves
+//! until a handshake with fresh nonces from both sides has derived this
+//! session's keys; every data frame is sealed under them and names them by
+//! the session key id in its header. A frame under any other key is refused
+//! as [`RejectReason::StaleSession`]. A new session replacing an older one
+//! (the peer rebooted, or asked for a new handshake) resets the replay window
+//! and the reliable receive stream, emits [`Event::PeerRestarted`] after the
+//! messages already in order from the old session, and sends a heartbeat at
+//! once. The receive stream re-synchronises from the `rseq` of the peer's
+//! non-reliable frames (its send base), so neither side renumbers anything.
+//! Messages of ours that were in flight in the old session are delivered in
+//! the new one: exactly-once across reboots is the application's (by command id).
 //!
 //! Bounded memory: `W` reliable slots each way holding encoded payloads, one
 //! telemetry slot each way, a fixed control-event queue ([`EVENT_CAPACITY`]).
 
+pub mod entropy;
+pub mod handshake;
 pub mod link;
 pub mod reliable;
 pub mod rtt;
@@ -47,12 +49,14 @@ use core::fmt;
 use heapless::Deque;
 
 use crate::frame::{
-    self, EncodeError, Header, LinkAccumulator, LinkKey, RejectReason, ReplayWindow, WIRE_VERSION,
+    self, EncodeError, FrameAuth, Header, LinkAccumulator, LinkKey, RejectReason, ReplayWindow,
+    Role, SessionKeys, WIRE_VERSION,
 };
 use crate::ids::AgentId;
 use crate::limits::MAX_WIRE_FRAME;
 use crate::msg::{Ack, Heartbeat, Message, MessageTag, Telemetry, TrafficClass};
 
+use handshake::{Handshake, HandshakeOutcome, REKEY_AFTER_FRAMES};
 pub use link::{LinkMonitor, LinkState};
 pub use reliable::{Payload, RxWindow, TxWindow};
 pub use rtt::RttEstimator;
@@ -68,6 +72,12 @@ pub struct SessionConfig {
     pub local: AgentId,
     /// The peer's link address; frames from anyone else are refused.
     pub peer: AgentId,
+    /// Which end of the handshake this endpoint is (agents initiate, the base responds).
+    pub role: Role,
+    /// The boot counter, sent in the handshake as a diagnostic hint only.
+    pub boot_hint: u32,
+    /// First retry interval of a handshake (doubling up to `max_rto_ms`).
+    pub handshake_retry_ms: u32,
     pub heartbeat_interval_ms: u32,
     /// Silence after which the link is `Degraded`.
     pub degraded_after_ms: u32,
@@ -89,6 +99,13 @@ impl SessionConfig {
         SessionConfig {
             local,
             peer,
+            role: if local.0 == AgentId::BASE.0 {
+                Role::Responder
+            } else {
+                Role::Initiator
+            },
+            boot_hint: 0,
+            handshake_retry_ms: 1_000,
             heartbeat_interval_ms: 1_000,
             degraded_after_ms: 3_000,
             lost_after_ms: 10_000,
@@ -115,7 +132,7 @@ pub enum SendError {
     Full,
     /// The message cannot fit one radio frame.
     TooLarge { needed: usize, limit: usize },
-    /// Ack and Heartbeat frames are made by the session itself.
+    /// Ack, Heartbeat and handshake frames are made by the session itself.
     SessionOwned(MessageTag),
     /// The payload encoder failed for another reason.
     Encode(EncodeError),
@@ -140,6 +157,29 @@ impl fmt::Display for SendError {
 #[cfg(feature = "std")]
 impl std::error::Error for SendError {}
 
+/// What one [`Session::handle_bytes`] call accepted ([`Session::received`]): what a datagram
+/// transport needs to decide where to answer (roaming as QUIC and WireGuard
+/// do it: the peer's address changes only on an authenticated frame of the
+/// live session).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Received {
+    /// Frames authenticated under the live session's keys (or confirming a
+    /// new session), accepted past the replay check.
+    pub live: u32,
+    /// Authentic handshake messages that this side answers or acts on.
+    pub handshake: u32,
+}
+
+/// What a frame from [`Session::poll_transmit_kind`] is.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum FrameKind {
+    /// A handshake message: a datagram transport sends it to whoever sent
+    /// the handshake message it answers.
+    Handshake,
+    /// A frame of the live session: to the peer's authenticated address.
+    Data,
+}
+
 /// What the session tells the application.
 #[allow(clippy::large_enum_variant)]
 #[derive(Clone, Debug, PartialEq)]
@@ -161,7 +201,9 @@ pub enum Event {
 pub struct Session<const W: usize> {
     config: SessionConfig,
     key: LinkKey,
-    session_id: u32,
+    handshake: Handshake,
+    /// The live session's keys (None until the first handshake completes).
+    keys: Option<SessionKeys>,
     started_at: u64,
     /// The latest instant any call passed in (`poll_timeout` takes none).
     clock: u64,
@@ -181,7 +223,6 @@ pub struct Session<const W: usize> {
     acc: LinkAccumulator,
     acc_overflows: u32,
     replay: ReplayWindow,
-    peer_session: Option<u32>,
     rx: RxWindow<W>,
     telemetry_in: Option<Telemetry>,
     last_telemetry_seq: Option<u32>,
@@ -193,24 +234,43 @@ pub struct Session<const W: usize> {
     /// A peer restart to report once `.1` older in-order messages are delivered.
     restart: Option<(u32, u32)>,
     stats: SessionStats,
+    /// What the current `handle_bytes` call accepted.
+    received: Received,
 }
 
 impl<const W: usize> Session<W> {
     const WINDOW_OK: () = assert!(W >= 1 && W <= reliable::ACK_BITS as usize);
 
-    /// A session for `config.local ⇄ config.peer`. `session_id` must be new per
-    /// boot (from [`crate::nvstore::next_session`]): it is half the AEAD nonce.
-    pub fn new(config: SessionConfig, key: LinkKey, session_id: u32, now: u64) -> Self {
+    /// A session for `config.local ⇄ config.peer` under the link's pre-shared key.
+    ///
+    /// `entropy` must be 32 bytes from a real random source, fresh at every
+    /// boot (the OS RNG on std, the board's TRNG on a microcontroller): it seeds
+    /// the handshake nonces. No data frame is sent before a handshake has
+    /// derived this session's keys.
+    pub fn new(config: SessionConfig, key: LinkKey, entropy: [u8; 32], now: u64) -> Self {
         let () = Self::WINDOW_OK;
+        let mut handshake = Handshake::new(
+            config.role,
+            config.local,
+            config.peer,
+            &key,
+            entropy,
+            config.boot_hint,
+            config.handshake_retry_ms,
+            config.max_rto_ms,
+            now,
+        );
+        let isn = handshake.random_u32();
         Session {
             config,
             key,
-            session_id,
+            handshake,
+            keys: None,
             started_at: now,
             clock: now,
             next_seq: 0,
             seq_exhausted: false,
-            tx: TxWindow::starting_at(reliable::initial_rseq(session_id)),
+            tx: TxWindow::starting_at(isn),
             rtt: RttEstimator::new(
                 config.min_rto_ms.into(),
                 config.initial_rto_ms.into(),
@@ -224,7 +284,6 @@ impl<const W: usize> Session<W> {
             acc: LinkAccumulator::new(),
             acc_overflows: 0,
             replay: ReplayWindow::new(),
-            peer_session: None,
             rx: RxWindow::new(),
             telemetry_in: None,
             last_telemetry_seq: None,
@@ -234,6 +293,7 @@ impl<const W: usize> Session<W> {
             events: Deque::new(),
             restart: None,
             stats: SessionStats::default(),
+            received: Received::default(),
         }
     }
 
@@ -241,14 +301,16 @@ impl<const W: usize> Session<W> {
         &self.config
     }
 
-    /// This side's session id (as sent in every header).
-    pub fn session_id(&self) -> u32 {
-        self.session_id
+    /// The live session's key id (as sent in every data frame's header), once
+    /// a handshake has completed. Both ends of a session share it.
+    pub fn session_id(&self) -> Option<u32> {
+        self.keys.as_ref().map(|k| k.id)
     }
 
-    /// The peer's current session id, once heard.
-    pub fn peer_session(&self) -> Option<u32> {
-        self.peer_session
+    /// Whether a session is live (a handshake completed): only then do
+    /// messages flow.
+    pub fn is_established(&self) -> bool {
+        self.keys.is_some()
     }
 
     pub fn link_state(&self) -> LinkState {
@@ -292,7 +354,11 @@ impl<const W: usize> Session<W> {
         self.tick(now);
         let tag = msg.tag();
         match msg {
-            Message::Ack(_) | Message::Heartbeat(_) => Err(SendError::SessionOwned(tag)),
+            Message::Ack(_)
+            | Message::Heartbeat(_)
+            | Message::HandshakeInit(_)
+            | Message::HandshakeResponse(_)
+            | Message::HandshakeRequest(_) => Err(SendError::SessionOwned(tag)),
             Message::Telemetry(t) => {
                 if self
                     .telemetry_out
@@ -327,8 +393,11 @@ impl<const W: usize> Session<W> {
     /// Feeds received bytes (any chunking; frames are split at 0x00). Frames
     /// that fail to decode, authenticate, or pass the address, session and
     /// replay checks are counted by reason and otherwise ignored.
+    ///
+    /// [`Self::received`] then says what was accepted, for transports that roam.
     pub fn handle_bytes(&mut self, now: u64, bytes: &[u8]) {
         self.tick(now);
+        self.received = Received::default();
         self.stats.bytes_received = self.stats.bytes_received.saturating_add(bytes.len() as u64);
         let mut frame_buf = [0u8; MAX_WIRE_FRAME];
         for &b in bytes {
@@ -346,6 +415,11 @@ impl<const W: usize> Session<W> {
         self.acc_overflows = overflows;
     }
 
+    /// What the latest [`Self::handle_bytes`] call accepted.
+    pub fn received(&self) -> Received {
+        self.received
+    }
+
     /// Probe timeout for a window-blocking message: the peer delays acks by up
     /// to its `ack_delay_ms` (assumed equal to ours).
     fn pto_ms(&self) -> u64 {
@@ -357,30 +431,47 @@ impl<const W: usize> Session<W> {
     }
 
     fn on_frame(&mut self, now: u64, bytes: &[u8]) {
-        let (header, msg) = match frame::decode(&self.key, bytes) {
+        let sealed = match frame::parse(bytes) {
             Ok(v) => v,
             Err(e) => return self.stats.rejects.record(e.reason()),
         };
+        let header = *sealed.header();
         if header.src != self.config.peer || header.dst != self.config.local {
             return self.stats.rejects.record(RejectReason::Misaddressed);
         }
+        if header.tag.is_handshake() {
+            return match sealed.open(FrameAuth::Mac(self.handshake.mac())) {
+                Ok(msg) => self.on_handshake(now, &msg),
+                Err(e) => self.stats.rejects.record(e.reason()),
+            };
+        }
+        // A data frame: under the live session's keys, or confirming the
+        // responder's pending session.
+        let live = self.keys.as_ref().filter(|k| k.id == header.session);
+        let pending = self.handshake.pending(header.session);
+        let Some(keys) = live.or(pending) else {
+            if self.keys.is_none() {
+                self.handshake
+                    .on_unknown_session(now, header.session, header.seq);
+            }
+            return self.stats.rejects.record(RejectReason::StaleSession);
+        };
+        let confirms_pending = live.is_none();
+        let msg = match sealed.open(FrameAuth::Aead(&keys.rx)) {
+            Ok(m) => m,
+            Err(e) => return self.stats.rejects.record(e.reason()),
+        };
+        if confirms_pending && let Some(keys) = self.handshake.take_pending(header.session) {
+            self.install(now, keys);
+        }
         if header.class != msg.class() {
             return self.stats.rejects.record(RejectReason::Payload);
-        }
-        match self.peer_session {
-            Some(current) if header.session < current => {
-                return self.stats.rejects.record(RejectReason::StaleSession);
-            }
-            Some(current) if header.session > current => {
-                self.on_peer_restart(header.session);
-            }
-            Some(_) => {}
-            None => self.peer_session = Some(header.session),
         }
         if !self.replay.check(header.seq) {
             return self.stats.rejects.record(RejectReason::Replay);
         }
         self.replay.accept(header.seq);
+        bump(&mut self.received.live);
 
         bump(&mut self.stats.link.frames_received);
         self.loss.on_frame(header.seq);
@@ -405,11 +496,43 @@ impl<const W: usize> Session<W> {
         }
     }
 
-    fn on_peer_restart(&mut self, session: u32) {
-        self.peer_session = Some(session);
+    fn on_handshake(&mut self, now: u64, msg: &Message) {
+        let current = self.keys.as_ref().map(|k| (k.id, self.next_seq));
+        match self.handshake.handle(now, msg, &self.key, current) {
+            HandshakeOutcome::Refused => self.stats.rejects.record(RejectReason::Handshake),
+            HandshakeOutcome::Ignored => bump(&mut self.received.handshake),
+            HandshakeOutcome::Established(keys) => {
+                bump(&mut self.received.handshake);
+                // The response answered our fresh nonce: the peer is alive.
+                if let Some(state) = self.link.heard(now) {
+                    self.push_event(state);
+                }
+                self.install(now, keys);
+            }
+        }
+    }
+
+    /// Makes `keys` the live session. Replacing an older session is a peer
+    /// restart as far as the streams are concerned.
+    fn install(&mut self, now: u64, keys: SessionKeys) {
+        let id = keys.id;
+        let replaced = self.keys.replace(keys).is_some();
+        self.next_seq = 0;
+        self.seq_exhausted = false;
         self.replay.reset();
         self.loss.reset_sequence();
         self.last_telemetry_seq = None;
+        bump(&mut self.stats.handshakes);
+        // Tell the peer our stream base at once (for the responder this also
+        // confirms nothing: its confirmation was the frame it just opened).
+        self.heartbeat_urgent = true;
+        self.next_heartbeat = self.next_heartbeat.max(now);
+        if replaced {
+            self.on_peer_restart(id);
+        }
+    }
+
+    fn on_peer_restart(&mut self, session: u32) {
         let dropped = self.rx.restart();
         self.stats.discarded_on_restart = self.stats.discarded_on_restart.saturating_add(dropped);
         bump(&mut self.stats.peer_restarts);
@@ -526,6 +649,13 @@ impl<const W: usize> Session<W> {
 
     /// The next instant [`Self::handle_timeout`] (then `poll_transmit`) must run.
     pub fn poll_timeout(&self) -> Option<u64> {
+        let handshake = self.handshake.next_deadline(self.clock);
+        if self.keys.is_none() {
+            return [handshake, self.link.next_change()]
+                .into_iter()
+                .flatten()
+                .min();
+        }
         let ack = self.ack_owed_since.map(|t| {
             if self.ack_immediate {
                 t
@@ -534,6 +664,7 @@ impl<const W: usize> Session<W> {
             }
         });
         [
+            handshake,
             self.tx.next_deadline(self.clock, &self.rtt, self.pto_ms()),
             Some(self.next_heartbeat),
             ack,
@@ -547,6 +678,12 @@ impl<const W: usize> Session<W> {
     /// Runs the timers due at `now`: retransmission timeouts and link state.
     pub fn handle_timeout(&mut self, now: u64) {
         self.tick(now);
+        if self.keys.is_none() {
+            if let Some(state) = self.link.update(now) {
+                self.push_event(state);
+            }
+            return;
+        }
         let expired = self.tx.on_timeout(now, &self.rtt, self.pto_ms());
         self.stats.timeouts = self.stats.timeouts.saturating_add(expired);
         if let Some(state) = self.link.update(now) {
@@ -557,12 +694,27 @@ impl<const W: usize> Session<W> {
     /// Writes the next frame to transmit into `out` (give it [`MAX_WIRE_FRAME`]
     /// bytes) and returns its length, or `None` when nothing is due.
     ///
-    /// Order: an urgent heartbeat (first frame, peer restart), interrupts,
+    /// Order: handshake messages, an urgent heartbeat (new session), interrupts,
     /// a due heartbeat, other reliable (re)transmissions, telemetry, and a pure
     /// Ack when one is owed and nothing else carried it.
     pub fn poll_transmit(&mut self, now: u64, out: &mut [u8]) -> Option<usize> {
+        self.poll_transmit_kind(now, out).map(|(n, _)| n)
+    }
+
+    /// [`Self::poll_transmit`], saying whether the frame is a handshake
+    /// message or a frame of the live session (where a datagram transport sends it).
+    pub fn poll_transmit_kind(&mut self, now: u64, out: &mut [u8]) -> Option<(usize, FrameKind)> {
         self.tick(now);
-        if self.seq_exhausted {
+        if let Some(msg) = self.handshake.poll(now) {
+            return self
+                .transmit_handshake(&msg, out)
+                .map(|n| (n, FrameKind::Handshake));
+        }
+        self.poll_data(now, out).map(|n| (n, FrameKind::Data))
+    }
+
+    fn poll_data(&mut self, now: u64, out: &mut [u8]) -> Option<usize> {
+        if self.keys.is_none() || self.seq_exhausted {
             return None;
         }
         if self.heartbeat_urgent {
@@ -637,6 +789,28 @@ impl<const W: usize> Session<W> {
         Some(n)
     }
 
+    /// A handshake frame: outside any session, authenticated with the
+    /// handshake MAC key (no nonce), carrying no stream state.
+    fn transmit_handshake(&mut self, msg: &Message, out: &mut [u8]) -> Option<usize> {
+        let header = Header {
+            version: WIRE_VERSION,
+            src: self.config.local,
+            dst: self.config.peer,
+            session: 0,
+            seq: 0,
+            ack: 0,
+            ack_bits: 0,
+            class: TrafficClass::Telemetry,
+            tag: msg.tag(),
+            rseq: 0,
+        };
+        let n = frame::encode(FrameAuth::Mac(self.handshake.mac()), &header, msg, out).ok()?;
+        bump(&mut self.stats.link.frames_sent);
+        bump(&mut self.stats.handshake_frames_sent);
+        self.stats.bytes_sent = self.stats.bytes_sent.saturating_add(n as u64);
+        Some(n)
+    }
+
     /// A non-reliable frame: carries our reliable send base in `rseq`.
     fn transmit_control(&mut self, msg: &Message, out: &mut [u8]) -> Option<usize> {
         let base = self.tx.base();
@@ -658,12 +832,13 @@ impl<const W: usize> Session<W> {
         body: Body<'_>,
         out: &mut [u8],
     ) -> Option<usize> {
+        let keys = self.keys.as_ref()?;
         let (ack, ack_bits) = self.rx.ack_fields();
         let header = Header {
             version: WIRE_VERSION,
             src: self.config.local,
             dst: self.config.peer,
-            session: self.session_id,
+            session: keys.id,
             seq: self.next_seq,
             ack,
             ack_bits,
@@ -671,15 +846,19 @@ impl<const W: usize> Session<W> {
             tag,
             rseq,
         };
+        let auth = FrameAuth::Aead(&keys.tx);
         let n = match body {
-            Body::Message(msg) => frame::encode(&self.key, &header, msg, out),
-            Body::Raw(bytes) => frame::encode_raw(&self.key, &header, bytes, out),
+            Body::Message(msg) => frame::encode(auth, &header, msg, out),
+            Body::Raw(bytes) => frame::encode_raw(auth, &header, bytes, out),
         }
         .ok()?;
         match self.next_seq.checked_add(1) {
             Some(s) => self.next_seq = s,
             // Never reuse a nonce: this session stops transmitting.
             None => self.seq_exhausted = true,
+        }
+        if self.next_seq >= REKEY_AFTER_FRAMES {
+            self.handshake.want(self.clock);
         }
         self.ack_owed_since = None;
         self.ack_immediate = false;

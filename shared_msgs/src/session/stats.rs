@@ -31,6 +31,10 @@ pub struct SessionStats {
     /// Out-of-order messages of an old peer incarnation discarded at its restart.
     pub discarded_on_restart: u32,
     pub peer_restarts: u32,
+    /// Sessions established (completed handshakes, including the first).
+    pub handshakes: u32,
+    /// Handshake frames sent (initiations, responses, requests).
+    pub handshake_frames_sent: u32,
     pub telemetry_sent: u32,
     /// Queued telemetry replaced by a newer value before it was sent.
     pub telemetry_superseded: u32,

@@ -7,17 +7,21 @@
 
 use heapless::Vec as HVec;
 use proptest::prelude::*;
-use shared_msgs::frame::{self, Header, LinkKey, WIRE_VERSION};
+use shared_msgs::frame::{self, AeadKey, Header, WIRE_VERSION};
 use shared_msgs::limits::{MAX_OBSERVATIONS, MAX_PATH_NODES, MAX_SENSE_PER_NODE, MAX_WIRE_FRAME};
 use shared_msgs::*;
 
-/// A fixed key for tests.
-pub fn test_key() -> LinkKey {
+pub fn test_key_bytes() -> [u8; 32] {
     let mut k = [0u8; 32];
     for (i, b) in k.iter_mut().enumerate() {
         *b = (i as u8).wrapping_mul(37).wrapping_add(11);
     }
-    LinkKey(k)
+    k
+}
+
+/// A fixed data-frame cipher for tests.
+pub fn test_key() -> AeadKey {
+    AeadKey::new(&test_key_bytes())
 }
 
 /// A header for `msg` with the message's own class.
@@ -37,14 +41,14 @@ pub fn header_for(msg: &Message, session: u32, seq: u32) -> Header {
 }
 
 /// Encodes `msg`; the returned bytes include the trailing 0x00.
-pub fn encode_vec(key: &LinkKey, header: &Header, msg: &Message) -> Vec<u8> {
+pub fn encode_vec(key: &AeadKey, header: &Header, msg: &Message) -> Vec<u8> {
     let mut out = [0u8; MAX_WIRE_FRAME];
     let n = frame::encode(key, header, msg, &mut out).expect("sample encodes");
     out[..n].to_vec()
 }
 
 /// `encode_vec` without the delimiter: what `decode` takes.
-pub fn encode_body(key: &LinkKey, header: &Header, msg: &Message) -> Vec<u8> {
+pub fn encode_body(key: &AeadKey, header: &Header, msg: &Message) -> Vec<u8> {
     let mut v = encode_vec(key, header, msg);
     assert_eq!(v.pop(), Some(0));
     v
@@ -466,6 +470,14 @@ pub fn arb_message() -> impl Strategy<Value = Message> {
         arb_welcome().prop_map(Message::Welcome),
         Just(Message::Ack(Ack)),
         arb_heartbeat().prop_map(Message::Heartbeat),
+        (any::<[u8; 16]>(), any::<u32>())
+            .prop_map(|(nonce, boot)| Message::HandshakeInit(HandshakeInit { nonce, boot })),
+        (any::<[u8; 16]>(), any::<[u8; 16]>()).prop_map(|(init_nonce, nonce)| {
+            Message::HandshakeResponse(HandshakeResponse { init_nonce, nonce })
+        }),
+        (any::<u32>(), any::<u32>()).prop_map(|(session, seq)| Message::HandshakeRequest(
+            HandshakeRequest { session, seq }
+        )),
         arb_telemetry().prop_map(Message::Telemetry),
         arb_macro_action().prop_map(Message::MacroAction),
         arb_interrupt().prop_map(Message::Interrupt),
@@ -519,6 +531,9 @@ pub fn payload_len(msg: &Message) -> usize {
         Message::Welcome(m) => size(m),
         Message::Ack(m) => size(m),
         Message::Heartbeat(m) => size(m),
+        Message::HandshakeInit(m) => size(m),
+        Message::HandshakeResponse(m) => size(m),
+        Message::HandshakeRequest(m) => size(m),
         Message::Telemetry(m) => size(m),
         Message::MacroAction(m) => size(m),
         Message::Interrupt(m) => size(m),

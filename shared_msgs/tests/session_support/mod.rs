@@ -18,7 +18,14 @@ pub type Sim = LinkSim<WINDOW, 64>;
 pub const AGENT: AgentId = AgentId(1);
 
 pub fn key() -> LinkKey {
-    LinkKey([0x42; 32])
+    LinkKey::new([0x42; 32])
+}
+
+/// Boot entropy for test endpoint `who` in its boot `boot` (distinct per boot).
+pub fn entropy(who: u8, boot: u32) -> [u8; 32] {
+    let mut e = [who; 32];
+    e[..4].copy_from_slice(&boot.to_le_bytes());
+    e
 }
 
 pub fn base_config() -> SessionConfig {
@@ -30,11 +37,31 @@ pub fn agent_config() -> SessionConfig {
 }
 
 pub fn base(session: u32, now: u64) -> Session<WINDOW> {
-    Session::new(base_config(), key(), session, now)
+    Session::new(base_config(), key(), entropy(0xBA, session), now)
 }
 
 pub fn agent(session: u32, now: u64) -> Session<WINDOW> {
-    Session::new(agent_config(), key(), session, now)
+    Session::new(agent_config(), key(), entropy(0xA6, session), now)
+}
+
+/// Runs the handshake (and the first heartbeats) between `base` and `agent`
+/// at `now` over a perfect line; panics if it does not complete.
+pub fn handshake(base: &mut Session<WINDOW>, agent: &mut Session<WINDOW>, now: u64) {
+    let mut buf = [0u8; shared_msgs::limits::MAX_WIRE_FRAME];
+    for _ in 0..8 {
+        while let Some(n) = agent.poll_transmit(now, &mut buf) {
+            base.handle_bytes(now, &buf[..n]);
+        }
+        while let Some(n) = base.poll_transmit(now, &mut buf) {
+            agent.handle_bytes(now, &buf[..n]);
+        }
+    }
+    assert!(
+        base.is_established() && agent.is_established(),
+        "handshake did not complete"
+    );
+    while base.poll_event().is_some() {}
+    while agent.poll_event().is_some() {}
 }
 
 /// Base (A) ⇄ agent (B), the same faults both ways (different seeds).
