@@ -177,7 +177,8 @@ fn junk_datagrams_from_elsewhere_never_redirect_a_udp_link() {
         let (stop, received, ports) = (stop.clone(), received.clone(), ports.clone());
         std::thread::spawn(move || {
             let junk = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-            junk.set_read_timeout(Some(Duration::from_millis(50))).unwrap();
+            junk.set_read_timeout(Some(Duration::from_millis(50)))
+                .unwrap();
             let mut buf = [0u8; 2048];
             while !stop.load(Ordering::Relaxed) {
                 for p in &ports {

@@ -113,6 +113,9 @@ impl HostLink {
                     source,
                 })?;
                 socket.set_nonblocking(true).map_err(udp_err)?;
+                // Only the base's address may reach the session: the kernel drops
+                // datagrams from anyone else before they are read.
+                socket.connect(peer_addr).map_err(udp_err)?;
                 Ok(HostLink {
                     inner: Inner::Udp {
                         socket,

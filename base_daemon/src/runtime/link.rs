@@ -289,7 +289,11 @@ impl LinkTask {
             tokio::select! {
                 r = transport.recv() => match r {
                     Ok(bytes) => {
-                        session.handle_bytes(now(), &bytes);
+                        if transport.is_datagram() {
+                            session.handle_datagram(now(), &bytes);
+                        } else {
+                            session.handle_bytes(now(), &bytes);
+                        }
                         transport.accepted(session.received());
                     }
                     Err(e) => {

@@ -166,6 +166,11 @@ impl Transport {
         }
     }
 
+    /// Whether each received chunk is one datagram of whole frames (UDP).
+    pub fn is_datagram(&self) -> bool {
+        matches!(self, Transport::Udp { .. })
+    }
+
     /// The address frames of the live session go to (UDP), if known.
     pub fn peer(&self) -> Option<SocketAddr> {
         match self {

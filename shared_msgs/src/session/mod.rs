@@ -415,6 +415,18 @@ impl<const W: usize> Session<W> {
         self.acc_overflows = overflows;
     }
 
+    /// Feeds one datagram (UDP): whole frames only. Bytes an earlier datagram
+    /// left unterminated are discarded first, and an unterminated tail of
+    /// this one is discarded after, so junk datagrams from anyone can never
+    /// corrupt the next legitimate frame (frames never span datagrams).
+    pub fn handle_datagram(&mut self, now: u64, bytes: &[u8]) {
+        self.acc.clear();
+        self.handle_bytes(now, bytes);
+        if self.acc.pending() > 0 {
+            self.acc.clear();
+        }
+    }
+
     /// What the latest [`Self::handle_bytes`] call accepted.
     pub fn received(&self) -> Received {
         self.received
