@@ -133,17 +133,31 @@ impl Fixture {
 const HEALTHY: &str = "touch \"$OUTRIDER_HEALTH_FILE\"; exit 0";
 const CRASHES: &str = "exit 3";
 
-fn snapshot(dir: &Path) -> Vec<(PathBuf, Vec<u8>)> {
+/// One entry of a recursive listing: path, kind, permission bits, and the
+/// contents (files) or link target (symlinks).
+type Entry = (PathBuf, &'static str, u32, Vec<u8>);
+
+/// A full recursive listing of `dir` (directories, files, symlinks; modes and
+/// contents), sorted; empty if `dir` does not exist.
+fn snapshot(dir: &Path) -> Vec<Entry> {
+    use std::os::unix::fs::PermissionsExt;
     let mut out = Vec::new();
     let mut stack = vec![dir.to_path_buf()];
     while let Some(d) = stack.pop() {
         let Ok(rd) = fs::read_dir(&d) else { continue };
         for e in rd.flatten() {
             let p = e.path();
-            if p.is_dir() {
+            let meta = fs::symlink_metadata(&p).unwrap();
+            let mode = meta.permissions().mode() & 0o7777;
+            if meta.file_type().is_symlink() {
+                let to = fs::read_link(&p).unwrap();
+                out.push((p, "symlink", mode, to.into_os_string().into_encoded_bytes()));
+            } else if meta.is_dir() {
+                out.push((p.clone(), "dir", mode, Vec::new()));
                 stack.push(p);
             } else {
-                out.push((p.clone(), fs::read(&p).unwrap_or_default()));
+                let bytes = fs::read(&p).unwrap();
+                out.push((p, "file", mode, bytes));
             }
         }
     }
@@ -354,4 +368,329 @@ fn missing_and_bad_key_files_give_clear_errors() {
     assert!(String::from_utf8_lossy(&o.stderr).contains("64 hex characters"));
     let o = run(TOOLS, &["launch", "--target", &f.s("empty")], &[]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("not an Outrider target"));
+}
+
+fn fails(o: &Output) -> String {
+    assert!(
+        !o.status.success(),
+        "should have failed: {}\n{}",
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    );
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+fn mode_of(p: &Path) -> u32 {
+    use std::os::unix::fs::PermissionsExt;
+    fs::metadata(p).unwrap().permissions().mode() & 0o7777
+}
+
+fn chmod(p: &Path, mode: u32) {
+    use std::os::unix::fs::PermissionsExt;
+    fs::set_permissions(p, fs::Permissions::from_mode(mode)).unwrap();
+}
+
+#[test]
+fn launch_boots_the_signed_configuration_not_an_edited_copy() {
+    let f = Fixture::new();
+    // The firmware prints the configuration it was given (`--config FILE`).
+    let img = f.image("v1", "0.1.0", &format!("cat \"$2\"\n{HEALTHY}"));
+    ok(&f.deploy(&img, &[]));
+    let on_disk = f.p("robot/a/config.toml");
+    fs::write(&on_disk, "agent = 7\n[limits]\nmax_v = 9.0\n").unwrap();
+    let out = f.launch("3");
+    let stdout = ok(&out);
+    assert!(
+        stdout.contains("id = \"jackal\""),
+        "the signed configuration was not booted: {stdout}"
+    );
+    assert!(
+        !stdout.contains("agent = 7") && !stdout.contains("max_v = 9.0"),
+        "an edited configuration was booted: {stdout}"
+    );
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        stderr.contains("config.toml"),
+        "the launcher should say it ignored the edited file: {stderr}"
+    );
+    // A confirmed image boots the signed configuration too.
+    fs::write(&on_disk, "agent = 7\n").unwrap();
+    let stdout = ok(&f.launch("3"));
+    assert!(stdout.contains("id = \"jackal\"") && !stdout.contains("agent = 7"));
+}
+
+/// Every window of `len` characters of `secret`.
+fn windows(secret: &str, len: usize) -> Vec<&str> {
+    (0..=secret.len() - len)
+        .map(|i| &secret[i..i + len])
+        .collect()
+}
+
+fn assert_no_part_of(secret: &str, output: &str) {
+    for w in windows(secret, 6) {
+        assert!(
+            !output.contains(w),
+            "key material `{w}` printed in: {output}"
+        );
+    }
+}
+
+#[test]
+fn malformed_key_files_never_print_key_material() {
+    let f = Fixture::new();
+    let img = f.image("v1", "0.1.0", HEALTHY);
+    let secrets = [
+        // Hex that is one byte short of a key, and text that is not hex at all.
+        "9c4e1b7a2f6d83e05a1c9b4f7e2d6a3c8b5f0e1d4a7c2b9e6f3d0a5c8e1b",
+        "Zq9xW7vBkP3mT8rJyL2hNc5dQs6wEg4uXf1aRo",
+        // A whole key followed by a stray character.
+        "4f2a9d7c1e8b3a6f5d0c9e2b7a4f1d8c3e6b9a2f5d8c1e4b7a0f3d6c9e2b5a8fX",
+    ];
+    for secret in secrets {
+        let key = f.p("bad.key");
+        let _ = fs::remove_file(&key);
+        fs::write(&key, format!("{secret}\n")).unwrap();
+        chmod(&key, 0o600);
+        let build = fails(&run(
+            FWIMAGE,
+            &[
+                "build",
+                "--bin",
+                &f.s("v1.sh"),
+                "--config",
+                &f.s("agent.toml"),
+                "--key",
+                &f.s("bad.key"),
+                "--out",
+                &f.s("x.img"),
+            ],
+            &[],
+        ));
+        assert!(build.contains("bad.key"), "{build}");
+        assert_no_part_of(secret, &build);
+        let verify = fails(&run(
+            FWIMAGE,
+            &["verify", "--pubkey", &f.s("bad.key"), &img],
+            &[],
+        ));
+        assert!(verify.contains("bad.key"), "{verify}");
+        assert_no_part_of(secret, &verify);
+        let deploy = fails(&run(
+            TOOLS,
+            &[
+                "deploy",
+                "--image",
+                &img,
+                "--target",
+                &f.target(),
+                "--pubkey",
+                &f.s("bad.key"),
+            ],
+            &[],
+        ));
+        assert_no_part_of(secret, &deploy);
+    }
+}
+
+#[test]
+fn keygen_writes_a_private_key_only_its_owner_may_read() {
+    let f = Fixture::new();
+    assert_eq!(mode_of(&f.p("signing.key")), 0o600);
+    assert_eq!(mode_of(&f.p("signing.pub")) & 0o044, 0o044, "public key");
+}
+
+#[test]
+fn signing_keys_accessible_by_group_or_others_are_refused() {
+    let f = Fixture::new();
+    fs::write(f.p("fw.sh"), "#!/bin/sh\n").unwrap();
+    for mode in [0o644, 0o640, 0o604, 0o660] {
+        chmod(&f.p("signing.key"), mode);
+        let out = f.s("open.img");
+        let err = fails(&run(
+            FWIMAGE,
+            &[
+                "build",
+                "--bin",
+                &f.s("fw.sh"),
+                "--config",
+                &f.s("agent.toml"),
+                "--key",
+                &f.s("signing.key"),
+                "--out",
+                &out,
+            ],
+            &[],
+        ));
+        assert!(
+            err.contains("signing.key") && err.contains(&format!("{mode:04o}")),
+            "mode {mode:o}: {err}"
+        );
+        assert!(!Path::new(&out).exists(), "an image was written");
+    }
+    // Public keys may stay world-readable.
+    chmod(&f.p("signing.key"), 0o600);
+    chmod(&f.p("signing.pub"), 0o644);
+    let img = f.image("v1", "0.1.0", HEALTHY);
+    ok(&run(
+        FWIMAGE,
+        &["verify", "--pubkey", &f.s("signing.pub"), &img],
+        &[],
+    ));
+    ok(&f.deploy(&img, &[]));
+}
+
+/// An image with one byte of its payload flipped (refused by its hash).
+fn corrupt(f: &Fixture, img: &str, name: &str) -> String {
+    let mut bytes = fs::read(img).unwrap();
+    let i = bytes.len() - 70;
+    bytes[i] ^= 0x01;
+    let path = f.s(name);
+    fs::write(&path, bytes).unwrap();
+    path
+}
+
+#[test]
+fn a_refused_first_deploy_leaves_the_target_exactly_as_it_was() {
+    let f = Fixture::new();
+    let img = f.image("v1", "0.1.0", HEALTHY);
+    let bad = corrupt(&f, &img, "bad.img");
+    // No directory yet: none is created.
+    let err = fails(&f.deploy(&bad, &[]));
+    assert!(err.contains("refused"), "{err}");
+    assert!(
+        !f.p("robot").exists(),
+        "a refused deploy created the target"
+    );
+    // An empty directory (made by the operator) stays empty; so does one
+    // refused for its target triple or for a foreign signer.
+    fs::create_dir(f.p("robot")).unwrap();
+    chmod(&f.p("robot"), 0o750);
+    let before = snapshot(&f.p("robot"));
+    fails(&f.deploy(&bad, &[]));
+    let wrong = f.s("wrong.img");
+    ok(&run(
+        FWIMAGE,
+        &[
+            "build",
+            "--bin",
+            &f.s("v1.sh"),
+            "--config",
+            &f.s("agent.toml"),
+            "--key",
+            &f.s("signing.key"),
+            "--out",
+            &wrong,
+            "--target",
+            "aarch64-unknown-linux-gnu",
+            "--version",
+            "0.1.0",
+        ],
+        &[],
+    ));
+    assert!(fails(&f.deploy(&wrong, &[])).contains("aarch64"));
+    assert_eq!(before, snapshot(&f.p("robot")), "a refused first deploy");
+    assert_eq!(mode_of(&f.p("robot")), 0o750);
+    // The same image, whole, initialises it.
+    ok(&f.deploy(&img, &[]));
+    assert!(f.p("robot/trusted.pub").exists());
+}
+
+#[test]
+fn a_refused_later_deploy_leaves_the_target_exactly_as_it_was() {
+    let f = Fixture::new();
+    ok(&f.deploy(&f.image("v1", "0.1.0", HEALTHY), &[]));
+    ok(&f.launch("3"));
+    let v2 = f.image("v2", "0.2.0", HEALTHY);
+    let bad = corrupt(&f, &v2, "bad.img");
+    let before = snapshot(&f.p("robot"));
+    assert!(before.iter().any(|e| e.1 == "symlink"), "{before:?}");
+    fails(&f.deploy(&bad, &[]));
+    fs::write(f.p("short.img"), b"OUTRFW\r\n").unwrap();
+    fails(&f.deploy(&f.s("short.img"), &[]));
+    assert_eq!(before, snapshot(&f.p("robot")), "a refused later deploy");
+}
+
+#[test]
+fn build_writes_an_image_named_without_a_directory() {
+    let f = Fixture::new();
+    fs::write(f.p("fw.sh"), "#!/bin/sh\n").unwrap();
+    let o = Command::new(FWIMAGE)
+        .current_dir(f.dir.path())
+        .args([
+            "build",
+            "--bin",
+            "fw.sh",
+            "--config",
+            "agent.toml",
+            "--key",
+            "signing.key",
+            "--out",
+            "jackal.img",
+        ])
+        .output()
+        .unwrap();
+    ok(&o);
+    ok(&run(
+        FWIMAGE,
+        &[
+            "verify",
+            "--pubkey",
+            &f.s("signing.pub"),
+            &f.s("jackal.img"),
+        ],
+        &[],
+    ));
+    let leftovers: Vec<_> = fs::read_dir(f.dir.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.contains("tmp"))
+        .collect();
+    assert!(leftovers.is_empty(), "{leftovers:?}");
+}
+
+#[test]
+fn oversized_inputs_are_refused_with_an_error_naming_the_file() {
+    let f = Fixture::new();
+    fs::write(f.p("fw.sh"), "#!/bin/sh\n").unwrap();
+    // A valid configuration padded with a comment past the 1 MiB limit.
+    let mut big = fs::read_to_string(f.p("agent.toml")).unwrap();
+    big.push('#');
+    big.push_str(&"x".repeat(1 << 20));
+    big.push('\n');
+    fs::write(f.p("big.toml"), big).unwrap();
+    let build = |config: &str, key: &str| {
+        run(
+            FWIMAGE,
+            &[
+                "build",
+                "--bin",
+                &f.s("fw.sh"),
+                "--config",
+                &f.s(config),
+                "--key",
+                &f.s(key),
+                "--out",
+                &f.s("x.img"),
+            ],
+            &[],
+        )
+    };
+    let err = fails(&build("big.toml", "signing.key"));
+    assert!(err.contains("big.toml") && err.contains("limit"), "{err}");
+    // A valid key padded with whitespace past the 4 KiB limit.
+    let key = fs::read_to_string(f.p("signing.key")).unwrap();
+    fs::write(f.p("padded.key"), format!("{}{key}", " ".repeat(5000))).unwrap();
+    chmod(&f.p("padded.key"), 0o600);
+    let err = fails(&build("agent.toml", "padded.key"));
+    assert!(err.contains("padded.key") && err.contains("limit"), "{err}");
+    let public = fs::read_to_string(f.p("signing.pub")).unwrap();
+    fs::write(f.p("padded.pub"), format!("{}{public}", " ".repeat(5000))).unwrap();
+    let img = f.image("v1", "0.1.0", HEALTHY);
+    let err = fails(&run(
+        FWIMAGE,
+        &["verify", "--pubkey", &f.s("padded.pub"), &img],
+        &[],
+    ));
+    assert!(err.contains("padded.pub") && err.contains("limit"), "{err}");
 }

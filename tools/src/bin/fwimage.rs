@@ -1,9 +1,10 @@
 //! `fwimage`: build, inspect and verify signed Outrider firmware images, and
 //! create signing keys. See README "Deploying to a robot".
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 
 use clap::{Parser, Subcommand};
+use shared_msgs::files::{self, MAX_CONFIG_FILE, MAX_IMAGE_FILE};
 use tools::fwimage::{self, BuildInfo, Policy, keys};
 
 #[derive(Parser)]
@@ -98,8 +99,9 @@ fn now_unix() -> u64 {
         .unwrap_or(0)
 }
 
-fn read(path: &PathBuf) -> Result<Vec<u8>, String> {
-    std::fs::read(path).map_err(|e| format!("{}: {e}", path.display()))
+/// Reads an image or a binary, bounded by the image size limit.
+fn read(path: &Path) -> Result<Vec<u8>, String> {
+    files::read_capped(path, MAX_IMAGE_FILE).map_err(|e| e.to_string())
 }
 
 fn run(cli: Cli) -> Result<(), String> {
@@ -124,8 +126,8 @@ fn run(cli: Cli) -> Result<(), String> {
             build_id,
         } => {
             let payload = read(&bin)?;
-            let config_text = String::from_utf8(read(&config)?)
-                .map_err(|_| format!("{}: not UTF-8 text", config.display()))?;
+            let config_text =
+                files::read_text_capped(&config, MAX_CONFIG_FILE).map_err(|e| e.to_string())?;
             let sk = keys::read_signing_key(&key).map_err(|e| e.to_string())?;
             let info = BuildInfo {
                 firmware_version: version.unwrap_or_else(|| env!("CARGO_PKG_VERSION").to_string()),

@@ -5,6 +5,7 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 use clap::{Parser, Subcommand};
+use shared_msgs::files::{self, MAX_IMAGE_FILE};
 use tools::deploy::{self, Step, Target, launcher, remote::SshTarget};
 
 #[derive(Parser)]
@@ -93,7 +94,7 @@ fn run(cli: Cli) -> Result<i32, String> {
                 }
                 return Ok(0);
             }
-            let bytes = std::fs::read(&image).map_err(|e| format!("{}: {e}", image.display()))?;
+            let bytes = files::read_capped(&image, MAX_IMAGE_FILE).map_err(|e| e.to_string())?;
             // Power-cut tests stop the process right after a named step.
             let crash_at = std::env::var("OUTRIDER_DEPLOY_CRASH_AFTER")
                 .ok()

@@ -4,7 +4,11 @@
 //!
 //! - [`target`]: the install directory (slots, state file, trusted key);
 //! - [`launcher`]: start, health check, confirm, roll back;
-//! - [`remote`]: the `ssh://` form, through the system `ssh`/`scp`.
+//! - [`remote`]: the `ssh://` form, through the system `ssh`.
+//!
+//! A refused deploy changes nothing on the target, a first deploy included:
+//! the image is verified (against the given `--pubkey` for a new target) before
+//! the directory, its trusted key or its state file are created.
 
 pub mod launcher;
 pub mod remote;
@@ -66,24 +70,35 @@ pub fn deploy(
     target_triple: &str,
     mut after_step: impl FnMut(Step),
 ) -> Result<Deployed, TargetError> {
-    if let Some(pk) = pubkey {
-        if target.is_initialised() {
-            let given = keys::read_public_key(pk)?;
-            if given != target.trusted_key()? {
-                return Err(TargetError::Image(fwimage::ImageError::Signature));
-            }
-        } else {
-            target.init(pk, target_triple)?;
+    // Everything up to the verification only reads.
+    let initialised = target.is_initialised();
+    let (key, mut state) = if initialised {
+        let key = target.trusted_key()?;
+        if let Some(pk) = pubkey
+            && keys::read_public_key(pk)? != key
+        {
+            return Err(TargetError::KeyMismatch {
+                given: pk.to_path_buf(),
+                trusted: target.dir.join(target::TRUSTED_KEY_FILE),
+            });
         }
-    }
-    let mut state = target.load()?;
+        (key, target.load()?)
+    } else {
+        let pk = pubkey.ok_or_else(|| TargetError::NotInitialised(target.dir.clone()))?;
+        (
+            keys::read_public_key(pk)?,
+            Target::fresh_state(target_triple),
+        )
+    };
     if state.trial
         && let Some(cur) = state.current
     {
         return Err(TargetError::TrialPending(cur.name()));
     }
-    let key = target.trusted_key()?;
     let image = fwimage::verify(image_bytes, &key, &target.policy(&state))?;
+    if !initialised {
+        target.init(&key, &state)?;
+    }
     after_step(Step::Verified);
 
     let slot = state.current.map_or(Slot::A, Slot::other);

@@ -18,6 +18,7 @@ use std::path::{Path, PathBuf};
 
 use ed25519_dalek::VerifyingKey;
 use serde::{Deserialize, Serialize};
+use shared_msgs::files::{self, FileError, MAX_CONFIG_FILE, MAX_IMAGE_FILE};
 
 use crate::fwimage::{self, Image, ImageError, Policy, keys};
 
@@ -93,7 +94,13 @@ pub enum TargetError {
     )]
     NotInitialised(PathBuf),
     #[error(transparent)]
+    File(#[from] FileError),
+    #[error(transparent)]
     Key(#[from] keys::KeyFileError),
+    #[error(
+        "{given} is not the key this target trusts ({trusted}): images for it must be signed with its own key"
+    )]
+    KeyMismatch { given: PathBuf, trusted: PathBuf },
     #[error("image refused: {0}")]
     Image(#[from] ImageError),
     #[error("slot {slot} holds an image that does not verify: {source}")]
@@ -105,6 +112,11 @@ pub enum TargetError {
         "a trial image (slot {0}) is not confirmed yet: launch it to confirm or roll back before deploying again"
     )]
     TrialPending(&'static str),
+    #[error("slot {slot}: cannot hold the verified binary in a sealed memory file: {source}")]
+    Memfd {
+        slot: &'static str,
+        source: std::io::Error,
+    },
     #[error("no slot to boot: {0}")]
     NothingToBoot(String),
 }
@@ -116,26 +128,43 @@ fn io(path: &Path) -> impl FnOnce(std::io::Error) -> TargetError + '_ {
     }
 }
 
+/// The directory holding `path`: `.` for a bare file name (whose
+/// [`Path::parent`] is the empty path, which cannot be opened).
+pub fn parent_dir(path: &Path) -> &Path {
+    match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    }
+}
+
 /// Writes `bytes` to `path` atomically (temp + fsync + rename + directory fsync).
+///
+/// The temporary file is created fresh (`O_EXCL`, so `mode` applies and a
+/// planted symlink is not followed) beside `path`, and removed if any step fails.
 pub fn write_atomic(path: &Path, bytes: &[u8], mode: u32) -> Result<(), TargetError> {
     use std::os::unix::fs::OpenOptionsExt;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    let tmp = dir.join(format!(
-        ".{}.tmp",
-        path.file_name().and_then(|n| n.to_str()).unwrap_or("file")
-    ));
-    let mut f = fs::OpenOptions::new()
+    let dir = parent_dir(path);
+    let name = path.file_name().ok_or_else(|| TargetError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, "not a file name"),
+    })?;
+    let mut tmp_name = std::ffi::OsString::from(".");
+    tmp_name.push(name);
+    tmp_name.push(".tmp");
+    let tmp = dir.join(tmp_name);
+    let _ = fs::remove_file(&tmp);
+    let written = fs::OpenOptions::new()
         .write(true)
-        .create(true)
-        .truncate(true)
+        .create_new(true)
         .mode(mode)
         .open(&tmp)
-        .map_err(io(&tmp))?;
-    f.write_all(bytes)
-        .and_then(|_| f.sync_all())
-        .map_err(io(&tmp))?;
-    drop(f);
-    fs::rename(&tmp, path).map_err(io(path))?;
+        .and_then(|mut f| f.write_all(bytes).and_then(|_| f.sync_all()))
+        .map_err(io(&tmp))
+        .and_then(|()| fs::rename(&tmp, path).map_err(io(path)));
+    if let Err(e) = written {
+        let _ = fs::remove_file(&tmp);
+        return Err(e);
+    }
     sync_dir(dir)
 }
 
@@ -168,19 +197,22 @@ impl Target {
         self.dir.join(STATE_FILE).exists()
     }
 
-    /// Creates the layout with a trusted key; leaves an existing target alone.
-    pub fn init(&self, trusted_pub: &Path, target_triple: &str) -> Result<(), TargetError> {
-        if self.is_initialised() {
-            return Ok(());
-        }
-        let key = keys::read_public_key(trusted_pub)?;
+    /// Creates the layout: the directory, `trusted.pub` holding `key`, and
+    /// `state` as the state file. Callers verify the first image against `key`
+    /// *before* calling this, so that a refused first deploy leaves no trace.
+    pub fn init(&self, key: &VerifyingKey, state: &State) -> Result<(), TargetError> {
         fs::create_dir_all(&self.dir).map_err(io(&self.dir))?;
         write_atomic(
             &self.dir.join(TRUSTED_KEY_FILE),
             format!("{}\n", hex::encode(key.to_bytes())).as_bytes(),
             0o644,
         )?;
-        self.save(&State {
+        self.save(state)
+    }
+
+    /// The state of a target that has never held an image.
+    pub fn fresh_state(target_triple: &str) -> State {
+        State {
             target: target_triple.to_string(),
             current: None,
             previous: None,
@@ -188,7 +220,7 @@ impl Target {
             trial_tries: 0,
             min_security_counter: 0,
             history: Vec::new(),
-        })
+        }
     }
 
     pub fn load(&self) -> Result<State, TargetError> {
@@ -196,7 +228,7 @@ impl Target {
         if !path.exists() {
             return Err(TargetError::NotInitialised(self.dir.clone()));
         }
-        let text = fs::read(&path).map_err(io(&path))?;
+        let text = files::read_capped(&path, MAX_CONFIG_FILE)?;
         serde_json::from_slice(&text).map_err(|e| TargetError::State {
             path,
             message: e.to_string(),
@@ -229,16 +261,20 @@ impl Target {
     }
 
     /// Re-verifies the image stored in a slot and checks the extracted binary matches it.
+    ///
+    /// The returned [`Image`] holds the verified bytes themselves (payload and
+    /// signed configuration): whoever runs the slot runs these, never the files
+    /// again (see [`crate::deploy::launcher`]).
     pub fn verify_slot(&self, slot: Slot) -> Result<Image, TargetError> {
         let corrupt = |source| TargetError::SlotCorrupt {
             slot: slot.name(),
             source,
         };
         let img_path = self.slot_dir(slot).join(IMAGE_FILE);
-        let bytes = fs::read(&img_path).map_err(io(&img_path))?;
+        let bytes = files::read_capped(&img_path, MAX_IMAGE_FILE)?;
         let key = self.trusted_key()?;
         let image = fwimage::verify(&bytes, &key, &Policy::default()).map_err(corrupt)?;
-        let bin = fs::read(self.binary(slot)).map_err(io(&self.binary(slot)))?;
+        let bin = files::read_capped(&self.binary(slot), MAX_IMAGE_FILE)?;
         if bin != image.payload {
             return Err(corrupt(ImageError::PayloadHash {
                 expected: image.header.payload_sha256.clone(),
