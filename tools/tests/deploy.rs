@@ -694,3 +694,50 @@ fn oversized_inputs_are_refused_with_an_error_naming_the_file() {
     ));
     assert!(err.contains("padded.pub") && err.contains("limit"), "{err}");
 }
+
+#[test]
+fn an_ssh_deploy_passes_a_hostile_directory_as_one_word() {
+    use std::os::unix::fs::PermissionsExt;
+    let f = Fixture::new();
+    let img = f.image("v1", "0.1.0", HEALTHY);
+    // A stand-in for ssh that runs the remote command as sshd does (`sh -c`),
+    // with `tools` logging its arguments instead of deploying.
+    let bin = f.p("bin");
+    fs::create_dir(&bin).unwrap();
+    fs::write(
+        bin.join("ssh"),
+        "#!/bin/sh\nwhile [ \"$1\" != \"--\" ]; do shift; done\nshift\n\
+         echo \"host $1\" >> \"$FAKE_SSH_LOG\"\n\
+         exec sh -c 'tools() { printf \"%s\\n\" \"$@\" >> \"$FAKE_SSH_LOG\"; }; '\"$2\"\n",
+    )
+    .unwrap();
+    fs::set_permissions(bin.join("ssh"), fs::Permissions::from_mode(0o755)).unwrap();
+    let dir = f.p("robot it's; touch pwned; $(touch pwned2)");
+    fs::create_dir(&dir).unwrap();
+    let log = f.p("ssh.log");
+    let path = format!("{}:{}", bin.display(), std::env::var("PATH").unwrap());
+    let out = Command::new(TOOLS)
+        .current_dir(f.dir.path())
+        .env("PATH", path)
+        .env("FAKE_SSH_LOG", &log)
+        .args([
+            "deploy",
+            "--image",
+            &img,
+            "--target",
+            &format!("ssh://robot@husky{}", dir.display()),
+        ])
+        .output()
+        .unwrap();
+    ok(&out);
+    let uploaded = dir.join(".incoming.img");
+    assert_eq!(fs::read(&uploaded).unwrap(), fs::read(&img).unwrap());
+    let logged = fs::read_to_string(&log).unwrap();
+    let expected = format!(
+        "host robot@husky\nhost robot@husky\ndeploy\n--image\n{}\n--target\n{}\n",
+        uploaded.display(),
+        dir.display()
+    );
+    assert_eq!(logged, expected);
+    assert!(!f.p("pwned").exists() && !f.p("pwned2").exists());
+}

@@ -1,7 +1,8 @@
 //! `tools`: install firmware images on robots (`deploy`) and boot them with
 //! confirm-or-roll-back (`launch`). See README "Deploying to a robot".
+use std::io::Write;
 use std::path::PathBuf;
-use std::process::ExitCode;
+use std::process::{Command, ExitCode, Stdio};
 use std::time::Duration;
 
 use clap::{Parser, Subcommand};
@@ -23,9 +24,10 @@ struct Cli {
 enum Cmd {
     /// Write an image into the robot's inactive slot, verify it there, and flip to it as a trial.
     ///
-    /// TARGET is a directory on this machine, or ssh://user@host/DIR (uses the system ssh and scp;
-    /// the robot must have `tools` installed). Nothing on the target changes unless the image
-    /// verifies against the target's trusted key, target triple and anti-rollback floor.
+    /// TARGET is a directory on this machine, or ssh://user@host[:port]/DIR (uses the system ssh
+    /// to stream the image and run `tools deploy` on the robot, which must have `tools` installed
+    /// and a POSIX login shell). Nothing on the target changes unless the image verifies against
+    /// the target's trusted key, target triple and anti-rollback floor.
     Deploy {
         #[arg(long)]
         image: PathBuf,
@@ -70,6 +72,27 @@ fn host_triple() -> String {
     )
 }
 
+/// Runs `command` with `bytes` on its stdin (the image upload over ssh).
+fn upload(mut command: Command, bytes: &[u8]) -> Result<(), String> {
+    let program = command.get_program().to_owned();
+    let mut child = command
+        .stdin(Stdio::piped())
+        .spawn()
+        .map_err(|e| format!("cannot run {program:?}: {e}"))?;
+    let written = child.stdin.take().map(|mut stdin| stdin.write_all(bytes));
+    let status = child.wait().map_err(|e| format!("{program:?}: {e}"))?;
+    if !status.success() {
+        return Err(format!(
+            "uploading the image with {program:?} failed with {status}"
+        ));
+    }
+    match written {
+        Some(Ok(())) => Ok(()),
+        Some(Err(e)) => Err(format!("uploading the image with {program:?}: {e}")),
+        None => Err(format!("{program:?}: no stdin to upload the image on")),
+    }
+}
+
 fn run(cli: Cli) -> Result<i32, String> {
     match cli.cmd {
         Cmd::Deploy {
@@ -79,18 +102,19 @@ fn run(cli: Cli) -> Result<i32, String> {
             triple,
         } => {
             if target.starts_with("ssh://") {
-                let t = SshTarget::parse(&target)?;
-                let (mut scp, mut ssh) = t.commands(&image.to_string_lossy(), None);
                 if pubkey.is_some() {
                     return Err("--pubkey with an ssh:// target: provision DIR/trusted.pub on the robot first".into());
                 }
-                for c in [&mut scp, &mut ssh] {
-                    let st = c
-                        .status()
-                        .map_err(|e| format!("cannot run {:?}: {e}", c.get_program()))?;
-                    if !st.success() {
-                        return Err(format!("{:?} failed with {st}", c.get_program()));
-                    }
+                let t = SshTarget::parse(&target)?;
+                let bytes =
+                    files::read_capped(&image, MAX_IMAGE_FILE).map_err(|e| e.to_string())?;
+                upload(t.upload_command(), &bytes)?;
+                let mut ssh = t.install_command(None);
+                let st = ssh
+                    .status()
+                    .map_err(|e| format!("cannot run {:?}: {e}", ssh.get_program()))?;
+                if !st.success() {
+                    return Err(format!("{target}: remote `tools deploy` failed with {st}"));
                 }
                 return Ok(0);
             }
