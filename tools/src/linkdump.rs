@@ -4,26 +4,32 @@
 //! The key file holds 64 hex digits (whitespace ignored) or 32 raw bytes. A
 //! capture is raw bytes or hex text (auto-detected: only hex digits and
 //! whitespace, an even number of digits).
+//!
+//! The key file is a secret: it is refused if its group or others may access
+//! it, and errors never quote it. Both files are read with a size cap.
 
 use std::fmt::Write as _;
-use std::io::{self, Read, Write};
+use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
 use shared_msgs::TrafficClass;
+use shared_msgs::files::{self, FileError, MAX_JOURNAL_FILE, MAX_KEY_FILE};
 use shared_msgs::frame::{self, KeyError, LinkAccumulator, LinkKey, RejectCounts, RejectReason};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LinkdumpError {
-    #[error("cannot read key file {path}: {source}")]
-    KeyRead { path: PathBuf, source: io::Error },
+    /// Unreadable, too large or too open; `source` names the file.
+    #[error("cannot read key file {0}")]
+    KeyRead(FileError),
     #[error("key file {path}: {source}")]
     Key { path: PathBuf, source: KeyError },
     #[error(
         "key file {path}: expected 64 hex digits or 32 raw bytes, found {len} bytes that are neither"
     )]
     KeyFormat { path: PathBuf, len: usize },
-    #[error("cannot read capture {what}: {source}")]
-    CaptureRead { what: String, source: io::Error },
+    /// `source` names the file (`<stdin>` for standard input).
+    #[error("cannot read capture {0}")]
+    CaptureRead(FileError),
     #[error("cannot write output: {0}")]
     Output(#[from] io::Error),
 }
@@ -33,10 +39,7 @@ pub enum LinkdumpError {
 /// A file of only hex digits and whitespace is always read as hex, so a
 /// truncated hex key is an error rather than a raw key by accident.
 pub fn load_key(path: &Path) -> Result<LinkKey, LinkdumpError> {
-    let bytes = std::fs::read(path).map_err(|source| LinkdumpError::KeyRead {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let bytes = files::read_secret_capped(path, MAX_KEY_FILE).map_err(LinkdumpError::KeyRead)?;
     let key_error = |source| LinkdumpError::Key {
         path: path.to_path_buf(),
         source,
@@ -62,19 +65,21 @@ pub fn load_key(path: &Path) -> Result<LinkKey, LinkdumpError> {
     }
 }
 
+/// Largest capture read: a link log, bounded like the journal it accompanies.
+pub const MAX_CAPTURE: u64 = MAX_JOURNAL_FILE;
+
 /// Reads the capture from a file, or from stdin for `None` / `-`.
 pub fn read_capture(path: Option<&Path>) -> Result<Vec<u8>, LinkdumpError> {
-    let mut bytes = Vec::new();
-    let (what, result) = match path {
-        Some(p) if p != Path::new("-") => {
-            (p.display().to_string(), std::fs::read(p).map(|b| bytes = b))
-        }
-        _ => (
-            "<stdin>".to_string(),
-            io::stdin().read_to_end(&mut bytes).map(|_| ()),
-        ),
-    };
-    result.map_err(|source| LinkdumpError::CaptureRead { what, source })?;
+    read_capture_capped(path, MAX_CAPTURE)
+}
+
+/// [`read_capture`] with a given size cap.
+pub fn read_capture_capped(path: Option<&Path>, cap: u64) -> Result<Vec<u8>, LinkdumpError> {
+    let bytes = match path {
+        Some(p) if p != Path::new("-") => files::read_capped(p, cap),
+        _ => files::read_capped_from(io::stdin().lock(), Path::new("<stdin>"), cap),
+    }
+    .map_err(LinkdumpError::CaptureRead)?;
     Ok(hex_text(&bytes).unwrap_or(bytes))
 }
 

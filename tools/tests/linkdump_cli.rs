@@ -87,6 +87,18 @@ fn write(dir: &Path, name: &str, bytes: &[u8]) -> String {
     p.to_str().unwrap().to_string()
 }
 
+/// A key file as it must be kept: readable by its owner only.
+fn write_key(dir: &Path, name: &str, bytes: &[u8]) -> String {
+    let p = write(dir, name, bytes);
+    chmod(&p, 0o600);
+    p
+}
+
+fn chmod(path: &str, mode: u32) {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(mode)).unwrap();
+}
+
 fn check_dump(out: &Output) {
     let stdout = String::from_utf8_lossy(&out.stdout);
     println!("{stdout}"); // shown with --nocapture
@@ -115,7 +127,7 @@ fn check_dump(out: &Output) {
 #[test]
 fn dumps_a_raw_capture_file() {
     let dir = tempfile::tempdir().unwrap();
-    let key = write(dir.path(), "link.key", format!("{KEY_HEX}\n").as_bytes());
+    let key = write_key(dir.path(), "link.key", format!("{KEY_HEX}\n").as_bytes());
     let cap = write(dir.path(), "cap.bin", &capture());
     check_dump(&linkdump(&["--key", &key, &cap], None));
 }
@@ -123,7 +135,7 @@ fn dumps_a_raw_capture_file() {
 #[test]
 fn dumps_hex_on_stdin_with_a_raw_key_file() {
     let dir = tempfile::tempdir().unwrap();
-    let key = write(dir.path(), "link.key", &key().0);
+    let key = write_key(dir.path(), "link.key", &key().0);
     let hex_text: String = capture()
         .chunks(16)
         .map(|c| hex::encode(c) + "\n")
@@ -135,7 +147,7 @@ fn dumps_hex_on_stdin_with_a_raw_key_file() {
 #[test]
 fn wrong_key_rejects_everything_by_auth() {
     let dir = tempfile::tempdir().unwrap();
-    let key = write(dir.path(), "other.key", &[0x55; 32]);
+    let key = write_key(dir.path(), "other.key", &[0x55; 32]);
     let cap = write(dir.path(), "cap.bin", &capture());
     let out = linkdump(&["--key", &key, &cap], None);
     let stdout = String::from_utf8_lossy(&out.stdout);
@@ -159,27 +171,55 @@ fn clear_errors_for_bad_keys_and_captures() {
         &linkdump(&["--key", missing.to_str().unwrap(), &cap], None),
         "cannot read key file",
     );
-    let short = write(dir.path(), "short.key", &KEY_HEX.as_bytes()[..40]);
+    let short = write_key(dir.path(), "short.key", &KEY_HEX.as_bytes()[..40]);
     assert_fails(&linkdump(&["--key", &short, &cap], None), "64 hex digits");
     // 31 hex digits + newline is 32 bytes: must not be mistaken for a raw key.
-    let sneaky = write(
+    let sneaky = write_key(
         dir.path(),
         "sneaky.key",
         format!("{}\n", &KEY_HEX[..31]).as_bytes(),
     );
     assert_fails(&linkdump(&["--key", &sneaky, &cap], None), "64 hex digits");
-    let bad = write(dir.path(), "bad.key", KEY_HEX.replace('f', "z").as_bytes());
+    let bad = write_key(dir.path(), "bad.key", KEY_HEX.replace('f', "z").as_bytes());
     assert_fails(&linkdump(&["--key", &bad, &cap], None), "non-hex character");
-    let raw_short = write(dir.path(), "raw.key", &[0xee; 20]);
+    let raw_short = write_key(dir.path(), "raw.key", &[0xee; 20]);
     assert_fails(
         &linkdump(&["--key", &raw_short, &cap], None),
         "32 raw bytes",
     );
-    let good = write(dir.path(), "good.key", KEY_HEX.as_bytes());
+    let good = write_key(dir.path(), "good.key", KEY_HEX.as_bytes());
     let no_cap = dir.path().join("missing.bin");
     assert_fails(
         &linkdump(&["--key", &good, no_cap.to_str().unwrap()], None),
         "cannot read capture",
     );
     assert_fails(&linkdump(&[&cap], None), "--key");
+}
+
+#[test]
+fn a_key_file_others_may_read_is_refused_without_quoting_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = write(dir.path(), "cap.bin", &capture());
+    let key = write_key(dir.path(), "link.key", KEY_HEX.as_bytes());
+    chmod(&key, 0o644);
+    let out = linkdump(&["--key", &key, &cap], None);
+    assert_fails(&out, "0644");
+    assert_fails(&out, "link.key");
+    let zs = write_key(
+        dir.path(),
+        "zs.key",
+        format!("{}zzzz", &KEY_HEX[..60]).as_bytes(),
+    );
+    let out = linkdump(&["--key", &zs, &cap], None);
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(!stderr.contains(&KEY_HEX[..8]), "{stderr}");
+}
+
+#[test]
+fn an_oversized_key_file_is_refused_naming_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let cap = write(dir.path(), "cap.bin", &capture());
+    let padded = format!("{}{KEY_HEX}", " ".repeat(5000));
+    let key = write_key(dir.path(), "padded.key", padded.as_bytes());
+    assert_fails(&linkdump(&["--key", &key, &cap], None), "padded.key");
 }

@@ -2,7 +2,7 @@
 //! bytes in the summary.
 
 use shared_msgs::frame::{LinkKey, RejectReason};
-use tools::linkdump::{dump, hex_text};
+use tools::linkdump::{LinkdumpError, dump, hex_text, read_capture_capped};
 
 #[test]
 fn hex_text_is_detected_only_when_unambiguous() {
@@ -26,4 +26,16 @@ fn overlong_garbage_is_counted_as_overflow_and_unfinished_tail_reported() {
     assert_eq!(summary.trailing, 3);
     assert!(text.contains("rejected: 1 overflow=1"), "{text}");
     assert!(text.contains("trailing: 3 bytes"), "{text}");
+}
+
+#[test]
+fn a_capture_over_the_cap_is_refused_naming_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = dir.path().join("cap.bin");
+    std::fs::write(&p, [0u8; 65]).unwrap();
+    assert_eq!(read_capture_capped(Some(&p), 65).unwrap().len(), 65);
+    let err = read_capture_capped(Some(&p), 64).unwrap_err();
+    assert!(matches!(err, LinkdumpError::CaptureRead(_)), "{err}");
+    let text = err.to_string();
+    assert!(text.contains("cap.bin") && text.contains("limit"), "{text}");
 }

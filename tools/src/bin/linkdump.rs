@@ -11,7 +11,7 @@ use tools::linkdump;
 #[derive(Parser, Debug)]
 #[command(name = "linkdump", version)]
 struct Args {
-    /// Link key file: 64 hex digits or 32 raw bytes.
+    /// Link key file: 64 hex digits or 32 raw bytes, readable by its owner only (0600).
     #[arg(long, short)]
     key: PathBuf,
     /// Capture file (raw bytes or hex text); stdin when omitted or `-`.
