@@ -194,7 +194,8 @@ fn sealed_copy(name: &str, bytes: &[u8]) -> std::io::Result<File> {
         &rw,
         SealFlags::SEAL | SealFlags::SHRINK | SealFlags::GROW | SealFlags::WRITE,
     )?;
-    // execve refuses a file that is open for writing (ETXTBSY): keep only a
+    // Older kernels refuse to execute a file that is open for writing
+    // (ETXTBSY), and the copy is not to be written anyway: keep only a
     // read-only descriptor (opened close-on-exec by std).
     File::open(format!("/proc/self/fd/{}", rw.as_raw_fd()))
 }
@@ -369,6 +370,10 @@ mod tests {
 
     /// A target in `dir` with `script` deployed (as a trial) in slot a.
     fn deployed(dir: &Path, script: &str) -> Target {
+        deployed_bytes(dir, script.as_bytes())
+    }
+
+    fn deployed_bytes(dir: &Path, payload: &[u8]) -> Target {
         let sk = SigningKey::from_bytes(&[7; 32]);
         let pubkey = dir.join("signing.pub");
         fs::write(&pubkey, hex::encode(sk.verifying_key().to_bytes())).unwrap();
@@ -380,7 +385,7 @@ mod tests {
             created_unix: 0,
             config: "id = \"jackal\"\n".into(),
         };
-        let img = fwimage::build(script.as_bytes(), &info, &sk).unwrap();
+        let img = fwimage::build(payload, &info, &sk).unwrap();
         let target = Target::new(dir.join("robot"));
         crate::deploy::deploy(&img, &target, Some(&pubkey), TRIPLE, |_| {}).unwrap();
         target
@@ -410,5 +415,46 @@ mod tests {
             .output()
             .unwrap();
         assert_eq!(String::from_utf8_lossy(&out.stdout), "verified\n");
+    }
+
+    #[test]
+    fn the_staged_binary_is_sealed_against_writes() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = deployed(dir.path(), "#!/bin/sh\necho verified\n");
+        let boot = prepare_boot(&target, Slot::A).unwrap();
+        let fd = format!("/proc/self/fd/{}", boot.exe.as_raw_fd());
+        let mut f = fs::OpenOptions::new().write(true).open(&fd).unwrap();
+        assert!(f.write_all(b"#!/bin/sh\necho changed\n").is_err());
+        assert!(f.set_len(0).is_err());
+        assert_eq!(fs::read(&fd).unwrap(), b"#!/bin/sh\necho verified\n");
+    }
+
+    #[test]
+    fn an_elf_payload_runs_from_the_sealed_copy() {
+        let dir = tempfile::tempdir().unwrap();
+        let elf = fs::read("/bin/true").unwrap();
+        let target = deployed_bytes(dir.path(), &elf);
+        let boot = prepare_boot(&target, Slot::A).unwrap();
+        let status = boot
+            .command(&[], &dir.path().join("health"))
+            .status()
+            .unwrap();
+        assert!(status.success(), "{status}");
+    }
+
+    #[test]
+    fn an_edited_configuration_is_restored_from_the_image() {
+        let dir = tempfile::tempdir().unwrap();
+        let target = deployed(dir.path(), "#!/bin/sh\n");
+        assert!(!prepare_boot(&target, Slot::A).unwrap().config_restored);
+        fs::write(target.config(Slot::A), "agent = 7\n").unwrap();
+        assert!(prepare_boot(&target, Slot::A).unwrap().config_restored);
+        assert_eq!(
+            fs::read_to_string(target.config(Slot::A)).unwrap(),
+            "id = \"jackal\"\n"
+        );
+        fs::remove_file(target.config(Slot::A)).unwrap();
+        assert!(prepare_boot(&target, Slot::A).unwrap().config_restored);
+        assert!(target.config(Slot::A).exists());
     }
 }

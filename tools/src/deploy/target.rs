@@ -8,6 +8,10 @@
 //! DIR/current -> a      convenience symlink for people; never read by the tools
 //! ```
 //!
+//! `image.img` is the truth: `agent_fw` must equal its payload, and
+//! `config.toml` is a copy of its signed configuration that the launcher
+//! rewrites from the image whenever it differs.
+//!
 //! Every change is written to a temporary file, fsync'd, and renamed into place,
 //! and the directory is fsync'd, so a power cut at any instant leaves either the
 //! old or the new state — never a half-written one.
