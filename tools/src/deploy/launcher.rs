@@ -3,6 +3,9 @@
 //! `OUTRIDER_HEALTH_FILE` once the base answered its Hello), or it is retried,
 //! and after `max_tries` failed boots rolled back to the previous slot with the
 //! reason recorded. A healthy trial is confirmed and raises the anti-rollback floor.
+//!
+//! Every boot re-verifies the slot and runs exactly the verified bytes with the
+//! signed configuration ([`Boot`] says how); it needs Linux with `/proc`.
 
 use std::fs::{self, File};
 use std::io::Write;
