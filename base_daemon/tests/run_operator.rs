@@ -9,6 +9,7 @@ use std::process::Stdio;
 use std::time::Duration;
 
 use base_daemon::coordinator::OperatorCommand;
+use base_daemon::runtime::operator::{LINK_SEND_QUEUE, MAX_CONTROL_CONNECTIONS, MAX_OPERATOR_LINE};
 use base_daemon::runtime::{LinkSpec, OperatorInput, TransportSpec, parse_operator};
 
 use support::daemon::*;
@@ -105,6 +106,163 @@ fn the_control_socket_stops_resumes_and_aborts() {
         "{}",
         f.log()
     );
+}
+
+/// A daemon with a control socket and no agents connected.
+fn with_control() -> (Fixture, std::process::Child, std::path::PathBuf) {
+    let mut f = fixture();
+    let sock = f.dir.path().join("control.sock");
+    let mut args = f.args();
+    args.push("--control".into());
+    args.push(sock.display().to_string());
+    let d = f.daemon_with(&args);
+    wait_for("the control socket", MISSION_TIMEOUT, || sock.exists());
+    (f, d, sock)
+}
+
+fn connect(sock: &std::path::Path) -> Control {
+    let s = UnixStream::connect(sock).unwrap();
+    // Only so that a daemon that never answers fails the test instead of hanging it.
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    Control {
+        r: BufReader::new(s.try_clone().unwrap()),
+        w: s,
+    }
+}
+
+/// Writes 64 MiB with no newline, then ends that line; hands the writer back.
+fn flood<W: Write + Send + 'static>(mut w: W) -> W {
+    std::thread::spawn(move || {
+        let chunk = vec![b'a'; 1 << 20];
+        for _ in 0..64 {
+            w.write_all(&chunk).unwrap();
+        }
+        w.write_all(b"\n").unwrap();
+        w
+    })
+    .join()
+    .unwrap()
+}
+
+#[test]
+fn an_over_long_control_line_is_refused_and_the_socket_stays_usable() {
+    let (f, mut d, sock) = with_control();
+    let mut c = connect(&sock);
+    c.w = flood(c.w);
+    let mut first = String::new();
+    c.r.read_line(&mut first).unwrap();
+    assert!(
+        first.starts_with("error: operator line longer than")
+            && first.contains(&MAX_OPERATOR_LINE.to_string()),
+        "{}",
+        &first[..first.len().min(200)]
+    );
+    let mut blank = String::new();
+    c.r.read_line(&mut blank).unwrap();
+    assert_eq!(blank, "\n");
+    // The rest of the long line was discarded: the next answer is the next command's.
+    assert!(c.ask("help").contains("resume"));
+    assert_eq!(c.ask("stop"), "ok\n");
+    assert_eq!(c.ask("abort"), "ok\n");
+    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    assert_eq!(status.code(), Some(3), "{}", f.log());
+}
+
+#[test]
+fn an_over_long_stdin_line_is_refused_and_stdin_stays_usable() {
+    let mut f = fixture();
+    let args = without(f.args(), "--no-stdin");
+    let mut d = f.spawn_daemon(&args, Stdio::piped());
+    let mut stdin = flood(d.stdin.take().unwrap());
+    stdin.write_all(b"abort\n").unwrap();
+    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let log = f.log();
+    assert_eq!(
+        status.and_then(|s| s.code()),
+        Some(3),
+        "{}",
+        &log[..log.len().min(2000)]
+    );
+    assert!(
+        log.contains("operator line longer than"),
+        "{}",
+        &log[..log.len().min(2000)]
+    );
+    // The long line is not echoed into the log.
+    assert!(log.len() < 1 << 20, "log of {} bytes", log.len());
+}
+
+#[test]
+fn control_connections_beyond_the_limit_are_refused_and_the_others_work() {
+    let (f, mut d, sock) = with_control();
+    let mut held: Vec<Control> = (0..MAX_CONTROL_CONNECTIONS)
+        .map(|_| connect(&sock))
+        .collect();
+    for c in &mut held {
+        assert!(c.ask("help").contains("resume"));
+    }
+    let mut extra = connect(&sock);
+    let mut line = String::new();
+    extra.r.read_line(&mut line).unwrap();
+    assert!(
+        line.starts_with("error: too many control connections")
+            && line.contains(&MAX_CONTROL_CONNECTIONS.to_string()),
+        "{line}"
+    );
+    let mut rest = String::new();
+    assert_eq!(
+        extra.r.read_line(&mut rest).unwrap(),
+        0,
+        "closed after refusal: {rest}"
+    );
+    for c in &mut held {
+        assert!(c.ask("help").contains("resume"));
+    }
+    // A freed slot is usable again.
+    drop(held.pop());
+    let mut again = None;
+    wait_for("a freed connection slot", Duration::from_secs(10), || {
+        let mut c = connect(&sock);
+        let mut first = String::new();
+        c.w.write_all(b"help\n").unwrap();
+        c.r.read_line(&mut first).unwrap();
+        let ok = !first.starts_with("error: too many");
+        if ok {
+            again = Some(c);
+        }
+        ok
+    });
+    assert_eq!(held[0].ask("abort"), "ok\n");
+    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    assert_eq!(status.code(), Some(3), "{}", f.log());
+}
+
+#[test]
+fn operator_commands_are_refused_busy_while_messages_to_the_agents_back_up() {
+    // No agent is connected: every stop and resume queues a control message
+    // per agent that cannot be delivered.
+    let (f, mut d, sock) = with_control();
+    let mut c = connect(&sock);
+    let mut busy = None;
+    for i in 0..20 * LINK_SEND_QUEUE {
+        let cmd = if i % 2 == 0 { "stop" } else { "resume" };
+        let answer = c.ask(cmd);
+        if answer.starts_with("error: busy") {
+            busy = Some((i, answer));
+            break;
+        }
+        assert_eq!(answer, "ok\n", "command {i}");
+    }
+    let (i, answer) = busy.expect("refused as busy at some point");
+    assert!(
+        i >= LINK_SEND_QUEUE / 2,
+        "refused early, after {i}: {answer}"
+    );
+    assert!(answer.contains("try again"), "{answer}");
+    // Abort is never refused.
+    assert_eq!(c.ask("abort"), "ok\n");
+    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    assert_eq!(status.code(), Some(3), "{}", f.log());
 }
 
 #[test]
@@ -217,6 +375,7 @@ fn run_help_documents_the_operator_commands() {
         "abort",
         "--control",
         "--journal",
+        "--journal-truncate-corrupt",
         "--key-dir",
         "serial:",
         "udp:",

@@ -22,7 +22,11 @@ the latest datagram). Keys: KEY_DIR/AGENT.key, 64 hex characters (a pre-shared 2
 
 Journal: with --journal FILE every plan, command and accepted result is fsync'd before it
 is acted on; restarting with the same FILE resumes the mission (same belief, same command
-ids). Logs: RUST_LOG (default info), on stderr.
+ids). A last record cut short by a crash is dropped (logged with its offset and size). A
+damaged record (checksum mismatch) stops the start with an error naming the file and the
+byte offset, and the file is left as it is; --journal-truncate-corrupt instead drops that
+record and everything after it (logged) and resumes from the records before it.
+Logs: RUST_LOG (default info), on stderr.
 
 {OPERATOR_HELP}
 
@@ -45,6 +49,10 @@ pub struct Args {
     /// Journal file (created if missing; resumed if it holds a mission).
     #[arg(long)]
     pub journal: Option<PathBuf>,
+    /// On a damaged journal record, drop it and everything after it (logged)
+    /// and resume from the records before it, instead of refusing to start.
+    #[arg(long, requires = "journal")]
+    pub journal_truncate_corrupt: bool,
     /// Create a Unix control socket here for operator commands.
     #[arg(long)]
     pub control: Option<PathBuf>,
@@ -90,6 +98,7 @@ pub fn main(args: Args) -> ExitCode {
         links: args.links,
         key_dir: args.key_dir,
         journal: args.journal,
+        journal_truncate_corrupt: args.journal_truncate_corrupt,
         control: args.control,
         state_dir: args.state_dir,
         planner: args.planner,

@@ -12,6 +12,17 @@
 //! Clocks: sessions use a monotonic clock; the coordinator is given Unix-epoch
 //! milliseconds, so the times journaled before a crash and after the restart
 //! are on one scale.
+//!
+//! Queues: every queue between the tasks is bounded, each with a policy for
+//! when it is full (also in ARCHITECTURE.md):
+//!
+//! | queue | bound | when full |
+//! | --- | --- | --- |
+//! | link events, link tasks → coordinator | [`EVENT_QUEUE`] | the link task waits (backpressure); telemetry never queues (the session keeps the latest value only) |
+//! | operator commands, stdin/socket → coordinator | [`operator::OPERATOR_QUEUE`] | `stop`/`resume` refused with `error: busy`; `abort` waits for room |
+//! | messages to one agent, coordinator → link task | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume` are refused as busy; at the second a message is dropped, logged and counted |
+//! | control-socket connections | [`operator::MAX_CONTROL_CONNECTIONS`] | the extra connection gets one error line and is closed |
+//! | one operator line | [`operator::MAX_OPERATOR_LINE`] bytes | answered with an error, discarded up to its newline |
 
 pub mod console;
 pub mod link;
@@ -30,19 +41,29 @@ use crate::coordinator::{
     Action, Coordinator, CoordinatorConfig, LinkStatus, MissionEvent, MissionSummary,
     OperatorCommand, ResumeError,
 };
-use crate::journal::{Journal, JournalError};
+use crate::journal::{CorruptPolicy, Journal, JournalError};
 use crate::load::LoadError;
 use crate::planner::PlanError;
 
 pub use link::{LinkSpec, LinkSpecError};
-pub use operator::{OPERATOR_HELP, OperatorInput, parse_operator};
+pub use operator::{OPERATOR_HELP, OperatorGate, OperatorInput, parse_operator};
 pub use transport::TransportSpec;
 
 /// How long, after the mission ends, the daemon waits for the last messages
 /// (final controls, acks) to be acknowledged before exiting.
 pub const FLUSH_TIMEOUT: Duration = Duration::from_secs(3);
-/// Events queued from the link tasks to the coordinator task.
+/// Events queued from the link tasks to the coordinator task; when full a
+/// link task waits until there is room (it then stops reading its transport,
+/// whose own queue is bounded too).
 pub const EVENT_QUEUE: usize = 256;
+/// Messages to one agent not yet acknowledged beyond which the coordinator's
+/// messages to it are dropped (logged and counted) instead of queued. The
+/// coordinator itself sends at most a command, an interrupt and a control per
+/// agent and round, and operator commands stop at
+/// [`operator::LINK_SEND_QUEUE`], so only an agent that acknowledges nothing
+/// for a whole mission gets here; a returning agent is re-sent its current
+/// command by the coordinator.
+pub const LINK_SEND_LIMIT: usize = 1024;
 /// Longest single sleep of a task (far deadlines are re-checked after it).
 pub const MAX_SLEEP: Duration = Duration::from_secs(3600);
 
@@ -61,6 +82,8 @@ pub struct RunConfig {
     pub key_dir: PathBuf,
     /// The journal; without one a crash loses the mission.
     pub journal: Option<PathBuf>,
+    /// On a corrupt journal record, truncate there (and log it) instead of refusing to start.
+    pub journal_truncate_corrupt: bool,
     /// A Unix control socket to create.
     pub control: Option<PathBuf>,
     /// Where the base's boot counter (session ids) lives; default: the key directory.
@@ -185,10 +208,13 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
 
     let (mut journal, records) = match &cfg.journal {
         Some(p) => {
-            let (j, rec) = Journal::open_recovered(p)?;
-            if rec.torn_bytes > 0 {
-                tracing::warn!(journal = %p.display(), bytes = rec.torn_bytes, "dropped a torn last record");
-            }
+            // A torn tail (or, with the flag, a corrupt record) is logged by the journal.
+            let policy = if cfg.journal_truncate_corrupt {
+                CorruptPolicy::Truncate
+            } else {
+                CorruptPolicy::Refuse
+            };
+            let (j, rec) = Journal::open_with(p, policy)?;
             (Some(j), rec.records)
         }
         None => {
@@ -252,20 +278,23 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
 
     // Operator input.
     let status_text = Arc::new(Mutex::new(String::new()));
-    let (op_tx, mut op_rx) = mpsc::channel::<OperatorCommand>(16);
+    let (op_tx, mut op_rx) = mpsc::channel::<OperatorCommand>(operator::OPERATOR_QUEUE);
+    let gate =
+        operator::OperatorGate::new(op_tx, handles.iter().map(|h| h.pending.clone()).collect());
     if let Some(path) = &cfg.control {
         let listener = operator::bind_control(path)?;
         tracing::info!(socket = %path.display(), "control socket open");
         tokio::spawn(operator::control_task(
             listener,
-            op_tx.clone(),
+            gate.clone(),
             status_text.clone(),
         ));
     }
     if cfg.stdin {
-        tokio::spawn(operator::stdin_task(op_tx.clone(), status_text.clone()));
+        tokio::spawn(operator::stdin_task(gate.clone(), status_text.clone()));
     }
-    drop(op_tx);
+    drop(gate);
+    let mut dropped_sends = 0u64;
 
     let mut status_tick = cfg.status_interval.map(|d| {
         let mut t = tokio::time::interval(d.max(Duration::from_millis(100)));
@@ -285,6 +314,16 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 }
                 Action::Send { agent, message } => {
                     match handles.iter().find(|h| h.agent == agent) {
+                        Some(h) if h.pending.load(Ordering::Relaxed) >= LINK_SEND_LIMIT => {
+                            dropped_sends += 1;
+                            tracing::error!(
+                                agent = %h.name,
+                                tag = ?message.tag(),
+                                limit = LINK_SEND_LIMIT,
+                                dropped = dropped_sends,
+                                "message dropped: the agent has acknowledged nothing for too long"
+                            );
+                        }
                         Some(h) => {
                             tracing::debug!(agent = %h.name, tag = ?message.tag(), "send");
                             let _ = h.tx.send(message);

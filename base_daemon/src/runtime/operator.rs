@@ -5,15 +5,38 @@
 //! replanning), `resume`, `abort` (end the mission), `status` (print the
 //! status lines), `help`. The socket answers each line with `ok`, the status,
 //! the help or `error: ...`, then an empty line.
+//!
+//! Everything here is bounded, because the socket is an input the daemon does
+//! not control: a line is at most [`MAX_OPERATOR_LINE`] bytes (a longer one is
+//! answered with an error as soon as it passes the limit and discarded up to
+//! its newline, never buffered), at most [`MAX_CONTROL_CONNECTIONS`]
+//! connections are served at once (another is told so in one line and
+//! closed), and commands reach the coordinator through an [`OperatorGate`]
+//! that refuses `stop` and `resume` as busy rather than queue without limit
+//! (see its documentation for the policy).
 
 use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
+use std::time::Duration;
 
-use tokio::io::{AsyncBufReadExt, AsyncWriteExt, BufReader};
+use tokio::io::{AsyncBufRead, AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::net::UnixListener;
-use tokio::sync::mpsc;
+use tokio::sync::{Semaphore, mpsc};
 
 use crate::coordinator::OperatorCommand;
+
+/// Longest operator line accepted, in bytes (without its newline).
+pub const MAX_OPERATOR_LINE: usize = 4096;
+/// Control-socket connections served at once.
+pub const MAX_CONTROL_CONNECTIONS: usize = 8;
+/// Operator commands queued toward the coordinator task.
+pub const OPERATOR_QUEUE: usize = 16;
+/// Messages queued toward one agent (not yet acknowledged) at or beyond which
+/// `stop` and `resume` are refused as busy.
+pub const LINK_SEND_QUEUE: usize = 32;
+/// Pause after a failed `accept` (e.g. out of file descriptors) before the next.
+pub const ACCEPT_RETRY: Duration = Duration::from_millis(100);
 
 /// The help text of the operator commands (also in `--help`).
 pub const OPERATOR_HELP: &str = "\
@@ -46,22 +69,192 @@ pub fn parse_operator(line: &str) -> Result<OperatorInput, String> {
     }
 }
 
-/// Reads stdin lines into `tx` until EOF (EOF is not an abort).
-pub async fn stdin_task(tx: mpsc::Sender<OperatorCommand>, status: Arc<Mutex<String>>) {
-    let mut lines = BufReader::new(tokio::io::stdin()).lines();
-    while let Ok(Some(line)) = lines.next_line().await {
-        if line.trim().is_empty() {
+/// One line read by [`LineReader`].
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Line {
+    /// A line of at most [`MAX_OPERATOR_LINE`] bytes (newline and a trailing
+    /// `\r` removed; invalid UTF-8 replaced).
+    Text(String),
+    /// A line that passed the limit; the reader discards it up to its newline.
+    TooLong,
+}
+
+impl Line {
+    /// The error an over-long line is answered with.
+    pub fn too_long_message() -> String {
+        format!("operator line longer than {MAX_OPERATOR_LINE} bytes: discarded up to its newline")
+    }
+}
+
+/// Splits a byte stream into lines of at most `limit` bytes without ever
+/// holding more than `limit` bytes of a line.
+pub struct LineReader<R> {
+    inner: R,
+    limit: usize,
+    line: Vec<u8>,
+    /// Inside an over-long line already reported: skip to its newline.
+    discarding: bool,
+}
+
+impl<R: AsyncBufRead + Unpin> LineReader<R> {
+    pub fn new(inner: R, limit: usize) -> Self {
+        LineReader {
+            inner,
+            limit,
+            line: Vec::new(),
+            discarding: false,
+        }
+    }
+
+    /// The next line, `Ok(None)` at the end of the stream. An over-long line
+    /// is reported once, as soon as it passes the limit. Not cancel-safe.
+    pub async fn next_line(&mut self) -> std::io::Result<Option<Line>> {
+        loop {
+            let chunk = self.inner.fill_buf().await?;
+            if chunk.is_empty() {
+                let was_discarding = std::mem::replace(&mut self.discarding, false);
+                if was_discarding || self.line.is_empty() {
+                    return Ok(None);
+                }
+                return Ok(Some(self.take()));
+            }
+            let newline = chunk.iter().position(|b| *b == b'\n');
+            let part = newline.unwrap_or(chunk.len());
+            let used = newline.map_or(part, |i| i + 1);
+            let over = !self.discarding && self.line.len() + part > self.limit;
+            if !self.discarding && !over {
+                self.line.extend_from_slice(&chunk[..part]);
+            }
+            self.inner.consume(used);
+            if over {
+                self.line.clear();
+                // Still inside the line: skip the rest of it later.
+                self.discarding = newline.is_none();
+                return Ok(Some(Line::TooLong));
+            }
+            if newline.is_some() {
+                if std::mem::replace(&mut self.discarding, false) {
+                    continue;
+                }
+                return Ok(Some(self.take()));
+            }
+        }
+    }
+
+    fn take(&mut self) -> Line {
+        let mut bytes = std::mem::take(&mut self.line);
+        if bytes.last() == Some(&b'\r') {
+            bytes.pop();
+        }
+        Line::Text(String::from_utf8_lossy(&bytes).into_owned())
+    }
+}
+
+/// Why an operator command was not passed on.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum SubmitError {
+    #[error(
+        "busy: {queued} messages are waiting to reach agent link {link} (limit {LINK_SEND_QUEUE}); \
+         try again once it catches up"
+    )]
+    LinkBacklog { link: usize, queued: usize },
+    #[error("busy: {OPERATOR_QUEUE} operator commands are already queued; try again")]
+    QueueFull,
+    #[error("the mission is over")]
+    MissionOver,
+}
+
+/// The one way operator commands reach the coordinator task, with the
+/// policy for when it or the links cannot keep up:
+///
+/// - `stop` and `resume` are refused with [`SubmitError`] "busy" when the
+///   command queue ([`OPERATOR_QUEUE`]) is full, or when any link has
+///   [`LINK_SEND_QUEUE`] or more messages not yet acknowledged by its agent
+///   (each of these commands sends one message to every agent, so they would
+///   otherwise pile up for an agent that is out of reach);
+/// - `abort` is never refused: it waits for room in the queue (it ends the
+///   mission, so it is sent at most once that matters).
+#[derive(Clone)]
+pub struct OperatorGate {
+    tx: mpsc::Sender<OperatorCommand>,
+    link_pending: Arc<[Arc<AtomicUsize>]>,
+}
+
+impl OperatorGate {
+    /// `link_pending`: each link's count of messages not yet acknowledged.
+    pub fn new(tx: mpsc::Sender<OperatorCommand>, link_pending: Vec<Arc<AtomicUsize>>) -> Self {
+        OperatorGate {
+            tx,
+            link_pending: link_pending.into(),
+        }
+    }
+
+    /// Passes `c` on to the coordinator, or says why not.
+    pub async fn submit(&self, c: OperatorCommand) -> Result<(), SubmitError> {
+        if c == OperatorCommand::Abort {
+            return self.tx.send(c).await.map_err(|_| SubmitError::MissionOver);
+        }
+        if let Some((link, queued)) = self
+            .link_pending
+            .iter()
+            .map(|p| p.load(Ordering::Relaxed))
+            .enumerate()
+            .find(|(_, n)| *n >= LINK_SEND_QUEUE)
+        {
+            return Err(SubmitError::LinkBacklog {
+                link: link + 1,
+                queued,
+            });
+        }
+        self.tx.try_send(c).map_err(|e| match e {
+            mpsc::error::TrySendError::Full(_) => SubmitError::QueueFull,
+            mpsc::error::TrySendError::Closed(_) => SubmitError::MissionOver,
+        })
+    }
+
+    /// The answer to one line of operator input.
+    async fn answer(&self, line: &Line, status: &Mutex<String>) -> Answer {
+        let text = match line {
+            Line::TooLong => return Answer::Error(Line::too_long_message()),
+            Line::Text(t) => t,
+        };
+        match parse_operator(text) {
+            Ok(OperatorInput::Command(c)) => match self.submit(c).await {
+                Ok(()) => Answer::Ok,
+                Err(e) => Answer::Error(e.to_string()),
+            },
+            Ok(OperatorInput::Status) => Answer::Text(read_status(status)),
+            Ok(OperatorInput::Help) => Answer::Text(OPERATOR_HELP.to_string()),
+            Err(e) => Answer::Error(e),
+        }
+    }
+}
+
+enum Answer {
+    Ok,
+    Text(String),
+    Error(String),
+}
+
+/// Reads stdin lines into the gate until EOF (EOF is not an abort); answers on stderr.
+pub async fn stdin_task(gate: OperatorGate, status: Arc<Mutex<String>>) {
+    let mut lines = LineReader::new(BufReader::new(tokio::io::stdin()), MAX_OPERATOR_LINE);
+    loop {
+        let line = match lines.next_line().await {
+            Ok(Some(l)) => l,
+            Ok(None) => return,
+            Err(e) => {
+                tracing::warn!(error = %e, "stdin cannot be read: no more operator input from it");
+                return;
+            }
+        };
+        if matches!(&line, Line::Text(t) if t.trim().is_empty()) {
             continue;
         }
-        match parse_operator(&line) {
-            Ok(OperatorInput::Command(c)) => {
-                if tx.send(c).await.is_err() {
-                    return;
-                }
-            }
-            Ok(OperatorInput::Status) => eprintln!("{}", read_status(&status)),
-            Ok(OperatorInput::Help) => eprintln!("{OPERATOR_HELP}"),
-            Err(e) => eprintln!("{e}"),
+        match gate.answer(&line, &status).await {
+            Answer::Ok => {}
+            Answer::Text(t) => eprintln!("{t}"),
+            Answer::Error(e) => eprintln!("error: {e}"),
         }
     }
 }
@@ -97,27 +290,45 @@ pub fn bind_control(path: &Path) -> Result<UnixListener, ControlSocketError> {
     UnixListener::bind(path).map_err(err)
 }
 
+/// The line a connection beyond [`MAX_CONTROL_CONNECTIONS`] gets before it is closed.
+pub fn too_many_connections_message() -> String {
+    format!(
+        "error: too many control connections (limit {MAX_CONTROL_CONNECTIONS}); close one and try again\n"
+    )
+}
+
 /// Serves the control socket: each connection sends lines, gets answers.
-pub async fn control_task(
-    listener: UnixListener,
-    tx: mpsc::Sender<OperatorCommand>,
-    status: Arc<Mutex<String>>,
-) {
-    while let Ok((stream, _)) = listener.accept().await {
-        let tx = tx.clone();
+pub async fn control_task(listener: UnixListener, gate: OperatorGate, status: Arc<Mutex<String>>) {
+    let slots = Arc::new(Semaphore::new(MAX_CONTROL_CONNECTIONS));
+    loop {
+        let stream = match listener.accept().await {
+            Ok((s, _)) => s,
+            Err(e) => {
+                tracing::warn!(error = %e, "control socket: accept failed");
+                tokio::time::sleep(ACCEPT_RETRY).await;
+                continue;
+            }
+        };
+        let Ok(slot) = slots.clone().try_acquire_owned() else {
+            // A fresh socket's send buffer holds one short line: never blocks.
+            let _ = stream.try_write(too_many_connections_message().as_bytes());
+            tracing::warn!(
+                limit = MAX_CONTROL_CONNECTIONS,
+                "control socket: connection refused, too many open"
+            );
+            continue;
+        };
+        let gate = gate.clone();
         let status = status.clone();
         tokio::spawn(async move {
+            let _slot = slot;
             let (r, mut w) = stream.into_split();
-            let mut lines = BufReader::new(r).lines();
+            let mut lines = LineReader::new(BufReader::new(r), MAX_OPERATOR_LINE);
             while let Ok(Some(line)) = lines.next_line().await {
-                let answer = match parse_operator(&line) {
-                    Ok(OperatorInput::Command(c)) => match tx.send(c).await {
-                        Ok(()) => "ok".to_string(),
-                        Err(_) => "error: the mission is over".to_string(),
-                    },
-                    Ok(OperatorInput::Status) => read_status(&status),
-                    Ok(OperatorInput::Help) => OPERATOR_HELP.to_string(),
-                    Err(e) => format!("error: {e}"),
+                let answer = match gate.answer(&line, &status).await {
+                    Answer::Ok => "ok".to_string(),
+                    Answer::Text(t) => t,
+                    Answer::Error(e) => format!("error: {e}"),
                 };
                 let answer = match answer.trim_end() {
                     "" => "(no status yet)",
