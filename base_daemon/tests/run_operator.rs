@@ -9,7 +9,10 @@ use std::process::Stdio;
 use std::time::Duration;
 
 use base_daemon::coordinator::OperatorCommand;
-use base_daemon::runtime::operator::{LINK_SEND_QUEUE, MAX_CONTROL_CONNECTIONS, MAX_OPERATOR_LINE};
+use base_daemon::runtime::operator::{
+    LINK_SEND_QUEUE, Line, LineReader, MAX_CONTROL_CONNECTIONS, MAX_OPERATOR_LINE, OperatorGate,
+    SubmitError,
+};
 use base_daemon::runtime::{LinkSpec, OperatorInput, TransportSpec, parse_operator};
 
 use support::daemon::*;
@@ -382,4 +385,105 @@ fn run_help_documents_the_operator_commands() {
     ] {
         assert!(text.contains(word), "`{word}` missing from --help:\n{text}");
     }
+}
+
+fn block_on<F: std::future::Future>(f: F) -> F::Output {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(f)
+}
+
+/// All lines of `input`, read through a buffer of `chunk` bytes with a line limit of `limit`.
+fn lines_of(input: &[u8], chunk: usize, limit: usize) -> Vec<Line> {
+    block_on(async {
+        let mut r = LineReader::new(tokio::io::BufReader::with_capacity(chunk, input), limit);
+        let mut out = Vec::new();
+        while let Some(l) = r.next_line().await.unwrap() {
+            out.push(l);
+        }
+        out
+    })
+}
+
+#[test]
+fn the_line_reader_caps_lines_at_every_chunk_size() {
+    let text = |s: &str| Line::Text(s.to_string());
+    for chunk in [1, 2, 3, 5, 64] {
+        assert_eq!(
+            // 7 bytes (a `\r` before the newline counts) pass, 8 do not.
+            lines_of(b"stop\nabcdefgh\nresume\r\n\nabcdefg\nstatus", chunk, 7),
+            [
+                text("stop"),
+                Line::TooLong,
+                text("resume"),
+                text(""),
+                text("abcdefg"),
+                text("status"),
+            ],
+            "chunk {chunk}"
+        );
+        // An over-long last line without a newline is reported once, then EOF.
+        assert_eq!(
+            lines_of(b"help\nxxxxxxxxxxxxxxxx", chunk, 6),
+            [text("help"), Line::TooLong],
+            "chunk {chunk}"
+        );
+        // Invalid UTF-8 is a line like any other (then refused by the parser).
+        assert_eq!(
+            lines_of(b"\xff\xfe\nstop\n", chunk, 6),
+            [text("\u{fffd}\u{fffd}"), text("stop")],
+            "chunk {chunk}"
+        );
+    }
+}
+
+#[test]
+fn the_gate_refuses_stop_and_resume_when_the_queue_is_full_but_waits_for_abort() {
+    block_on(async {
+        let (tx, mut rx) = tokio::sync::mpsc::channel(1);
+        let gate = OperatorGate::new(tx, Vec::new());
+        gate.submit(OperatorCommand::Stop).await.unwrap();
+        let busy = gate.submit(OperatorCommand::Resume).await.unwrap_err();
+        assert_eq!(busy, SubmitError::QueueFull);
+        assert!(busy.to_string().starts_with("busy"), "{busy}");
+        // Abort waits for room instead of being refused.
+        let abort = tokio::spawn({
+            let gate = gate.clone();
+            async move { gate.submit(OperatorCommand::Abort).await }
+        });
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Stop));
+        abort.await.unwrap().unwrap();
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Abort));
+        drop(rx);
+        assert_eq!(
+            gate.submit(OperatorCommand::Stop).await,
+            Err(SubmitError::MissionOver)
+        );
+    });
+}
+
+#[test]
+fn the_gate_refuses_stop_and_resume_while_a_link_is_backed_up() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    block_on(async {
+        let (tx, mut rx) = tokio::sync::mpsc::channel(4);
+        let links = vec![Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0))];
+        let gate = OperatorGate::new(tx, links.clone());
+        links[1].store(LINK_SEND_QUEUE, Ordering::Relaxed);
+        assert_eq!(
+            gate.submit(OperatorCommand::Stop).await,
+            Err(SubmitError::LinkBacklog {
+                link: 2,
+                queued: LINK_SEND_QUEUE
+            })
+        );
+        gate.submit(OperatorCommand::Abort).await.unwrap();
+        links[1].store(LINK_SEND_QUEUE - 1, Ordering::Relaxed);
+        gate.submit(OperatorCommand::Stop).await.unwrap();
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Abort));
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Stop));
+    });
 }

@@ -26,7 +26,8 @@ use tokio::sync::{Semaphore, mpsc};
 
 use crate::coordinator::OperatorCommand;
 
-/// Longest operator line accepted, in bytes (without its newline).
+/// Longest operator line accepted, in bytes (without its newline; a `\r`
+/// before the newline counts).
 pub const MAX_OPERATOR_LINE: usize = 4096;
 /// Control-socket connections served at once.
 pub const MAX_CONTROL_CONNECTIONS: usize = 8;
