@@ -352,6 +352,15 @@ impl Journal {
             .truncate(false)
             .open(path)
             .map_err(io("open for reading and writing"))?;
+        // Refuse an oversized file before reading it (the capped read below
+        // also catches a file that grows meanwhile).
+        let on_disk = file.metadata().map_err(io("stat"))?.len();
+        if on_disk > MAX_FILE_LEN {
+            return Err(JournalError::TooLarge {
+                path: path.into(),
+                cap: MAX_FILE_LEN,
+            });
+        }
         let bytes = read_capped_from(&file, path, MAX_FILE_LEN).map_err(|e| match e {
             FileError::TooLarge { cap, .. } => JournalError::TooLarge {
                 path: path.into(),

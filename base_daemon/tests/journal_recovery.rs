@@ -345,6 +345,22 @@ fn a_format_1_journal_is_refused_and_left_untouched() {
 }
 
 #[test]
+fn a_journal_over_the_size_cap_is_refused_and_left_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("huge.journal");
+    let f = fs::File::create(&path).unwrap();
+    f.set_len(base_daemon::journal::MAX_FILE_LEN + 1).unwrap(); // sparse
+    drop(f);
+    let e = Journal::open(&path).unwrap_err();
+    assert!(matches!(e, JournalError::TooLarge { .. }), "{e}");
+    assert!(e.to_string().contains("huge.journal"), "{e}");
+    assert_eq!(
+        fs::metadata(&path).unwrap().len(),
+        base_daemon::journal::MAX_FILE_LEN + 1
+    );
+}
+
+#[test]
 fn every_record_carries_a_header_and_a_trailer() {
     let path = std::path::Path::new("mem.journal");
     let r = &mission_records()[0];
