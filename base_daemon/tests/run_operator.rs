@@ -9,6 +9,10 @@ use std::process::Stdio;
 use std::time::Duration;
 
 use base_daemon::coordinator::OperatorCommand;
+use base_daemon::runtime::operator::{
+    LINK_SEND_QUEUE, Line, LineReader, MAX_CONTROL_CONNECTIONS, MAX_OPERATOR_LINE, OperatorGate,
+    SubmitError,
+};
 use base_daemon::runtime::{LinkSpec, OperatorInput, TransportSpec, parse_operator};
 
 use support::daemon::*;
@@ -105,6 +109,163 @@ fn the_control_socket_stops_resumes_and_aborts() {
         "{}",
         f.log()
     );
+}
+
+/// A daemon with a control socket and no agents connected.
+fn with_control() -> (Fixture, std::process::Child, std::path::PathBuf) {
+    let mut f = fixture();
+    let sock = f.dir.path().join("control.sock");
+    let mut args = f.args();
+    args.push("--control".into());
+    args.push(sock.display().to_string());
+    let d = f.daemon_with(&args);
+    wait_for("the control socket", MISSION_TIMEOUT, || sock.exists());
+    (f, d, sock)
+}
+
+fn connect(sock: &std::path::Path) -> Control {
+    let s = UnixStream::connect(sock).unwrap();
+    // Only so that a daemon that never answers fails the test instead of hanging it.
+    s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
+    Control {
+        r: BufReader::new(s.try_clone().unwrap()),
+        w: s,
+    }
+}
+
+/// Writes 64 MiB with no newline, then ends that line; hands the writer back.
+fn flood<W: Write + Send + 'static>(mut w: W) -> W {
+    std::thread::spawn(move || {
+        let chunk = vec![b'a'; 1 << 20];
+        for _ in 0..64 {
+            w.write_all(&chunk).unwrap();
+        }
+        w.write_all(b"\n").unwrap();
+        w
+    })
+    .join()
+    .unwrap()
+}
+
+#[test]
+fn an_over_long_control_line_is_refused_and_the_socket_stays_usable() {
+    let (f, mut d, sock) = with_control();
+    let mut c = connect(&sock);
+    c.w = flood(c.w);
+    let mut first = String::new();
+    c.r.read_line(&mut first).unwrap();
+    assert!(
+        first.starts_with("error: operator line longer than")
+            && first.contains(&MAX_OPERATOR_LINE.to_string()),
+        "{}",
+        &first[..first.len().min(200)]
+    );
+    let mut blank = String::new();
+    c.r.read_line(&mut blank).unwrap();
+    assert_eq!(blank, "\n");
+    // The rest of the long line was discarded: the next answer is the next command's.
+    assert!(c.ask("help").contains("resume"));
+    assert_eq!(c.ask("stop"), "ok\n");
+    assert_eq!(c.ask("abort"), "ok\n");
+    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    assert_eq!(status.code(), Some(3), "{}", f.log());
+}
+
+#[test]
+fn an_over_long_stdin_line_is_refused_and_stdin_stays_usable() {
+    let mut f = fixture();
+    let args = without(f.args(), "--no-stdin");
+    let mut d = f.spawn_daemon(&args, Stdio::piped());
+    let mut stdin = flood(d.stdin.take().unwrap());
+    stdin.write_all(b"abort\n").unwrap();
+    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let log = f.log();
+    assert_eq!(
+        status.and_then(|s| s.code()),
+        Some(3),
+        "{}",
+        &log[..log.len().min(2000)]
+    );
+    assert!(
+        log.contains("operator line longer than"),
+        "{}",
+        &log[..log.len().min(2000)]
+    );
+    // The long line is not echoed into the log.
+    assert!(log.len() < 1 << 20, "log of {} bytes", log.len());
+}
+
+#[test]
+fn control_connections_beyond_the_limit_are_refused_and_the_others_work() {
+    let (f, mut d, sock) = with_control();
+    let mut held: Vec<Control> = (0..MAX_CONTROL_CONNECTIONS)
+        .map(|_| connect(&sock))
+        .collect();
+    for c in &mut held {
+        assert!(c.ask("help").contains("resume"));
+    }
+    let mut extra = connect(&sock);
+    let mut line = String::new();
+    extra.r.read_line(&mut line).unwrap();
+    assert!(
+        line.starts_with("error: too many control connections")
+            && line.contains(&MAX_CONTROL_CONNECTIONS.to_string()),
+        "{line}"
+    );
+    let mut rest = String::new();
+    assert_eq!(
+        extra.r.read_line(&mut rest).unwrap(),
+        0,
+        "closed after refusal: {rest}"
+    );
+    for c in &mut held {
+        assert!(c.ask("help").contains("resume"));
+    }
+    // A freed slot is usable again.
+    drop(held.pop());
+    let mut again = None;
+    wait_for("a freed connection slot", Duration::from_secs(10), || {
+        let mut c = connect(&sock);
+        let mut first = String::new();
+        c.w.write_all(b"help\n").unwrap();
+        c.r.read_line(&mut first).unwrap();
+        let ok = !first.starts_with("error: too many");
+        if ok {
+            again = Some(c);
+        }
+        ok
+    });
+    assert_eq!(held[0].ask("abort"), "ok\n");
+    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    assert_eq!(status.code(), Some(3), "{}", f.log());
+}
+
+#[test]
+fn operator_commands_are_refused_busy_while_messages_to_the_agents_back_up() {
+    // No agent is connected: every stop and resume queues a control message
+    // per agent that cannot be delivered.
+    let (f, mut d, sock) = with_control();
+    let mut c = connect(&sock);
+    let mut busy = None;
+    for i in 0..20 * LINK_SEND_QUEUE {
+        let cmd = if i % 2 == 0 { "stop" } else { "resume" };
+        let answer = c.ask(cmd);
+        if answer.starts_with("error: busy") {
+            busy = Some((i, answer));
+            break;
+        }
+        assert_eq!(answer, "ok\n", "command {i}");
+    }
+    let (i, answer) = busy.expect("refused as busy at some point");
+    assert!(
+        i >= LINK_SEND_QUEUE / 2,
+        "refused early, after {i}: {answer}"
+    );
+    assert!(answer.contains("try again"), "{answer}");
+    // Abort is never refused.
+    assert_eq!(c.ask("abort"), "ok\n");
+    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    assert_eq!(status.code(), Some(3), "{}", f.log());
 }
 
 #[test]
@@ -286,10 +447,112 @@ fn run_help_documents_the_operator_commands() {
         "abort",
         "--control",
         "--journal",
+        "--journal-truncate-corrupt",
         "--key-dir",
         "serial:",
         "udp:",
     ] {
         assert!(text.contains(word), "`{word}` missing from --help:\n{text}");
     }
+}
+
+fn block_on<F: std::future::Future>(f: F) -> F::Output {
+    tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .unwrap()
+        .block_on(f)
+}
+
+/// All lines of `input`, read through a buffer of `chunk` bytes with a line limit of `limit`.
+fn lines_of(input: &[u8], chunk: usize, limit: usize) -> Vec<Line> {
+    block_on(async {
+        let mut r = LineReader::new(tokio::io::BufReader::with_capacity(chunk, input), limit);
+        let mut out = Vec::new();
+        while let Some(l) = r.next_line().await.unwrap() {
+            out.push(l);
+        }
+        out
+    })
+}
+
+#[test]
+fn the_line_reader_caps_lines_at_every_chunk_size() {
+    let text = |s: &str| Line::Text(s.to_string());
+    for chunk in [1, 2, 3, 5, 64] {
+        assert_eq!(
+            // 7 bytes (a `\r` before the newline counts) pass, 8 do not.
+            lines_of(b"stop\nabcdefgh\nresume\r\n\nabcdefg\nstatus", chunk, 7),
+            [
+                text("stop"),
+                Line::TooLong,
+                text("resume"),
+                text(""),
+                text("abcdefg"),
+                text("status"),
+            ],
+            "chunk {chunk}"
+        );
+        // An over-long last line without a newline is reported once, then EOF.
+        assert_eq!(
+            lines_of(b"help\nxxxxxxxxxxxxxxxx", chunk, 6),
+            [text("help"), Line::TooLong],
+            "chunk {chunk}"
+        );
+        // Invalid UTF-8 is a line like any other (then refused by the parser).
+        assert_eq!(
+            lines_of(b"\xff\xfe\nstop\n", chunk, 6),
+            [text("\u{fffd}\u{fffd}"), text("stop")],
+            "chunk {chunk}"
+        );
+    }
+}
+
+#[test]
+fn the_gate_refuses_stop_and_resume_when_the_queue_is_full_but_waits_for_abort() {
+    block_on(async {
+        let (tx, mut rx) = tokio::sync::mpsc::channel(1);
+        let gate = OperatorGate::new(tx, Vec::new());
+        gate.submit(OperatorCommand::Stop).await.unwrap();
+        let busy = gate.submit(OperatorCommand::Resume).await.unwrap_err();
+        assert_eq!(busy, SubmitError::QueueFull);
+        assert!(busy.to_string().starts_with("busy"), "{busy}");
+        // Abort waits for room instead of being refused.
+        let abort = tokio::spawn({
+            let gate = gate.clone();
+            async move { gate.submit(OperatorCommand::Abort).await }
+        });
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Stop));
+        abort.await.unwrap().unwrap();
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Abort));
+        drop(rx);
+        assert_eq!(
+            gate.submit(OperatorCommand::Stop).await,
+            Err(SubmitError::MissionOver)
+        );
+    });
+}
+
+#[test]
+fn the_gate_refuses_stop_and_resume_while_a_link_is_backed_up() {
+    use std::sync::Arc;
+    use std::sync::atomic::{AtomicUsize, Ordering};
+    block_on(async {
+        let (tx, mut rx) = tokio::sync::mpsc::channel(4);
+        let links = vec![Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0))];
+        let gate = OperatorGate::new(tx, links.clone());
+        links[1].store(LINK_SEND_QUEUE, Ordering::Relaxed);
+        assert_eq!(
+            gate.submit(OperatorCommand::Stop).await,
+            Err(SubmitError::LinkBacklog {
+                link: 2,
+                queued: LINK_SEND_QUEUE
+            })
+        );
+        gate.submit(OperatorCommand::Abort).await.unwrap();
+        links[1].store(LINK_SEND_QUEUE - 1, Ordering::Relaxed);
+        gate.submit(OperatorCommand::Stop).await.unwrap();
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Abort));
+        assert_eq!(rx.recv().await, Some(OperatorCommand::Stop));
+    });
 }
