@@ -15,6 +15,7 @@ use serde::ser::SerializeMap;
 use shared_msgs::NodeId;
 
 use crate::graph::{Graph, Mission, PlannerSettings};
+use crate::load::bounds::{IntRange, OutOfRange};
 use crate::planner::clairvoyant::Clairvoyant;
 use crate::planner::{self, PlanError, TeamPlanner};
 use crate::sim::{SimError, SimLimits, TeamSim, Weather, derive_seed, rng, sample_good};
@@ -30,6 +31,9 @@ pub enum EvalError {
     DuplicatePlanner(String),
     #[error("trials must be at least 1")]
     NoTrials,
+    /// A trial count, thread count or planner setting outside its range.
+    #[error(transparent)]
+    OutOfRange(#[from] OutOfRange),
     #[error("mission `{0}` has no agents")]
     NoAgents(String),
     #[error(transparent)]
@@ -58,6 +62,29 @@ pub struct EvalConfig {
     pub rollouts: Option<u32>,
     /// Worker threads (0 = one per core).
     pub threads: usize,
+}
+
+impl EvalConfig {
+    /// Valid trial counts: every trial's result is kept for the report.
+    pub const TRIALS: IntRange = IntRange::new(1, 100_000);
+    /// Valid worker thread counts (0 = one per core).
+    pub const THREADS: IntRange = IntRange::new(0, 256);
+
+    /// Checks the counts and the overrides against their ranges (the
+    /// planner's own in [`PlannerSettings`]).
+    pub fn validate(&self) -> Result<(), OutOfRange> {
+        if self.trials > 0 {
+            Self::TRIALS.check("trials", self.trials as u64)?;
+        }
+        Self::THREADS.check("threads", self.threads as u64)?;
+        if let Some(r) = self.rollouts {
+            PlannerSettings::ROLLOUTS.check("rollouts", r)?;
+        }
+        if let Some(b) = self.budget_ms {
+            PlannerSettings::BUDGET_MS.check("budget_ms", b)?;
+        }
+        Ok(())
+    }
 }
 
 /// Per-agent means of one planner.
@@ -169,6 +196,8 @@ fn check(
     if config.trials == 0 {
         return Err(EvalError::NoTrials);
     }
+    config.validate()?;
+    settings.validate()?;
     if mission.agents.is_empty() {
         return Err(EvalError::NoAgents(mission.name.clone()));
     }

@@ -5,6 +5,8 @@
 
 use shared_msgs::{EdgeId, GeoPoint, NodeId};
 
+use crate::load::bounds::{FloatRange, IntRange, OutOfRange};
+
 /// A node: a GPS location.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Node {
@@ -86,9 +88,23 @@ impl Graph {
 #[derive(Clone, Debug, PartialEq)]
 pub struct AgentSpec {
     pub id: String,
+    /// Within [`AgentSpec::SPEED_MPS`].
     pub speed_mps: f64,
     pub start: NodeId,
     pub goal: NodeId,
+}
+
+impl AgentSpec {
+    /// Valid speeds, m/s: from a crawl (1 mm/s; slower makes every time
+    /// astronomically large) to 100 m/s.
+    pub const SPEED_MPS: FloatRange = FloatRange::closed(1.0e-3, 100.0);
+
+    /// Checks the speed against [`AgentSpec::SPEED_MPS`]; the error names the agent.
+    pub fn validate(&self) -> Result<(), OutOfRange> {
+        Self::SPEED_MPS
+            .check(&format!("agent `{}`: speed_mps", self.id), self.speed_mps)
+            .map(|_| ())
+    }
 }
 
 /// Planner settings of a mission.
@@ -96,9 +112,29 @@ pub struct AgentSpec {
 pub struct PlannerSettings {
     /// Planner name, as `planner::by_name` takes it.
     pub kind: String,
+    /// Within [`PlannerSettings::ROLLOUTS`].
     pub rollouts: u32,
+    /// Within [`PlannerSettings::BUDGET_MS`].
     pub budget_ms: u64,
+    /// Any value.
     pub seed: u64,
+}
+
+impl PlannerSettings {
+    /// Valid rollouts per candidate: `collab` keeps that many sampled weathers
+    /// and runs 16 to 32 times as many iterations per decision, so the count
+    /// sizes memory and time (256 already beats the published CTP figures).
+    pub const ROLLOUTS: IntRange = IntRange::new(1, 4096);
+    /// Valid planning wall-time caps per decision, ms (10 minutes at most).
+    pub const BUDGET_MS: IntRange = IntRange::new(1, 600_000);
+
+    /// Checks every number against its range; the error names the field as
+    /// the mission file writes it.
+    pub fn validate(&self) -> Result<(), OutOfRange> {
+        Self::ROLLOUTS.check("rollouts", self.rollouts)?;
+        Self::BUDGET_MS.check("budget_ms", self.budget_ms)?;
+        Ok(())
+    }
 }
 
 impl Default for PlannerSettings {

@@ -6,6 +6,7 @@
 
 mod support;
 
+use std::os::unix::fs::PermissionsExt;
 use std::process::Child;
 use std::time::{Duration, Instant};
 
@@ -145,6 +146,18 @@ fn setup_errors_name_the_thing_at_fault() {
     std::fs::write(f.key_dir.join("jackal.key"), "abc\n").unwrap();
     run_expect_error(&mut f, &args, "jackal.key");
     write_keys(f.dir.path(), &f.mission);
+    // A key file its group or others may read is refused, naming it and its mode.
+    let jackal_key = f.key_dir.join("jackal.key");
+    std::fs::set_permissions(&jackal_key, std::fs::Permissions::from_mode(0o644)).unwrap();
+    run_expect_error(&mut f, &args, "jackal.key: permissions 0644 are too open");
+    write_keys(f.dir.path(), &f.mission);
+    // A malformed key: the error never shows the file's content.
+    let secret = "5ec7e75ec7e75ec7e75ec7e75ec7e75ec7e75ec7e75ec7e75ec7e75ec7e75ecX";
+    std::fs::write(&jackal_key, secret).unwrap();
+    run_expect_error(&mut f, &args, "position 63");
+    assert!(!f.log().contains("5ec7"), "key material in:\n{}", f.log());
+    // A raw 32-byte key is accepted: the run gets past the keys to the devices.
+    std::fs::write(&jackal_key, key_for(0).0).unwrap();
     // Missing serial device.
     let i = args
         .iter()

@@ -10,6 +10,7 @@
 //! - [`session`]: the sans-IO link session (selective repeat, telemetry, heartbeats).
 //! - [`fault`]: a seeded one-way faulty radio channel (loss, outages, 57600 baud…).
 //! - `files` (std): bounded file reads with a size cap per kind of file.
+//! - `keyfile` (std): the one link key file loader (hex or raw, owner-only, no key in errors).
 //! - [`linksim`]: a deterministic two-peer link simulator over two faulty channels.
 #![cfg_attr(not(feature = "std"), no_std)]
 #![forbid(unsafe_code)]
@@ -20,6 +21,8 @@ pub mod files;
 pub mod frame;
 pub mod geo;
 pub mod ids;
+#[cfg(feature = "std")]
+pub mod keyfile;
 pub mod limits;
 pub mod linksim;
 pub mod msg;

@@ -1,13 +1,20 @@
 //! `base_daemon eval`: evaluate planners offline over sampled good weathers
 //! (see [`crate::eval`]) and print a table per planner, or the JSON report
 //! (`--json`) from which anyone can recheck each trial.
+//!
+//! Numeric flags are checked against their ranges ([`EvalConfig::TRIALS`],
+//! [`EvalConfig::THREADS`], [`PlannerSettings::ROLLOUTS`],
+//! [`PlannerSettings::BUDGET_MS`]) when the command line is parsed, before
+//! anything is loaded or allocated; out-of-range values are usage errors (exit 2).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
 use crate::eval::{EvalConfig, EvalReport, evaluate_with};
+use crate::graph::PlannerSettings;
 use crate::load;
+use crate::load::bounds::int_flag;
 
 /// Trials from which on a progress bar is drawn.
 pub const PROGRESS_MIN_TRIALS: usize = 20;
@@ -28,21 +35,21 @@ pub struct Args {
         default_value = "collab,baseline,clairvoyant"
     )]
     pub planners: Vec<String>,
-    /// Number of good-weather trials.
-    #[arg(long, default_value_t = 100)]
-    pub trials: usize,
+    /// Number of good-weather trials (1 to 100000).
+    #[arg(long, default_value_t = 100, value_parser = int_flag::<u64>(EvalConfig::TRIALS))]
+    pub trials: u64,
     /// Seed of the weather stream (and of the planners).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Planner wall-time safety cap per decision, ms (overrides the mission).
-    #[arg(long)]
+    /// Planner wall-time safety cap per decision, ms, 1 to 600000 (overrides the mission).
+    #[arg(long, value_parser = int_flag::<u64>(PlannerSettings::BUDGET_MS))]
     pub budget_ms: Option<u64>,
-    /// Rollouts per candidate joint action of `collab` (overrides the mission).
-    #[arg(long)]
+    /// Rollouts per candidate joint action of `collab`, 1 to 4096 (overrides the mission).
+    #[arg(long, value_parser = int_flag::<u32>(PlannerSettings::ROLLOUTS))]
     pub rollouts: Option<u32>,
-    /// Worker threads (0 = one per core).
-    #[arg(long, default_value_t = 0)]
-    pub threads: usize,
+    /// Worker threads, 0 to 256 (0 = one per core).
+    #[arg(long, default_value_t = 0, value_parser = int_flag::<u32>(EvalConfig::THREADS))]
+    pub threads: u32,
     /// Print the JSON report instead of the table.
     #[arg(long)]
     pub json: bool,
@@ -70,17 +77,23 @@ pub fn main(args: Args) -> ExitCode {
         .map(|p| p.trim().to_string())
         .filter(|p| !p.is_empty())
         .collect();
+    // In range (checked by the parsers), so both fit a usize.
+    let trials = usize::try_from(args.trials).unwrap_or(usize::MAX);
     let config = EvalConfig {
         planners,
-        trials: args.trials,
+        trials,
         seed: args.seed,
         budget_ms: args.budget_ms,
         rollouts: args.rollouts,
-        threads: args.threads,
+        threads: args.threads as usize,
     };
-    let bar = (args.trials >= PROGRESS_MIN_TRIALS).then(|| {
+    if let Err(e) = config.validate() {
+        eprintln!("eval: {e}");
+        return ExitCode::from(1);
+    }
+    let bar = (trials >= PROGRESS_MIN_TRIALS).then(|| {
         let bar = indicatif::ProgressBar::with_draw_target(
-            Some(args.trials as u64),
+            Some(args.trials),
             indicatif::ProgressDrawTarget::stderr(),
         );
         if let Ok(style) =

@@ -2,15 +2,24 @@
 //! [`crate::runtime`]). Prints status lines while running and the Table-I
 //! summary at the end.
 //!
-//! Exit status: 0 the mission completed, 1 a setup error (named), 3 the
-//! operator aborted, 4 the planner failed.
+//! Exit status: 0 the mission completed, 1 a setup error (named), 2 a usage
+//! error (e.g. a numeric flag outside its range, see the constants below), 3
+//! the operator aborted, 4 the planner failed.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
 use crate::coordinator::{CoordinatorConfig, MissionOutcome};
+use crate::load::bounds::{FloatRange, float_flag};
 use crate::runtime::{self, LinkSpec, OPERATOR_HELP, RunConfig};
+
+/// Valid `--link-timeout-s`, seconds (a day at most).
+pub const LINK_TIMEOUT_S: FloatRange = FloatRange::closed(0.0, 86_400.0);
+/// Valid `--abandon-after-s`, seconds (0: never; a week at most).
+pub const ABANDON_AFTER_S: FloatRange = FloatRange::closed(0.0, 604_800.0);
+/// Valid `--status-interval-s`, seconds (0: only on `status`; a day at most).
+pub const STATUS_INTERVAL_S: FloatRange = FloatRange::closed(0.0, 86_400.0);
 
 /// The text after the options in `--help`: links, keys, journal, operator commands.
 fn after_help() -> String {
@@ -18,7 +27,7 @@ fn after_help() -> String {
         "\
 Links: one --link per agent of the mission, AGENT=serial:DEVICE[@BAUD] (default 115200)
 or AGENT=udp:BIND_ADDR:PORT[,PEER_ADDR:PORT] (without a peer, replies go to the source of
-the latest datagram). Keys: KEY_DIR/AGENT.key, 64 hex characters (a pre-shared 256-bit key).
+the latest datagram). Keys: KEY_DIR/AGENT.key, 64 hex characters or 32 raw bytes (a pre-shared\n256-bit key), readable by its owner only (chmod 600).
 
 Journal: with --journal FILE every plan, command and accepted result is fsync'd before it
 is acted on; restarting with the same FILE resumes the mission (same belief, same command
@@ -55,13 +64,13 @@ pub struct Args {
     #[arg(long)]
     pub planner: Option<String>,
     /// Seconds a lost agent is waited for before the others are replanned without it.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, value_parser = float_flag(LINK_TIMEOUT_S))]
     pub link_timeout_s: f64,
     /// Seconds a lost agent may stay lost before it is given up (0: never).
-    #[arg(long, default_value_t = 600.0)]
+    #[arg(long, default_value_t = 600.0, value_parser = float_flag(ABANDON_AFTER_S))]
     pub abandon_after_s: f64,
     /// Seconds between status lines (0: only on `status`).
-    #[arg(long, default_value_t = 5.0)]
+    #[arg(long, default_value_t = 5.0, value_parser = float_flag(STATUS_INTERVAL_S))]
     pub status_interval_s: f64,
     /// Do not read operator commands from stdin.
     #[arg(long)]

@@ -21,7 +21,7 @@ use shared_msgs::geo::LocalFrame;
 use shared_msgs::{GeoPoint, NodeId};
 
 use super::error::{LoadError, Location, Problem};
-use super::{MAX_EDGES, MAX_NODES, file_stem, read_text};
+use super::{EDGE_LENGTH_M, MAX_EDGES, MAX_NODES, P_OPEN, file_stem, read_text};
 use crate::graph::{AgentSpec, Edge, Graph, Mission, Node, PlannerSettings};
 
 /// Radius of the circle the synthetic node positions lie on, metres.
@@ -88,27 +88,13 @@ pub fn parse_ctp(text: &str, origin: &str) -> Result<Mission, LoadError> {
                     return Err(err(line_no, Problem::SelfLoop(u.to_string())));
                 }
                 let p_open = parse_f64(p_open, "p_open").map_err(|p| err(line_no, p))?;
-                if !(p_open > 0.0 && p_open <= 1.0) {
-                    return Err(err(
-                        line_no,
-                        Problem::OutOfRange {
-                            field: "p_open",
-                            value: p_open,
-                            range: "0 < p_open <= 1",
-                        },
-                    ));
-                }
+                P_OPEN
+                    .check("p_open", p_open)
+                    .map_err(|r| err(line_no, Problem::from(r)))?;
                 let cost = parse_f64(cost, "cost").map_err(|p| err(line_no, p))?;
-                if cost <= 0.0 {
-                    return Err(err(
-                        line_no,
-                        Problem::OutOfRange {
-                            field: "cost",
-                            value: cost,
-                            range: "cost > 0",
-                        },
-                    ));
-                }
+                EDGE_LENGTH_M
+                    .check("cost", cost)
+                    .map_err(|r| err(line_no, Problem::from(r)))?;
                 if edges.len() >= MAX_EDGES {
                     return Err(err(line_no, too_many("edges", edges.len() + 1, MAX_EDGES)));
                 }
@@ -146,7 +132,7 @@ pub fn parse_ctp(text: &str, origin: &str) -> Result<Mission, LoadError> {
 
 /// Reads and parses a CTP benchmark file.
 pub fn load_ctp(path: &Path) -> Result<Mission, LoadError> {
-    let text = read_text(path)?;
+    let text = read_text(path, shared_msgs::files::MAX_GRAPH_FILE)?;
     parse_ctp(&text, &path.display().to_string())
 }
 

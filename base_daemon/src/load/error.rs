@@ -7,6 +7,10 @@
 use std::fmt;
 use std::path::PathBuf;
 
+use shared_msgs::files::FileError;
+
+use super::bounds::OutOfRange;
+
 /// Where in a file a problem is.
 #[derive(Clone, Debug, PartialEq)]
 pub enum Location {
@@ -47,12 +51,9 @@ pub enum Problem {
     DuplicateNode(String),
     #[error("duplicate agent id `{0}`")]
     DuplicateAgent(String),
-    #[error("{field} = {value} is out of range (need {range})")]
-    OutOfRange {
-        field: &'static str,
-        value: f64,
-        range: &'static str,
-    },
+    /// A number outside its documented range (see [`super::bounds`]).
+    #[error("{0}")]
+    OutOfRange(Box<OutOfRange>),
     #[error("{field} is not a finite number")]
     NonFinite { field: &'static str },
     #[error("self-loop: edge from `{0}` to itself")]
@@ -82,8 +83,6 @@ pub enum Problem {
         count: usize,
         max: usize,
     },
-    #[error("agent `{agent}`: speed_mps = {value} must be > 0")]
-    BadSpeed { agent: String, value: f64 },
     #[error("agent `{agent}`: {role} node `{node}` is not in the graph")]
     UnknownAgentNode {
         agent: String,
@@ -94,15 +93,22 @@ pub enum Problem {
     Other(String),
 }
 
+impl From<OutOfRange> for Problem {
+    fn from(r: OutOfRange) -> Self {
+        Problem::OutOfRange(Box::new(r))
+    }
+}
+
 /// A loader error.
 #[derive(Debug, thiserror::Error)]
 pub enum LoadError {
-    /// The file could not be read.
-    #[error("{}: cannot read: {source}", path.display())]
+    /// The file could not be read, is larger than its kind's cap (see
+    /// `shared_msgs::files`), or is not UTF-8.
+    #[error("{}: cannot read: {}", path.display(), file_problem(source))]
     Io {
         path: PathBuf,
         #[source]
-        source: std::io::Error,
+        source: FileError,
     },
     /// The file was read but its content is invalid.
     #[error("{file}{at}: {problem}")]
@@ -128,9 +134,9 @@ impl LoadError {
             problem,
         }
     }
-    pub(crate) fn io(path: &std::path::Path, source: std::io::Error) -> Self {
+    pub(crate) fn file(source: FileError) -> Self {
         LoadError::Io {
-            path: path.to_path_buf(),
+            path: source.path().to_path_buf(),
             source,
         }
     }
@@ -148,6 +154,20 @@ impl LoadError {
             LoadError::Io { .. } => None,
             LoadError::Invalid { at, .. } => Some(at),
             LoadError::InGraph { inner, .. } => inner.location(),
+        }
+    }
+}
+
+/// What is wrong with a file, without its path (the error prints the path once).
+fn file_problem(e: &FileError) -> String {
+    match e {
+        FileError::Io { source, .. } => source.to_string(),
+        FileError::TooLarge { cap, .. } => {
+            format!("file is larger than the {cap}-byte limit for this kind of file")
+        }
+        FileError::NotUtf8 { .. } => "file is not valid UTF-8".into(),
+        FileError::Permissions { mode, .. } => {
+            format!("permissions {mode:04o} are too open for a secret")
         }
     }
 }

@@ -29,7 +29,7 @@ use shared_msgs::geo::LocalFrame;
 use shared_msgs::{GeoPoint, NodeId};
 
 use super::error::{LoadError, Location, Problem};
-use super::{MAX_EDGES, MAX_NODES, read_text};
+use super::{EDGE_LENGTH_M, MAX_EDGES, MAX_NODES, P_BLOCKED, read_text};
 use crate::graph::{Edge, Graph, Node};
 
 /// How far a polyline end may be from its node, metres.
@@ -168,7 +168,7 @@ pub fn parse_geojson(text: &str, origin: &str) -> Result<Graph, LoadError> {
 
 /// Reads and parses a GeoJSON graph file.
 pub fn load_geojson(path: &Path) -> Result<Graph, LoadError> {
-    let text = read_text(path)?;
+    let text = read_text(path, shared_msgs::files::MAX_GRAPH_FILE)?;
     parse_geojson(&text, &path.display().to_string())
 }
 
@@ -200,26 +200,12 @@ fn parse_edge(
     }
     let p_blocked = match number_prop(props, "p_blocked")? {
         None => 0.0,
-        Some(p) if (0.0..1.0).contains(&p) => p,
-        Some(p) => {
-            return Err(Problem::OutOfRange {
-                field: "p_blocked",
-                value: p,
-                range: "0 <= p_blocked < 1",
-            });
-        }
+        Some(p) => P_BLOCKED.check("p_blocked", p).map_err(Problem::from)?,
     };
-    let length_override = match number_prop(props, "length_m")? {
-        None => None,
-        Some(l) if l > 0.0 => Some(l),
-        Some(l) => {
-            return Err(Problem::OutOfRange {
-                field: "length_m",
-                value: l,
-                range: "length_m > 0",
-            });
-        }
-    };
+    let length_override = number_prop(props, "length_m")?
+        .map(|l| EDGE_LENGTH_M.check("length_m", l))
+        .transpose()
+        .map_err(Problem::from)?;
 
     if line.len() < 2 {
         return Err(Problem::Geometry(format!(

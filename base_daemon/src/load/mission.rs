@@ -6,20 +6,23 @@
 //!
 //! [planner]                  # optional, and so is each key (defaults: PlannerSettings::default())
 //! kind = "collab"            # one of planner::KNOWN
-//! rollouts = 64              # >= 1
-//! budget_ms = 200
-//! seed = 1
+//! rollouts = 64              # PlannerSettings::ROLLOUTS: [1, 4096]
+//! budget_ms = 200            # PlannerSettings::BUDGET_MS: [1, 600000]
+//! seed = 1                   # any non-negative integer
 //!
-//! [[agent]]                  # one table per robot, at least one
+//! [[agent]]                  # one table per robot, at least one (at most MAX_AGENTS)
 //! id = "jackal"              # unique, non-empty
-//! speed_mps = 2.0            # finite, > 0
+//! speed_mps = 2.0            # AgentSpec::SPEED_MPS: [0.001, 100.0], finite
 //! start = "SJ"               # node ids of the graph
 //! goal = "GJ"
 //! vehicle = "scout"          # optional: scout | heavy | other (default other)
 //! ```
 //!
 //! Unknown keys are errors. Errors carry the line of the offending key; errors
-//! inside the graph file are wrapped with the line of the `graph` key.
+//! inside the graph file are wrapped with the line of the `graph` key. Numbers
+//! are read as TOML integers or floats and checked against their ranges (the
+//! constants on [`PlannerSettings`] and [`AgentSpec`]) before any is used, so
+//! a huge count is an error naming it, never an allocation.
 
 use std::ops::Range;
 use std::path::{Path, PathBuf};
@@ -28,6 +31,7 @@ use serde::Deserialize;
 use shared_msgs::NodeId;
 use toml::Spanned;
 
+use super::bounds::IntRange;
 use super::error::{LoadError, Location, Problem};
 use super::{file_stem, read_text};
 use crate::graph::{AgentSpec, Graph, Mission, PlannerSettings};
@@ -71,9 +75,9 @@ struct MissionToml {
 #[serde(deny_unknown_fields)]
 struct PlannerToml {
     kind: Option<Spanned<String>>,
-    rollouts: Option<Spanned<u32>>,
-    budget_ms: Option<u64>,
-    seed: Option<u64>,
+    rollouts: Option<Spanned<i64>>,
+    budget_ms: Option<Spanned<i64>>,
+    seed: Option<Spanned<i64>>,
 }
 
 #[derive(Deserialize)]
@@ -100,7 +104,7 @@ pub fn load_mission(path: &Path) -> Result<Mission, LoadError> {
 
 /// [`load_mission`] plus vehicle kinds and the resolved graph path.
 pub fn load_mission_full(path: &Path) -> Result<LoadedMission, LoadError> {
-    let text = read_text(path)?;
+    let text = read_text(path, shared_msgs::files::MAX_MISSION_FILE)?;
     let base = path.parent().unwrap_or(Path::new("."));
     parse_mission_full(&text, &path.display().to_string(), base)
 }
@@ -119,6 +123,12 @@ pub fn parse_mission_full(
         LoadError::invalid(origin, loc, Problem::Syntax(e.message().to_string()))
     })?;
 
+    // The planner's numbers are checked before the graph is even read.
+    let planner = match file.planner {
+        None => PlannerSettings::default(),
+        Some(p) => planner_settings(p.into_inner()).map_err(|(span, p)| err(span, p))?,
+    };
+
     let graph_span = file.graph.span();
     let graph_path = base_dir.join(file.graph.get_ref());
     let graph = load_graph(&graph_path).map_err(|inner| LoadError::InGraph {
@@ -126,11 +136,6 @@ pub fn parse_mission_full(
         at: at(graph_span.clone()),
         inner: Box::new(inner),
     })?;
-
-    let planner = match file.planner {
-        None => PlannerSettings::default(),
-        Some(p) => planner_settings(p.into_inner()).map_err(|(span, p)| err(span, p))?,
-    };
 
     if file.agent.is_empty() {
         return Err(LoadError::invalid(
@@ -161,15 +166,9 @@ pub fn parse_mission_full(
             return Err(err(a.id.span(), Problem::DuplicateAgent(id)));
         }
         let speed = *a.speed_mps.get_ref();
-        if !(speed.is_finite() && speed > 0.0) {
-            return Err(err(
-                a.speed_mps.span(),
-                Problem::BadSpeed {
-                    agent: id,
-                    value: speed,
-                },
-            ));
-        }
+        AgentSpec::SPEED_MPS
+            .check(&format!("agent `{id}`: speed_mps"), speed)
+            .map_err(|r| err(a.speed_mps.span(), Problem::from(r)))?;
         let node = |role: &'static str, name: &Spanned<String>| -> Result<NodeId, LoadError> {
             graph.node_by_name(name.get_ref()).ok_or_else(|| {
                 err(
@@ -235,27 +234,35 @@ fn planner_settings(p: PlannerToml) -> Result<PlannerSettings, (Range<usize>, Pr
             k.into_inner()
         }
     };
-    let rollouts = match p.rollouts {
-        None => d.rollouts,
-        Some(r) if *r.get_ref() >= 1 => r.into_inner(),
-        Some(r) => {
-            return Err((
-                r.span(),
-                Problem::OutOfRange {
-                    field: "rollouts",
-                    value: f64::from(*r.get_ref()),
-                    range: "rollouts >= 1",
-                },
-            ));
-        }
+    let int = |v: Option<Spanned<i64>>, field: &str, range: IntRange, default: u64| match v {
+        None => Ok(default),
+        Some(v) => range
+            .check_into::<u64>(field, *v.get_ref())
+            .map_err(|r| (v.span(), Problem::from(r))),
     };
-    Ok(PlannerSettings {
+    let rollouts = int(
+        p.rollouts,
+        "rollouts",
+        PlannerSettings::ROLLOUTS,
+        u64::from(d.rollouts),
+    )?;
+    let settings = PlannerSettings {
         kind,
-        rollouts,
-        budget_ms: p.budget_ms.unwrap_or(d.budget_ms),
-        seed: p.seed.unwrap_or(d.seed),
-    })
+        // In range, so it fits.
+        rollouts: u32::try_from(rollouts).unwrap_or(u32::MAX),
+        budget_ms: int(
+            p.budget_ms,
+            "budget_ms",
+            PlannerSettings::BUDGET_MS,
+            d.budget_ms,
+        )?,
+        seed: int(p.seed, "seed", SEED, d.seed)?,
+    };
+    Ok(settings)
 }
+
+/// Valid mission seeds: any non-negative TOML integer.
+pub const SEED: IntRange = IntRange::new(0, i64::MAX as i128);
 
 /// The 1-based line of byte offset `pos` in `text`.
 fn line_of(text: &str, pos: usize) -> usize {

@@ -3,10 +3,15 @@
 //! - [`ctp`]: the standard CTP benchmark format → a one-agent mission.
 //! - [`geojson`]: the RFC 7946 navigation graph.
 //! - [`mission`]: the mission TOML (graph path, agents, planner settings).
+//! - [`bounds`]: the valid ranges of numbers and the error naming one outside.
 //!
 //! Every function returns a [`LoadError`] naming the file and the line or
-//! feature at fault; none panics on any input.
+//! feature at fault; none panics on any input. Files are read through
+//! `shared_msgs::files` with a size cap per kind (mission, graph), and every
+//! number is checked against its documented range before anything is sized
+//! from it.
 
+pub mod bounds;
 pub mod ctp;
 pub mod error;
 pub mod geojson;
@@ -27,6 +32,13 @@ use crate::graph::Mission;
 pub const MAX_NODES: usize = u16::MAX as usize;
 /// Most edges a graph may have (`EdgeId` is a `u16`).
 pub const MAX_EDGES: usize = u16::MAX as usize;
+/// Valid edge lengths (GeoJSON `length_m`, CTP `cost`), metres: 10 000 km at most,
+/// so that sums over routes stay finite and meaningful.
+pub const EDGE_LENGTH_M: bounds::FloatRange = bounds::FloatRange::above(0.0, 1.0e7);
+/// Valid GeoJSON `p_blocked` (an edge blocked for sure is not an edge).
+pub const P_BLOCKED: bounds::FloatRange = bounds::FloatRange::below(0.0, 1.0);
+/// Valid CTP `p_open`.
+pub const P_OPEN: bounds::FloatRange = bounds::FloatRange::above(0.0, 1.0);
 
 /// Loads a mission by extension: `.toml` mission, `.graph` CTP benchmark.
 pub fn load_any(path: &Path) -> Result<Mission, LoadError> {
@@ -43,9 +55,9 @@ pub fn load_any(path: &Path) -> Result<Mission, LoadError> {
     }
 }
 
-/// Reads a whole file as UTF-8 text.
-pub(crate) fn read_text(path: &Path) -> Result<String, LoadError> {
-    std::fs::read_to_string(path).map_err(|e| LoadError::io(path, e))
+/// Reads a whole file as UTF-8 text, refusing one larger than `cap` bytes.
+pub(crate) fn read_text(path: &Path, cap: u64) -> Result<String, LoadError> {
+    shared_msgs::files::read_text_capped(path, cap).map_err(LoadError::file)
 }
 
 /// The file stem of `origin` (the mission name of a file), or `origin` itself.

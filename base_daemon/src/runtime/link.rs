@@ -94,34 +94,22 @@ impl std::str::FromStr for LinkSpec {
     }
 }
 
+/// An agent's key file that cannot be used (the inner error names the file
+/// and never includes key material).
 #[derive(Debug, thiserror::Error)]
-pub enum KeyFileError {
-    #[error("key file {path} for agent `{agent}` cannot be read: {source}")]
-    Read {
-        agent: String,
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("key file {path} for agent `{agent}` is invalid: {why} (expected 64 hex characters)")]
-    Invalid {
-        agent: String,
-        path: PathBuf,
-        why: String,
-    },
+#[error("agent `{agent}`: {source}")]
+pub struct KeyFileError {
+    pub agent: String,
+    #[source]
+    pub source: shared_msgs::keyfile::KeyFileError,
 }
 
-/// Reads `DIR/<agent>.key` (64 hex characters, surrounding whitespace allowed).
+/// Reads `DIR/<agent>.key` with the loader every program shares
+/// (`shared_msgs::keyfile`: 64 hex digits or 32 raw bytes, owner-only file).
 pub fn load_key(dir: &Path, agent: &str) -> Result<LinkKey, KeyFileError> {
-    let path = dir.join(format!("{agent}.key"));
-    let text = std::fs::read_to_string(&path).map_err(|source| KeyFileError::Read {
+    shared_msgs::keyfile::load(&dir.join(format!("{agent}.key"))).map_err(|source| KeyFileError {
         agent: agent.to_string(),
-        path: path.clone(),
         source,
-    })?;
-    LinkKey::from_hex(text.trim()).map_err(|e| KeyFileError::Invalid {
-        agent: agent.to_string(),
-        path,
-        why: e.to_string(),
     })
 }
 

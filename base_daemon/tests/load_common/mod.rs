@@ -2,6 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
+#[allow(dead_code)]
 /// The CTP benchmarks: `$OUTRIDER_CTP_DIR`, else `benchmarks/ctp` at the
 /// repository root, else `shared/` beside the checkout, else `/work/shared/benchmarks/ctp`.
 pub fn ctp_dir() -> PathBuf {

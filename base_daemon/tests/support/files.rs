@@ -63,13 +63,17 @@ pub fn key_for(i: usize) -> LinkKey {
     LinkKey([0x11 * (i as u8 + 1); 32])
 }
 
-/// Writes `DIR/<agent>.key` for every agent; returns DIR.
+/// Writes `DIR/<agent>.key` for every agent (owner-only, as the daemon
+/// requires); returns DIR.
 pub fn write_keys(dir: &Path, m: &Mission) -> PathBuf {
+    use std::os::unix::fs::PermissionsExt;
     let kd = dir.join("keys");
     std::fs::create_dir_all(&kd).unwrap();
     for (i, a) in m.agents.iter().enumerate() {
         let hex: String = key_for(i).0.iter().map(|b| format!("{b:02x}")).collect();
-        std::fs::write(kd.join(format!("{}.key", a.id)), format!("{hex}\n")).unwrap();
+        let path = kd.join(format!("{}.key", a.id));
+        std::fs::write(&path, format!("{hex}\n")).unwrap();
+        std::fs::set_permissions(&path, std::fs::Permissions::from_mode(0o600)).unwrap();
     }
     kd
 }
