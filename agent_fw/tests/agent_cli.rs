@@ -29,6 +29,13 @@ fn write_config(dir: &Path, key_file: &str) -> PathBuf {
     path
 }
 
+/// Writes a key file as an operator must: readable by its owner only.
+fn write_key(path: &Path, content: &[u8]) {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::write(path, content).expect("key");
+    std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o600)).expect("chmod");
+}
+
 fn run(args: &[&str]) -> Output {
     Command::new(BIN)
         .args(args)
@@ -69,7 +76,7 @@ fn missing_key_file_exits_nonzero_naming_it() {
 #[test]
 fn short_key_file_exits_nonzero_saying_what_is_wrong() {
     let dir = tempfile::tempdir().expect("tempdir");
-    std::fs::write(dir.path().join("short.key"), "0011\n").expect("key");
+    write_key(&dir.path().join("short.key"), b"0011\n");
     let cfg = write_config(dir.path(), "short.key");
     let o = run_config(&cfg, "udp:127.0.0.1:9");
     assert!(!o.status.success());
@@ -81,9 +88,86 @@ fn short_key_file_exits_nonzero_saying_what_is_wrong() {
 }
 
 #[test]
+fn world_readable_key_file_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().expect("tempdir");
+    let key = dir.path().join("open.key");
+    write_key(&key, KEY_HEX.as_bytes());
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).expect("chmod");
+    let cfg = write_config(dir.path(), "open.key");
+    let o = run_config(&cfg, "udp:127.0.0.1:9");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("open.key") && err.contains("permissions 0644"),
+        "{err}"
+    );
+}
+
+#[test]
+fn hex_and_raw_key_files_are_both_accepted() {
+    // A link spec that is refused right after the key is loaded: the error is
+    // about the link, so the key was accepted.
+    for (name, content) in [
+        ("hex.key", format!(" {KEY_HEX}\n").into_bytes()),
+        ("raw.key", vec![0xA5; 32]),
+    ] {
+        let dir = tempfile::tempdir().expect("tempdir");
+        write_key(&dir.path().join(name), &content);
+        let cfg = write_config(dir.path(), name);
+        let o = run_config(&cfg, "tcp:127.0.0.1:9");
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        let err = stderr(&o);
+        assert!(
+            err.contains("tcp:127.0.0.1:9") && !err.contains("key file"),
+            "{name}: {err}"
+        );
+    }
+}
+
+#[test]
+fn malformed_key_error_does_not_show_the_key() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let secret = KEY_HEX.replace("ff", "fg");
+    write_key(&dir.path().join("bad.key"), secret.as_bytes());
+    let cfg = write_config(dir.path(), "bad.key");
+    let o = run_config(&cfg, "udp:127.0.0.1:9");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("bad.key") && err.contains("position 31"),
+        "{err}"
+    );
+    for w in secret.as_bytes().windows(4) {
+        let w = std::str::from_utf8(w).expect("ascii");
+        assert!(!err.contains(w), "`{w}` of the key in: {err}");
+    }
+}
+
+#[test]
+fn out_of_range_config_and_endless_config_exit_2_naming_them() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    write_key(&dir.path().join("k.key"), KEY_HEX.as_bytes());
+    let cfg = write_config(dir.path(), "k.key");
+    let text = std::fs::read_to_string(&cfg).expect("read") + "[limits]\nmax_v = 1e30\n";
+    std::fs::write(&cfg, text).expect("write");
+    let o = run_config(&cfg, "udp:127.0.0.1:9");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(
+        err.contains("limits.max_v") && err.contains("1e30") && err.contains("(0.0, 50.0]"),
+        "{err}"
+    );
+    let o = run_config(Path::new("/dev/zero"), "udp:127.0.0.1:9");
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let err = stderr(&o);
+    assert!(err.contains("/dev/zero") && err.contains("limit"), "{err}");
+}
+
+#[test]
 fn missing_serial_port_exits_nonzero_naming_it() {
     let dir = tempfile::tempdir().expect("tempdir");
-    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    write_key(&dir.path().join("k.key"), KEY_HEX.as_bytes());
     let cfg = write_config(dir.path(), "k.key");
     let o = run_config(&cfg, "serial:/dev/outrider-no-such-port@115200");
     assert!(!o.status.success());
@@ -94,7 +178,7 @@ fn missing_serial_port_exits_nonzero_naming_it() {
 #[test]
 fn bad_config_and_unavailable_sensors_exit_nonzero() {
     let dir = tempfile::tempdir().expect("tempdir");
-    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    write_key(&dir.path().join("k.key"), KEY_HEX.as_bytes());
     let cfg = write_config(dir.path(), "k.key");
     let o = run(&[
         "--config",
@@ -193,7 +277,7 @@ impl UdpBase {
 }
 
 fn spawn_agent(dir: &Path, port: u16, health: &Path) -> Child {
-    std::fs::write(dir.join("k.key"), KEY_HEX).expect("key");
+    write_key(&dir.join("k.key"), KEY_HEX.as_bytes());
     let cfg = write_config(dir, "k.key");
     Command::new(BIN)
         .args([
@@ -277,7 +361,7 @@ fn sim_sensors_drive_the_clock_and_shutdown_exits_cleanly() {
     use std::net::TcpListener;
 
     let dir = tempfile::tempdir().expect("tempdir");
-    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    write_key(&dir.path().join("k.key"), KEY_HEX.as_bytes());
     let cfg = write_config(dir.path(), "k.key");
     let listener = TcpListener::bind("127.0.0.1:0").expect("bind");
     let addr = listener.local_addr().expect("addr");
@@ -359,7 +443,7 @@ fn serial_gps_receiver_feeds_the_estimator() {
     let health = dir.path().join("healthy");
     let (mut master, slave) = serialport::TTYPort::pair().expect("pseudo-terminal pair");
     let gps_path = slave.name().expect("pty name");
-    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    write_key(&dir.path().join("k.key"), KEY_HEX.as_bytes());
     let cfg = write_config(dir.path(), "k.key");
     let child = Command::new(BIN)
         .args([
@@ -398,7 +482,7 @@ fn serial_gps_receiver_feeds_the_estimator() {
 #[test]
 fn gps_option_is_refused_with_simulated_sensors() {
     let dir = tempfile::tempdir().expect("tempdir");
-    std::fs::write(dir.path().join("k.key"), KEY_HEX).expect("key");
+    write_key(&dir.path().join("k.key"), KEY_HEX.as_bytes());
     let cfg = write_config(dir.path(), "k.key");
     let o = run(&[
         "--config",

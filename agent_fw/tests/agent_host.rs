@@ -61,7 +61,20 @@ fn example_config_parses_with_its_overrides() {
     assert_eq!(c.agent.nav.limits.max_v, 2.0);
     assert_eq!(c.agent.session.lost_after_ms, 10_000);
     assert!(c.agent.initial_pose.is_some());
-    load_key(&c.key_file).expect("the example key loads");
+    // Git checks the example key out world-readable, which the loader refuses;
+    // an owner-only copy of it loads.
+    let e = load_key(&c.key_file).expect_err("a 0644 key file");
+    assert!(e.to_string().contains("permissions 0644"), "{e}");
+    let dir = tempfile::tempdir().expect("tempdir");
+    let copy = dir.path().join("k.key");
+    std::fs::copy(&c.key_file, &copy).expect("copy");
+    owner_only(&copy);
+    load_key(&copy).expect("the example key loads");
+}
+
+fn owner_only(p: &Path) {
+    use std::os::unix::fs::PermissionsExt;
+    std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o600)).expect("chmod");
 }
 
 #[test]
@@ -96,7 +109,9 @@ fn config_errors_name_the_field() {
             "control_period_ms",
         ),
     ];
-    for (text, field) in cases {
+    let ranged = out_of_range_cases();
+    let ranged = ranged.iter().map(|(t, f)| (t.as_str(), *f));
+    for (text, field) in cases.iter().copied().chain(ranged) {
         let msg = parse_err(text);
         assert!(msg.contains(field), "error does not name {field}: {msg}");
         assert!(
@@ -104,6 +119,66 @@ fn config_errors_name_the_field() {
             "error does not name the file: {msg}"
         );
     }
+}
+
+/// Numbers outside their documented range ([`config::ranges`]), named with
+/// the value and the range.
+fn out_of_range_cases() -> Vec<(String, &'static str)> {
+    let with = |section: &str| format!("{MINIMAL}\n{section}\n");
+    vec![
+        (
+            MINIMAL.replace("agent = 2", "agent = 300"),
+            "`agent` = 300 is out of range (valid: [1, 255])",
+        ),
+        (
+            MINIMAL.replace("start_node = 4", "start_node = 70000"),
+            "`start_node` = 70000",
+        ),
+        (
+            with("[limits]\nmax_v = 1e30"),
+            "`limits.max_v` = 1e30 is out of range (valid: (0.0, 50.0])",
+        ),
+        (
+            with("[limits]\nmax_omega = nan"),
+            "`limits.max_omega` = NaN",
+        ),
+        (
+            with("[limits]\ntrack_width = inf"),
+            "`limits.track_width` = inf",
+        ),
+        (
+            with("[nav]\nno_path_limit = 4294967296"),
+            "`nav.no_path_limit` = 4294967296",
+        ),
+        (
+            with("[nav]\nattempt_timeout_ms = -1"),
+            "`nav.attempt_timeout_ms` = -1",
+        ),
+        (
+            with("[link]\nheartbeat_interval_ms = 9999999999"),
+            "`link.heartbeat_interval_ms` = 9999999999 is out of range (valid: [1, 60000])",
+        ),
+        (with("[mppi]\nw_goal = -1.0"), "`mppi.w_goal` = -1.0"),
+        (
+            with("[sense]\ndetour_ratio = 0.5"),
+            "`sense.detour_ratio` = 0.5",
+        ),
+        (
+            MINIMAL.replace("start_node = 4", "start_node = 4\ntelemetry_period_ms = 0"),
+            "`telemetry_period_ms` = 0",
+        ),
+        (
+            with("[initial_pose]\nx = 1e12\ny = 0.0"),
+            "`initial_pose.x` = 1000000000000.0",
+        ),
+    ]
+}
+
+#[test]
+fn config_file_that_never_ends_is_refused_naming_it() {
+    let e = config::load(Path::new("/dev/zero")).expect_err("endless");
+    let msg = e.to_string();
+    assert!(msg.contains("/dev/zero") && msg.contains("limit"), "{msg}");
 }
 
 #[test]
@@ -117,22 +192,29 @@ fn key_file_errors_name_the_path_and_the_problem() {
     let dir = tempfile::tempdir().expect("tempdir");
     let missing = dir.path().join("none.key");
     let e = load_key(&missing).expect_err("missing");
-    assert!(matches!(e, KeyFileError::Read { .. }));
+    assert!(matches!(e, KeyFileError::File(_)));
     assert!(e.to_string().contains("none.key"), "{e}");
 
     let short = dir.path().join("short.key");
     std::fs::write(&short, "abcd\n").expect("write");
+    owner_only(&short);
     let e = load_key(&short).expect_err("short");
     let msg = e.to_string();
-    assert!(msg.contains("short.key") && msg.contains("got 4"), "{msg}");
+    assert!(
+        msg.contains("short.key") && msg.contains("4 without surrounding whitespace"),
+        "{msg}"
+    );
+    assert!(!msg.contains("abcd"), "key material in {msg}");
 
     let raw = dir.path().join("raw.key");
     std::fs::write(&raw, [0xA5u8; 32]).expect("write");
+    owner_only(&raw);
     let k = load_key(&raw).expect("raw 32-byte key");
     assert_eq!(k.0, [0xA5; 32]);
 
     let hex = dir.path().join("hex.key");
     std::fs::write(&hex, format!("  {}\n", "0f".repeat(32))).expect("write");
+    owner_only(&hex);
     assert_eq!(load_key(&hex).expect("hex key").0, [0x0f; 32]);
 }
 

@@ -29,11 +29,18 @@
 //! [mppi]                       # seed, temperature, v_std, omega_std, w_goal, w_path, w_obstacle
 //! [link]                       # heartbeat_interval_ms, degraded_after_ms, lost_after_ms
 //! ```
+//!
+//! Every number has a valid range, listed in [`ranges`] (one place): a value
+//! outside it, or a non-finite float, is refused at startup with an error naming
+//! the field, the value and the range, before the agent is built. The file is
+//! read through `shared_msgs::files::read_text_capped` (at most
+//! [`MAX_CONFIG_FILE`] bytes), so a config path naming a device or a huge file
+//! is refused too.
 
-use std::fs;
 use std::path::{Path, PathBuf};
 
 use serde::Deserialize;
+use shared_msgs::files::{FileError, MAX_CONFIG_FILE, read_text_capped};
 use shared_msgs::{AgentId, GeoPoint, NodeId, VehicleClass};
 
 use crate::agent::AgentConfig;
@@ -63,11 +70,9 @@ pub struct HostConfig {
 /// A configuration file that cannot be used.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigFileError {
-    #[error("cannot read config file {path}: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    /// Unreadable, larger than [`MAX_CONFIG_FILE`], or not UTF-8 (the error names the file).
+    #[error("config file {0}")]
+    Read(#[source] FileError),
     /// TOML syntax, a wrong type, a missing or an unknown field (toml names it and its line).
     #[error("config file {path}: {message}")]
     Parse { path: PathBuf, message: String },
@@ -77,6 +82,98 @@ pub enum ConfigFileError {
         field: String,
         problem: String,
     },
+    #[error("config file {path}: field `{field}` = {value} is out of range (valid: {range})")]
+    OutOfRange {
+        path: PathBuf,
+        field: &'static str,
+        value: String,
+        range: String,
+    },
+}
+
+/// The valid range of every number of the configuration file, in one place.
+/// Integers are inclusive `(min, max)`; floats must also be finite.
+pub mod ranges {
+    use super::Real;
+
+    pub const AGENT: (i64, i64) = (1, 255);
+    pub const START_NODE: (i64, i64) = (0, u16::MAX as i64);
+    pub const CONTROL_PERIOD_MS: (i64, i64) = (1, 10_000);
+    pub const TELEMETRY_PERIOD_MS: (i64, i64) = (1, 600_000);
+    pub const DATUM_LAT: Real = Real::closed(-90.0, 90.0);
+    pub const DATUM_LON: Real = Real::closed(-180.0, 180.0);
+    /// Initial pose position, ENU metres from the datum.
+    pub const POSE_XY_M: Real = Real::closed(-1.0e6, 1.0e6);
+    pub const POSE_YAW_RAD: Real = Real::closed(-core::f64::consts::TAU, core::f64::consts::TAU);
+    pub const POSE_SIGMA_M: Real = Real::above(0.0, 1000.0);
+    pub const POSE_YAW_SIGMA_RAD: Real = Real::above(0.0, 10.0);
+    pub const MAX_V: Real = Real::above(0.0, 50.0);
+    pub const MAX_OMEGA: Real = Real::above(0.0, 20.0);
+    pub const MAX_ACCEL: Real = Real::above(0.0, 50.0);
+    pub const MAX_ALPHA: Real = Real::above(0.0, 100.0);
+    pub const TRACK_WIDTH_M: Real = Real::above(0.0, 10.0);
+    pub const GOAL_RADIUS_M: Real = Real::above(0.0, 100.0);
+    pub const GOAL_OFFSET_M: Real = Real::closed(0.0, 10.0);
+    pub const SENSE_DISTANCE_M: Real = Real::above(0.0, 500.0);
+    pub const MAX_POSE_JUMP_M: Real = Real::above(0.0, 1000.0);
+    /// Below 1 every edge would read as blocked.
+    pub const DETOUR_RATIO: Real = Real::closed(1.0, 10.0);
+    pub const REPLAN_PERIOD_MS: (i64, i64) = (1, 600_000);
+    pub const STALL_TIMEOUT_MS: (i64, i64) = (1, 3_600_000);
+    pub const STALL_DISTANCE_M: Real = Real::above(0.0, 100.0);
+    pub const ATTEMPT_TIMEOUT_MS: (i64, i64) = (1, 86_400_000);
+    pub const NO_PATH_LIMIT: (i64, i64) = (1, 255);
+    pub const LOOKAHEAD_M: Real = Real::above(0.0, 100.0);
+    pub const MPPI_SEED: (i64, i64) = (0, i64::MAX);
+    pub const MPPI_TEMPERATURE: Real = Real::above(0.0, 1.0e6);
+    pub const MPPI_V_STD: Real = Real::closed(0.0, 10.0);
+    pub const MPPI_OMEGA_STD: Real = Real::closed(0.0, 10.0);
+    pub const MPPI_WEIGHT: Real = Real::closed(0.0, 1.0e6);
+    pub const HEARTBEAT_INTERVAL_MS: (i64, i64) = (1, 60_000);
+    pub const DEGRADED_AFTER_MS: (i64, i64) = (1, 600_000);
+    /// Also at least `degraded_after_ms`.
+    pub const LOST_AFTER_MS: (i64, i64) = (1, 3_600_000);
+}
+
+/// A float range: `[min, max]`, or `(min, max]` when `min_open`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Real {
+    pub min: f64,
+    pub max: f64,
+    pub min_open: bool,
+}
+
+impl Real {
+    pub const fn closed(min: f64, max: f64) -> Self {
+        Real {
+            min,
+            max,
+            min_open: false,
+        }
+    }
+    pub const fn above(min: f64, max: f64) -> Self {
+        Real {
+            min,
+            max,
+            min_open: true,
+        }
+    }
+    pub fn contains(&self, v: f64) -> bool {
+        v.is_finite()
+            && v <= self.max
+            && if self.min_open {
+                v > self.min
+            } else {
+                v >= self.min
+            }
+    }
+}
+
+impl std::fmt::Display for Real {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let open = if self.min_open { '(' } else { '[' };
+        write!(f, "{open}{:?}, {:?}]", self.min, self.max)
+    }
 }
 
 #[derive(Deserialize)]
@@ -89,81 +186,81 @@ struct Datum {
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct PoseToml {
-    x: f32,
-    y: f32,
+    x: f64,
+    y: f64,
     #[serde(default)]
-    yaw: f32,
-    sigma_m: Option<f32>,
-    yaw_sigma_rad: Option<f32>,
+    yaw: f64,
+    sigma_m: Option<f64>,
+    yaw_sigma_rad: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct LimitsToml {
-    max_v: Option<f32>,
-    max_omega: Option<f32>,
-    max_accel: Option<f32>,
-    max_alpha: Option<f32>,
-    track_width: Option<f32>,
+    max_v: Option<f64>,
+    max_omega: Option<f64>,
+    max_accel: Option<f64>,
+    max_alpha: Option<f64>,
+    track_width: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct ExecutorToml {
-    goal_radius_m: Option<f32>,
-    goal_offset_m: Option<f32>,
-    sense_distance_m: Option<f32>,
-    max_pose_jump_m: Option<f32>,
+    goal_radius_m: Option<f64>,
+    goal_offset_m: Option<f64>,
+    sense_distance_m: Option<f64>,
+    max_pose_jump_m: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct SenseToml {
-    detour_ratio: Option<f32>,
+    detour_ratio: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct NavToml {
-    replan_period_ms: Option<u64>,
-    stall_timeout_ms: Option<u64>,
-    stall_distance_m: Option<f32>,
-    attempt_timeout_ms: Option<u64>,
-    no_path_limit: Option<u8>,
-    lookahead_m: Option<f32>,
+    replan_period_ms: Option<i64>,
+    stall_timeout_ms: Option<i64>,
+    stall_distance_m: Option<f64>,
+    attempt_timeout_ms: Option<i64>,
+    no_path_limit: Option<i64>,
+    lookahead_m: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct MppiToml {
-    seed: Option<u64>,
-    temperature: Option<f32>,
-    v_std: Option<f32>,
-    omega_std: Option<f32>,
-    w_goal: Option<f32>,
-    w_path: Option<f32>,
-    w_obstacle: Option<f32>,
+    seed: Option<i64>,
+    temperature: Option<f64>,
+    v_std: Option<f64>,
+    omega_std: Option<f64>,
+    w_goal: Option<f64>,
+    w_path: Option<f64>,
+    w_obstacle: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
 #[serde(deny_unknown_fields)]
 struct LinkToml {
-    heartbeat_interval_ms: Option<u32>,
-    degraded_after_ms: Option<u32>,
-    lost_after_ms: Option<u32>,
+    heartbeat_interval_ms: Option<i64>,
+    degraded_after_ms: Option<i64>,
+    lost_after_ms: Option<i64>,
 }
 
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FileToml {
-    agent: u8,
+    agent: i64,
     vehicle: VehicleToml,
     key_file: PathBuf,
     nv_path: PathBuf,
-    start_node: u16,
+    start_node: i64,
     datum: Datum,
-    control_period_ms: Option<u64>,
-    telemetry_period_ms: Option<u64>,
+    control_period_ms: Option<i64>,
+    telemetry_period_ms: Option<i64>,
     #[serde(default)]
     mppi_batch: MppiBatch,
     initial_pose: Option<PoseToml>,
@@ -195,18 +292,75 @@ fn set<T>(dst: &mut T, v: Option<T>) {
     }
 }
 
+/// Checks the file's numbers against [`ranges`]; `path` names the file in errors.
+struct Checker<'a> {
+    path: &'a Path,
+}
+
+impl Checker<'_> {
+    fn out_of_range(&self, field: &'static str, value: String, range: String) -> ConfigFileError {
+        ConfigFileError::OutOfRange {
+            path: self.path.to_path_buf(),
+            field,
+            value,
+            range,
+        }
+    }
+
+    /// An integer in `(min, max)` (inclusive), converted to the field's type.
+    fn int<T: TryFrom<i64>>(
+        &self,
+        field: &'static str,
+        v: i64,
+        (min, max): (i64, i64),
+    ) -> Result<T, ConfigFileError> {
+        let bad = || self.out_of_range(field, v.to_string(), format!("[{min}, {max}]"));
+        if !(min..=max).contains(&v) {
+            return Err(bad());
+        }
+        T::try_from(v).map_err(|_| bad())
+    }
+
+    fn opt_int<T: TryFrom<i64>>(
+        &self,
+        field: &'static str,
+        v: Option<i64>,
+        range: (i64, i64),
+    ) -> Result<Option<T>, ConfigFileError> {
+        v.map(|v| self.int(field, v, range)).transpose()
+    }
+
+    /// A finite float in `range`.
+    fn real(&self, field: &'static str, v: f64, range: Real) -> Result<f64, ConfigFileError> {
+        if range.contains(v) {
+            Ok(v)
+        } else {
+            Err(self.out_of_range(field, format!("{v:?}"), range.to_string()))
+        }
+    }
+
+    /// [`Checker::real`] of an optional field, as the agent's `f32`.
+    fn opt_f32(
+        &self,
+        field: &'static str,
+        v: Option<f64>,
+        range: Real,
+    ) -> Result<Option<f32>, ConfigFileError> {
+        v.map(|v| self.real(field, v, range).map(|v| v as f32))
+            .transpose()
+    }
+}
+
 /// Reads and validates the configuration file at `path`.
 pub fn load(path: &Path) -> Result<HostConfig, ConfigFileError> {
-    let text = fs::read_to_string(path).map_err(|source| ConfigFileError::Read {
-        path: path.to_path_buf(),
-        source,
-    })?;
+    let text = read_text_capped(path, MAX_CONFIG_FILE).map_err(ConfigFileError::Read)?;
     let base = path.parent().unwrap_or(Path::new("."));
     parse(&text, path, base)
 }
 
 /// Parses configuration text; `path` names it in errors, relative paths resolve against `base`.
 pub fn parse(text: &str, path: &Path, base: &Path) -> Result<HostConfig, ConfigFileError> {
+    use ranges as r;
     let f: FileToml = toml::from_str(text).map_err(|e| ConfigFileError::Parse {
         path: path.to_path_buf(),
         message: e.to_string().trim_end().to_string(),
@@ -216,84 +370,199 @@ pub fn parse(text: &str, path: &Path, base: &Path) -> Result<HostConfig, ConfigF
         field: field.to_string(),
         problem: problem.to_string(),
     };
-    if !(f.datum.lat.is_finite() && (-90.0..=90.0).contains(&f.datum.lat)) {
-        return Err(invalid(
-            "datum.lat",
-            "must be a latitude in [-90, 90] degrees",
-        ));
-    }
-    if !(f.datum.lon.is_finite() && (-180.0..=180.0).contains(&f.datum.lon)) {
-        return Err(invalid(
-            "datum.lon",
-            "must be a longitude in [-180, 180] degrees",
-        ));
-    }
+    let c = Checker { path };
+    let lat = c.real("datum.lat", f.datum.lat, r::DATUM_LAT)?;
+    let lon = c.real("datum.lon", f.datum.lon, r::DATUM_LON)?;
     let vehicle = match f.vehicle {
         VehicleToml::Scout => VehicleClass::Scout,
         VehicleToml::Heavy => VehicleClass::Heavy,
         VehicleToml::Other => VehicleClass::Other,
     };
     let mut a = AgentConfig::new(
-        AgentId(f.agent),
+        AgentId(c.int("agent", f.agent, r::AGENT)?),
         vehicle,
-        GeoPoint::from_degrees(f.datum.lat, f.datum.lon),
-        NodeId(f.start_node),
+        GeoPoint::from_degrees(lat, lon),
+        NodeId(c.int("start_node", f.start_node, r::START_NODE)?),
     );
-    set(&mut a.control_period_ms, f.control_period_ms);
-    set(&mut a.telemetry_period_ms, f.telemetry_period_ms);
+    set(
+        &mut a.control_period_ms,
+        c.opt_int(
+            "control_period_ms",
+            f.control_period_ms,
+            r::CONTROL_PERIOD_MS,
+        )?,
+    );
+    set(
+        &mut a.telemetry_period_ms,
+        c.opt_int(
+            "telemetry_period_ms",
+            f.telemetry_period_ms,
+            r::TELEMETRY_PERIOD_MS,
+        )?,
+    );
     if let Some(p) = f.initial_pose {
         a.initial_pose = Some(Pose {
-            x: p.x,
-            y: p.y,
-            yaw: p.yaw,
+            x: c.real("initial_pose.x", p.x, r::POSE_XY_M)? as f32,
+            y: c.real("initial_pose.y", p.y, r::POSE_XY_M)? as f32,
+            yaw: c.real("initial_pose.yaw", p.yaw, r::POSE_YAW_RAD)? as f32,
         });
-        set(&mut a.initial_pose_sigma_m, p.sigma_m);
-        set(&mut a.initial_yaw_sigma_rad, p.yaw_sigma_rad);
+        set(
+            &mut a.initial_pose_sigma_m,
+            c.opt_f32("initial_pose.sigma_m", p.sigma_m, r::POSE_SIGMA_M)?,
+        );
+        set(
+            &mut a.initial_yaw_sigma_rad,
+            c.opt_f32(
+                "initial_pose.yaw_sigma_rad",
+                p.yaw_sigma_rad,
+                r::POSE_YAW_SIGMA_RAD,
+            )?,
+        );
     }
     let l = &mut a.nav.limits;
-    set(&mut l.max_v, f.limits.max_v);
-    set(&mut l.max_omega, f.limits.max_omega);
-    set(&mut l.max_accel, f.limits.max_accel);
-    set(&mut l.max_alpha, f.limits.max_alpha);
-    set(&mut l.track_width, f.limits.track_width);
+    let fl = &f.limits;
+    set(&mut l.max_v, c.opt_f32("limits.max_v", fl.max_v, r::MAX_V)?);
+    set(
+        &mut l.max_omega,
+        c.opt_f32("limits.max_omega", fl.max_omega, r::MAX_OMEGA)?,
+    );
+    set(
+        &mut l.max_accel,
+        c.opt_f32("limits.max_accel", fl.max_accel, r::MAX_ACCEL)?,
+    );
+    set(
+        &mut l.max_alpha,
+        c.opt_f32("limits.max_alpha", fl.max_alpha, r::MAX_ALPHA)?,
+    );
+    set(
+        &mut l.track_width,
+        c.opt_f32("limits.track_width", fl.track_width, r::TRACK_WIDTH_M)?,
+    );
     let e = &mut a.executor;
-    set(&mut e.goal_radius_m, f.executor.goal_radius_m);
-    set(&mut e.goal_offset_m, f.executor.goal_offset_m);
-    set(&mut e.sense_distance_m, f.executor.sense_distance_m);
-    set(&mut e.max_pose_jump_m, f.executor.max_pose_jump_m);
-    set(&mut a.nav.sense.detour_ratio, f.sense.detour_ratio);
+    let fe = &f.executor;
+    set(
+        &mut e.goal_radius_m,
+        c.opt_f32("executor.goal_radius_m", fe.goal_radius_m, r::GOAL_RADIUS_M)?,
+    );
+    set(
+        &mut e.goal_offset_m,
+        c.opt_f32("executor.goal_offset_m", fe.goal_offset_m, r::GOAL_OFFSET_M)?,
+    );
+    set(
+        &mut e.sense_distance_m,
+        c.opt_f32(
+            "executor.sense_distance_m",
+            fe.sense_distance_m,
+            r::SENSE_DISTANCE_M,
+        )?,
+    );
+    set(
+        &mut e.max_pose_jump_m,
+        c.opt_f32(
+            "executor.max_pose_jump_m",
+            fe.max_pose_jump_m,
+            r::MAX_POSE_JUMP_M,
+        )?,
+    );
+    set(
+        &mut a.nav.sense.detour_ratio,
+        c.opt_f32("sense.detour_ratio", f.sense.detour_ratio, r::DETOUR_RATIO)?,
+    );
     let n = &mut a.nav.nav;
-    set(&mut n.replan_period_ms, f.nav.replan_period_ms);
-    set(&mut n.stall_timeout_ms, f.nav.stall_timeout_ms);
-    set(&mut n.stall_distance_m, f.nav.stall_distance_m);
-    set(&mut n.attempt_timeout_ms, f.nav.attempt_timeout_ms);
-    set(&mut n.no_path_limit, f.nav.no_path_limit);
-    set(&mut n.lookahead_m, f.nav.lookahead_m);
+    let fnav = &f.nav;
+    set(
+        &mut n.replan_period_ms,
+        c.opt_int(
+            "nav.replan_period_ms",
+            fnav.replan_period_ms,
+            r::REPLAN_PERIOD_MS,
+        )?,
+    );
+    set(
+        &mut n.stall_timeout_ms,
+        c.opt_int(
+            "nav.stall_timeout_ms",
+            fnav.stall_timeout_ms,
+            r::STALL_TIMEOUT_MS,
+        )?,
+    );
+    set(
+        &mut n.stall_distance_m,
+        c.opt_f32(
+            "nav.stall_distance_m",
+            fnav.stall_distance_m,
+            r::STALL_DISTANCE_M,
+        )?,
+    );
+    set(
+        &mut n.attempt_timeout_ms,
+        c.opt_int(
+            "nav.attempt_timeout_ms",
+            fnav.attempt_timeout_ms,
+            r::ATTEMPT_TIMEOUT_MS,
+        )?,
+    );
+    set(
+        &mut n.no_path_limit,
+        c.opt_int("nav.no_path_limit", fnav.no_path_limit, r::NO_PATH_LIMIT)?,
+    );
+    set(
+        &mut n.lookahead_m,
+        c.opt_f32("nav.lookahead_m", fnav.lookahead_m, r::LOOKAHEAD_M)?,
+    );
     let m = &mut a.nav.mppi;
-    set(&mut m.seed, f.mppi.seed);
-    set(&mut m.temperature, f.mppi.temperature);
-    set(&mut m.v_std, f.mppi.v_std);
-    set(&mut m.omega_std, f.mppi.omega_std);
-    set(&mut m.w_goal, f.mppi.w_goal);
-    set(&mut m.w_path, f.mppi.w_path);
-    set(&mut m.w_obstacle, f.mppi.w_obstacle);
+    let fm = &f.mppi;
+    set(&mut m.seed, c.opt_int("mppi.seed", fm.seed, r::MPPI_SEED)?);
+    set(
+        &mut m.temperature,
+        c.opt_f32("mppi.temperature", fm.temperature, r::MPPI_TEMPERATURE)?,
+    );
+    set(
+        &mut m.v_std,
+        c.opt_f32("mppi.v_std", fm.v_std, r::MPPI_V_STD)?,
+    );
+    set(
+        &mut m.omega_std,
+        c.opt_f32("mppi.omega_std", fm.omega_std, r::MPPI_OMEGA_STD)?,
+    );
+    set(
+        &mut m.w_goal,
+        c.opt_f32("mppi.w_goal", fm.w_goal, r::MPPI_WEIGHT)?,
+    );
+    set(
+        &mut m.w_path,
+        c.opt_f32("mppi.w_path", fm.w_path, r::MPPI_WEIGHT)?,
+    );
+    set(
+        &mut m.w_obstacle,
+        c.opt_f32("mppi.w_obstacle", fm.w_obstacle, r::MPPI_WEIGHT)?,
+    );
     let s = &mut a.session;
-    set(&mut s.heartbeat_interval_ms, f.link.heartbeat_interval_ms);
-    set(&mut s.degraded_after_ms, f.link.degraded_after_ms);
-    set(&mut s.lost_after_ms, f.link.lost_after_ms);
-    if s.heartbeat_interval_ms == 0 {
-        return Err(invalid("link.heartbeat_interval_ms", "must be at least 1"));
-    }
+    let fs = &f.link;
+    set(
+        &mut s.heartbeat_interval_ms,
+        c.opt_int(
+            "link.heartbeat_interval_ms",
+            fs.heartbeat_interval_ms,
+            r::HEARTBEAT_INTERVAL_MS,
+        )?,
+    );
+    set(
+        &mut s.degraded_after_ms,
+        c.opt_int(
+            "link.degraded_after_ms",
+            fs.degraded_after_ms,
+            r::DEGRADED_AFTER_MS,
+        )?,
+    );
+    set(
+        &mut s.lost_after_ms,
+        c.opt_int("link.lost_after_ms", fs.lost_after_ms, r::LOST_AFTER_MS)?,
+    );
     if s.lost_after_ms < s.degraded_after_ms {
         return Err(invalid(
             "link.lost_after_ms",
             "must not be less than link.degraded_after_ms",
-        ));
-    }
-    if !(a.nav.mppi.temperature.is_finite() && a.nav.mppi.temperature > 0.0) {
-        return Err(invalid(
-            "mppi.temperature",
-            "must be a positive finite number",
         ));
     }
     a.validate().map_err(|e| invalid(e.field, e.problem))?;
