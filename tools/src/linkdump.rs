@@ -1,65 +1,32 @@
 //! `linkdump`: decode a captured radio byte stream with the link key, one line
 //! per frame, and count rejected frames by reason.
 //!
-//! The key file holds 64 hex digits (whitespace ignored) or 32 raw bytes. A
-//! capture is raw bytes or hex text (auto-detected: only hex digits and
+//! The key file is loaded by the loader every Outrider program shares
+//! (`shared_msgs::keyfile`): 64 hex digits (whitespace ignored) or 32 raw
+//! bytes, in a file only its owner may access. A capture is raw bytes or hex text (auto-detected: only hex digits and
 //! whitespace, an even number of digits).
 
 use std::fmt::Write as _;
 use std::io::{self, Read, Write};
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 use shared_msgs::TrafficClass;
-use shared_msgs::frame::{self, KeyError, LinkAccumulator, LinkKey, RejectCounts, RejectReason};
+use shared_msgs::frame::{self, LinkAccumulator, LinkKey, RejectCounts, RejectReason};
+use shared_msgs::keyfile::{self, KeyFileError};
 
 #[derive(Debug, thiserror::Error)]
 pub enum LinkdumpError {
-    #[error("cannot read key file {path}: {source}")]
-    KeyRead { path: PathBuf, source: io::Error },
-    #[error("key file {path}: {source}")]
-    Key { path: PathBuf, source: KeyError },
-    #[error(
-        "key file {path}: expected 64 hex digits or 32 raw bytes, found {len} bytes that are neither"
-    )]
-    KeyFormat { path: PathBuf, len: usize },
+    #[error(transparent)]
+    Key(#[from] KeyFileError),
     #[error("cannot read capture {what}: {source}")]
     CaptureRead { what: String, source: io::Error },
     #[error("cannot write output: {0}")]
     Output(#[from] io::Error),
 }
 
-/// Loads a link key: 64 hex digits (surrounding whitespace trimmed) or 32 raw bytes.
-///
-/// A file of only hex digits and whitespace is always read as hex, so a
-/// truncated hex key is an error rather than a raw key by accident.
+/// Loads a link key (see `shared_msgs::keyfile::load`).
 pub fn load_key(path: &Path) -> Result<LinkKey, LinkdumpError> {
-    let bytes = std::fs::read(path).map_err(|source| LinkdumpError::KeyRead {
-        path: path.to_path_buf(),
-        source,
-    })?;
-    let key_error = |source| LinkdumpError::Key {
-        path: path.to_path_buf(),
-        source,
-    };
-    let looks_hex = bytes
-        .iter()
-        .all(|b| b.is_ascii_hexdigit() || b.is_ascii_whitespace());
-    if looks_hex {
-        let text = std::str::from_utf8(&bytes).unwrap_or_default();
-        return LinkKey::from_hex(text).map_err(key_error);
-    }
-    if bytes.len() == frame::KEY_LEN {
-        return LinkKey::from_bytes(&bytes).map_err(key_error);
-    }
-    match std::str::from_utf8(&bytes) {
-        Ok(text) if text.trim().len() == frame::KEY_HEX_LEN => {
-            LinkKey::from_hex(text).map_err(key_error)
-        }
-        _ => Err(LinkdumpError::KeyFormat {
-            path: path.to_path_buf(),
-            len: bytes.len(),
-        }),
-    }
+    Ok(keyfile::load(path)?)
 }
 
 /// Reads the capture from a file, or from stdin for `None` / `-`.

@@ -81,9 +81,12 @@ fn linkdump(args: &[&str], stdin: Option<&[u8]>) -> Output {
     child.wait_with_output().unwrap()
 }
 
+/// Writes a file readable by its owner only (as key files must be).
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> String {
+    use std::os::unix::fs::PermissionsExt;
     let p = dir.join(name);
     std::fs::write(&p, bytes).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
     p.to_str().unwrap().to_string()
 }
 
@@ -157,7 +160,11 @@ fn clear_errors_for_bad_keys_and_captures() {
     let missing = dir.path().join("nope.key");
     assert_fails(
         &linkdump(&["--key", missing.to_str().unwrap(), &cap], None),
-        "cannot read key file",
+        "link key file",
+    );
+    assert_fails(
+        &linkdump(&["--key", missing.to_str().unwrap(), &cap], None),
+        "nope.key",
     );
     let short = write(dir.path(), "short.key", &KEY_HEX.as_bytes()[..40]);
     assert_fails(&linkdump(&["--key", &short, &cap], None), "64 hex digits");
@@ -169,7 +176,14 @@ fn clear_errors_for_bad_keys_and_captures() {
     );
     assert_fails(&linkdump(&["--key", &sneaky, &cap], None), "64 hex digits");
     let bad = write(dir.path(), "bad.key", KEY_HEX.replace('f', "z").as_bytes());
-    assert_fails(&linkdump(&["--key", &bad, &cap], None), "non-hex character");
+    let out = linkdump(&["--key", &bad, &cap], None);
+    assert_fails(&out, "position 1 is not a hex digit");
+    // The error shows positions and lengths only, never the file's content.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    for w in KEY_HEX.replace('f', "z").as_bytes().windows(4) {
+        let w = std::str::from_utf8(w).unwrap();
+        assert!(!stderr.contains(w), "`{w}` of the key in {stderr}");
+    }
     let raw_short = write(dir.path(), "raw.key", &[0xee; 20]);
     assert_fails(
         &linkdump(&["--key", &raw_short, &cap], None),
@@ -182,4 +196,17 @@ fn clear_errors_for_bad_keys_and_captures() {
         "cannot read capture",
     );
     assert_fails(&linkdump(&[&cap], None), "--key");
+}
+
+#[test]
+fn key_file_readable_by_others_is_refused() {
+    use std::os::unix::fs::PermissionsExt;
+    let dir = tempfile::tempdir().unwrap();
+    let cap = write(dir.path(), "cap.bin", &capture());
+    let key = write(dir.path(), "open.key", KEY_HEX.as_bytes());
+    std::fs::set_permissions(&key, std::fs::Permissions::from_mode(0o644)).unwrap();
+    assert_fails(
+        &linkdump(&["--key", &key, &cap], None),
+        "open.key: permissions 0644 are too open",
+    );
 }
