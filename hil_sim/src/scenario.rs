@@ -27,20 +27,48 @@
 //! agent = "husky"
 //! kind = "link_outage"           # link_outage | gps_glitch | gps_dropout | gps_fix_loss | motor_stall | reboot
 //! ```
+//!
+//! Every number has a valid range (the constants in [`ranges`]), checked when
+//! the scenario is loaded, before any world is built: a value outside it or a
+//! non-finite float is an error naming the item, the value and the range. The
+//! file is read through `shared_msgs::files::read_text_capped` (at most
+//! [`MAX_CONFIG_FILE`] bytes).
 
 use std::path::{Path, PathBuf};
 
+use base_daemon::load::bounds::{FloatRange, IntRange, OutOfRange};
 use serde::Deserialize;
+use shared_msgs::files::{FileError, MAX_CONFIG_FILE, read_text_capped};
 
 use crate::world::{Obstacle, SlowZone};
 
+/// The valid range of every number of a scenario file, in one place.
+pub mod ranges {
+    use base_daemon::load::bounds::{FloatRange, IntRange};
+
+    /// Radio probabilities: `loss`, `duplicate`, `reorder`, `corrupt`.
+    pub const PROBABILITY: FloatRange = FloatRange::closed(0.0, 1.0);
+    /// `radio.latency_ms` and `radio.jitter_ms`.
+    pub const RADIO_DELAY_MS: IntRange = IntRange::new(0, 60_000);
+    pub const RADIO_BAUD: IntRange = IntRange::new(300, 10_000_000);
+    /// Obstacle and slow zone coordinates, ENU metres from the datum.
+    pub const POSITION_M: FloatRange = FloatRange::closed(-1.0e6, 1.0e6);
+    pub const OBSTACLE_R_M: FloatRange = FloatRange::above(0.0, 1000.0);
+    pub const SLOW_R_M: FloatRange = FloatRange::above(0.0, 10_000.0);
+    pub const SLOW_FACTOR: FloatRange = FloatRange::above(0.0, 1.0);
+    /// `fault.at_s` and `fault.duration_s` (about 11.5 days).
+    pub const FAULT_TIME_S: FloatRange = FloatRange::closed(0.0, 1.0e6);
+    /// GPS glitch offsets `de`, `dn`.
+    pub const GLITCH_OFFSET_M: FloatRange = FloatRange::closed(-10_000.0, 10_000.0);
+    /// Most `[[obstacle]]`, `[[slow]]` and `[[fault]]` tables, and `blocked` names.
+    pub const MAX_ITEMS: usize = 10_000;
+}
+
 #[derive(Debug, thiserror::Error)]
 pub enum ScenarioError {
-    #[error("{path}: cannot read: {source}")]
-    Read {
-        path: PathBuf,
-        source: std::io::Error,
-    },
+    /// Unreadable, too large or not UTF-8 (the error names the file).
+    #[error("{0}")]
+    Read(#[source] FileError),
     #[error("{path}: {message}")]
     Parse { path: PathBuf, message: String },
     #[error("{path}: {item}: {message}")]
@@ -48,6 +76,12 @@ pub enum ScenarioError {
         path: PathBuf,
         item: String,
         message: String,
+    },
+    #[error("{path}: {item}: {source}")]
+    OutOfRange {
+        path: PathBuf,
+        item: String,
+        source: OutOfRange,
     },
 }
 
@@ -182,10 +216,7 @@ impl Scenario {
     }
 
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-            path: path.to_path_buf(),
-            source,
-        })?;
+        let text = read_text_capped(path, MAX_CONFIG_FILE).map_err(ScenarioError::Read)?;
         Self::parse(&text, path)
     }
 
@@ -199,12 +230,44 @@ impl Scenario {
             item,
             message: message.to_string(),
         };
+        let range = |item: String, field: &str, v: f64, r: FloatRange| {
+            r.check(field, v)
+                .map_err(|source| ScenarioError::OutOfRange {
+                    path: path.to_path_buf(),
+                    item,
+                    source,
+                })
+        };
+        let int_range = |field: &str, v: u64, r: IntRange| {
+            r.check(field, v)
+                .map(|_| ())
+                .map_err(|source| ScenarioError::OutOfRange {
+                    path: path.to_path_buf(),
+                    item: "radio".into(),
+                    source,
+                })
+        };
+        for (what, n) in [
+            ("obstacle", file.obstacle.len()),
+            ("slow", file.slow.len()),
+            ("fault", file.fault.len()),
+            ("blocked", file.blocked.as_ref().map_or(0, Vec::len)),
+        ] {
+            if n > ranges::MAX_ITEMS {
+                return Err(invalid(
+                    what.to_string(),
+                    &format!("{n} entries (at most {})", ranges::MAX_ITEMS),
+                ));
+            }
+        }
         let mut obstacles = Vec::new();
         for (i, o) in file.obstacle.iter().enumerate() {
-            let item = format!("obstacle #{}", i + 1);
-            let r = o.r.unwrap_or(1.0);
-            if !(r.is_finite() && r > 0.0) {
-                return Err(invalid(item, "radius `r` must be a positive number"));
+            let item = || format!("obstacle #{}", i + 1);
+            let r = range(item(), "r", o.r.unwrap_or(1.0), ranges::OBSTACLE_R_M)?;
+            for (field, v) in [("x", o.x), ("y", o.y), ("x1", o.x1), ("y1", o.y1)] {
+                if let Some(v) = v {
+                    range(item(), field, v, ranges::POSITION_M)?;
+                }
             }
             let place = match (&o.at_node, o.x, o.y, o.x1, o.y1) {
                 (Some(node), None, None, None, None) => ObstaclePlace::AtNode {
@@ -219,7 +282,7 @@ impl Scenario {
                 }
                 _ => {
                     return Err(invalid(
-                        item,
+                        item(),
                         "give either `at_node` (+ `r`), or `x`,`y` (+ `r`) for a disc, or `x`,`y`,`x1`,`y1` for a box",
                     ));
                 }
@@ -228,29 +291,22 @@ impl Scenario {
         }
         let mut slow = Vec::new();
         for (i, s) in file.slow.iter().enumerate() {
-            if !(s.factor > 0.0 && s.factor <= 1.0) {
-                return Err(invalid(
-                    format!("slow #{}", i + 1),
-                    "`factor` must be in (0, 1]",
-                ));
-            }
+            let item = || format!("slow #{}", i + 1);
             slow.push(SlowZone {
-                x: s.x,
-                y: s.y,
-                r: s.r,
-                speed_factor: s.factor,
+                x: range(item(), "x", s.x, ranges::POSITION_M)?,
+                y: range(item(), "y", s.y, ranges::POSITION_M)?,
+                r: range(item(), "r", s.r, ranges::SLOW_R_M)?,
+                speed_factor: range(item(), "factor", s.factor, ranges::SLOW_FACTOR)?,
             });
         }
         for (i, f) in file.fault.iter().enumerate() {
-            if !(f.at_s.is_finite()
-                && f.at_s >= 0.0
-                && f.duration_s.is_finite()
-                && f.duration_s >= 0.0)
-            {
-                return Err(invalid(
-                    format!("fault #{}", i + 1),
-                    "`at_s` and `duration_s` must be ≥ 0",
-                ));
+            let item = || format!("fault #{}", i + 1);
+            range(item(), "at_s", f.at_s, ranges::FAULT_TIME_S)?;
+            range(item(), "duration_s", f.duration_s, ranges::FAULT_TIME_S)?;
+            for (field, v) in [("de", f.de), ("dn", f.dn)] {
+                if let Some(v) = v {
+                    range(item(), field, v, ranges::GLITCH_OFFSET_M)?;
+                }
             }
         }
         let r = &file.radio;
@@ -260,12 +316,12 @@ impl Scenario {
             ("reorder", r.reorder),
             ("corrupt", r.corrupt),
         ] {
-            if !(0.0..=1.0).contains(&p) {
-                return Err(invalid(
-                    format!("radio.{name}"),
-                    "must be a probability in [0, 1]",
-                ));
-            }
+            range("radio".into(), name, p, ranges::PROBABILITY)?;
+        }
+        int_range("latency_ms", r.latency_ms, ranges::RADIO_DELAY_MS)?;
+        int_range("jitter_ms", r.jitter_ms, ranges::RADIO_DELAY_MS)?;
+        if let Some(b) = r.baud {
+            int_range("baud", u64::from(b), ranges::RADIO_BAUD)?;
         }
         let base = path.parent().unwrap_or(Path::new("."));
         Ok(Scenario {
@@ -339,8 +395,56 @@ kind = "link_outage"
             Path::new("s.toml"),
         )
         .unwrap_err();
-        assert!(e.to_string().contains("radio.loss"), "{e}");
+        let msg = e.to_string();
+        assert!(
+            msg.contains("radio: loss = 2.0") && msg.contains("[0.0, 1.0]"),
+            "{msg}"
+        );
         let e = Scenario::parse("mision = \"m.toml\"\n", Path::new("s.toml")).unwrap_err();
         assert!(e.to_string().contains("s.toml"), "{e}");
+    }
+
+    #[test]
+    fn numbers_outside_their_range_are_refused_naming_item_value_and_range() {
+        for (body, needle) in [
+            (
+                "[radio]\nlatency_ms = 4294967295\n",
+                "radio: latency_ms = 4294967295 is out of range (valid: [0, 60000])",
+            ),
+            ("[radio]\nbaud = 1\n", "radio: baud = 1"),
+            ("[radio]\nloss = nan\n", "radio: loss = NaN"),
+            (
+                "[[obstacle]]\nx = 1.0\ny = 2.0\nr = inf\n",
+                "obstacle #1: r = inf",
+            ),
+            (
+                "[[obstacle]]\nx = 1e300\ny = 2.0\n",
+                "obstacle #1: x = 1e300",
+            ),
+            (
+                "[[slow]]\nx = 0.0\ny = 0.0\nr = 5.0\nfactor = 0.0\n",
+                "slow #1: factor = 0.0 is out of range (valid: (0.0, 1.0])",
+            ),
+            (
+                "[[fault]]\nat_s = nan\nagent = \"a\"\nkind = \"reboot\"\n",
+                "fault #1: at_s = NaN",
+            ),
+            (
+                "[[fault]]\nat_s = 1.0\nduration_s = 1e12\nagent = \"a\"\nkind = \"reboot\"\n",
+                "fault #1: duration_s = 1000000000000.0",
+            ),
+        ] {
+            let text = format!("mission = \"m.toml\"\n{body}");
+            let e = Scenario::parse(&text, Path::new("s.toml")).unwrap_err();
+            let msg = e.to_string();
+            assert!(msg.starts_with("s.toml: ") && msg.contains(needle), "{msg}");
+        }
+    }
+
+    #[test]
+    fn scenario_file_that_never_ends_is_refused_naming_it() {
+        let e = Scenario::load(Path::new("/dev/zero")).unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("/dev/zero") && msg.contains("limit"), "{msg}");
     }
 }

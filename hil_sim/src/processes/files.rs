@@ -4,6 +4,7 @@
 //! the agent) and a fresh journal path.
 
 use std::fmt::Write as _;
+use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 
 use agent_fw::agent::AgentConfig;
@@ -117,8 +118,17 @@ pub fn write_agent(
     mkdir(key_dir)?;
     let hex = key_hex(key) + "\n";
     let key_path = adir.join("link.key");
-    write(&key_path, &hex)?;
-    write(&key_dir.join(format!("{name}.key")), &hex)?;
+    let daemon_key = key_dir.join(format!("{name}.key"));
+    for p in [&key_path, &daemon_key] {
+        write(p, &hex)?;
+        // Key files must be owner-only: both programs refuse any other.
+        std::fs::set_permissions(p, std::fs::Permissions::from_mode(0o600)).map_err(|source| {
+            ProcessError::Write {
+                path: p.to_path_buf(),
+                source,
+            }
+        })?;
+    }
     let config = adir.join("agent.toml");
     write(
         &config,
