@@ -122,9 +122,12 @@ fn linkdump(args: &[&str], stdin: Option<&[u8]>) -> Output {
     child.wait_with_output().unwrap()
 }
 
+/// Writes a file readable by its owner only (as key files must be).
 fn write(dir: &Path, name: &str, bytes: &[u8]) -> String {
+    use std::os::unix::fs::PermissionsExt;
     let p = dir.join(name);
     std::fs::write(&p, bytes).unwrap();
+    std::fs::set_permissions(&p, std::fs::Permissions::from_mode(0o600)).unwrap();
     p.to_str().unwrap().to_string()
 }
 
@@ -220,7 +223,11 @@ fn clear_errors_for_bad_keys_and_captures() {
     let missing = dir.path().join("nope.key");
     assert_fails(
         &linkdump(&["--key", missing.to_str().unwrap(), &cap], None),
-        "cannot read key file",
+        "link key file",
+    );
+    assert_fails(
+        &linkdump(&["--key", missing.to_str().unwrap(), &cap], None),
+        "nope.key",
     );
     let short = write_key(dir.path(), "short.key", &KEY_HEX.as_bytes()[..40]);
     assert_fails(&linkdump(&["--key", &short, &cap], None), "64 hex digits");
@@ -232,7 +239,14 @@ fn clear_errors_for_bad_keys_and_captures() {
     );
     assert_fails(&linkdump(&["--key", &sneaky, &cap], None), "64 hex digits");
     let bad = write_key(dir.path(), "bad.key", KEY_HEX.replace('f', "z").as_bytes());
-    assert_fails(&linkdump(&["--key", &bad, &cap], None), "non-hex character");
+    let out = linkdump(&["--key", &bad, &cap], None);
+    assert_fails(&out, "position 1 is not a hex digit");
+    // The error shows positions and lengths only, never the file's content.
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    for w in KEY_HEX.replace('f', "z").as_bytes().windows(4) {
+        let w = std::str::from_utf8(w).unwrap();
+        assert!(!stderr.contains(w), "`{w}` of the key in {stderr}");
+    }
     let raw_short = write_key(dir.path(), "raw.key", &[0xee; 20]);
     assert_fails(
         &linkdump(&["--key", &raw_short, &cap], None),
