@@ -357,3 +357,44 @@ impl<const W: usize> Harness<W> {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::input::Seed;
+    use shared_msgs::{Control, ControlKind, Message};
+
+    fn tag_index(t: MessageTag) -> u8 {
+        MessageTag::ALL.iter().position(|x| *x == t).unwrap() as u8
+    }
+
+    /// Guards the harness itself: a sealed script must reach delivery, or the
+    /// target would only ever exercise rejection paths.
+    #[test]
+    fn a_sealed_reliable_message_is_delivered_once() {
+        let mut body = [0u8; MAX_WIRE_FRAME];
+        let control = Message::Control(Control {
+            kind: ControlKind::Stop,
+        });
+        let n = frame::encode_payload(&control, &mut body).unwrap();
+        // (session, seq, ack, ack_bits selectors), tag, flags, rseq selector, body.
+        let recv = |s: Seed, tag: MessageTag, rseq: u8, body: &[u8]| {
+            s.u8(op::RECEIVE)
+                .u8(7)
+                .u8(7)
+                .u8(5)
+                .u8(0)
+                .u8(tag_index(tag))
+                .u8(0)
+                .u8(rseq)
+                .bytes8(body)
+        };
+        let mut s = recv(Seed::new(), MessageTag::Ack, 0, &[]); // syncs the receive stream
+        s = recv(s, MessageTag::Control, 8, &body[..n]); // rseq = the peer's base
+        s = s.u8(op::REPLAY).u8(1); // a replay is refused
+        let mut h = Harness::<8>::new(true);
+        h.run(&mut Input::new(&s.0));
+        assert_eq!(h.delivered, 1);
+        assert_eq!(h.reliable_sent.len(), 1);
+    }
+}
