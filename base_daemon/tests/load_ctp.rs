@@ -159,6 +159,8 @@ fn probability_out_of_range_is_rejected() {
     assert_err("p 3 1\ne 1 2 1.5 1\n", 2, "p_open = 1.5");
     assert_err("p 3 1\ne 1 2 0 1\n", 2, "p_open = 0");
     assert_err("p 3 1\ne 1 2 -0.1 1\n", 2, "out of range");
+    // Found by fuzzing: 1 - 1e-17 rounds to 1.0, a certainly blocked edge.
+    assert_err("p 3 1\ne 1 2 1e-17 1\n", 2, "p_blocked (1 - p_open)");
 }
 
 #[test]

@@ -156,7 +156,7 @@ fn setup_errors_name_the_thing_at_fault() {
     run_expect_error(&mut f, &args, "position 63");
     assert!(!f.log().contains("5ec7"), "key material in:\n{}", f.log());
     // A raw 32-byte key is accepted: the run gets past the keys to the devices.
-    std::fs::write(&jackal_key, key_for(0).0).unwrap();
+    std::fs::write(&jackal_key, key_for(0)).unwrap();
     // Missing serial device.
     let i = args
         .iter()

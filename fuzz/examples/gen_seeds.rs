@@ -10,8 +10,8 @@ use std::path::Path;
 
 use heapless::Vec as HVec;
 use outrider_fuzz::input::Seed;
-use outrider_fuzz::session::{PEER_SESSION, op};
-use outrider_fuzz::{FUZZ_KEY, FWIMAGE_KEY_SEED, journal_record};
+use outrider_fuzz::session::{hs_flag, key_sel, op};
+use outrider_fuzz::{FWIMAGE_KEY_SEED, auth_for, journal_record};
 use shared_msgs::frame::{self, Header, WIRE_VERSION};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::msg::*;
@@ -105,6 +105,18 @@ fn messages() -> Vec<Message> {
         Message::Control(Control {
             kind: ControlKind::Stop,
         }),
+        Message::HandshakeInit(HandshakeInit {
+            nonce: [0x11; 16],
+            boot: 3,
+        }),
+        Message::HandshakeResponse(HandshakeResponse {
+            init_nonce: [0x11; 16],
+            nonce: [0x22; 16],
+        }),
+        Message::HandshakeRequest(HandshakeRequest {
+            session: 0xA5A5_0001,
+            seq: 17,
+        }),
     ]
 }
 
@@ -118,12 +130,19 @@ fn tag_index(t: MessageTag) -> u8 {
     MessageTag::ALL.iter().position(|x| *x == t).unwrap() as u8
 }
 
+/// The session id of the sample data frames (handshake frames carry 0).
+const SEED_SESSION: u32 = 0x5E55_0001;
+
 fn header(m: &Message, seq: u32) -> Header {
     Header {
         version: WIRE_VERSION,
         src: AgentId(1),
         dst: AgentId::BASE,
-        session: PEER_SESSION,
+        session: if m.tag().is_handshake() {
+            0
+        } else {
+            SEED_SESSION
+        },
         seq,
         ack: 0,
         ack_bits: 0,
@@ -135,7 +154,7 @@ fn header(m: &Message, seq: u32) -> Header {
 
 fn wire(m: &Message, seq: u32) -> Vec<u8> {
     let mut out = [0u8; MAX_WIRE_FRAME];
-    let n = frame::encode(&FUZZ_KEY, &header(m, seq), m, &mut out).expect("sample frame");
+    let n = frame::encode(auth_for(m.tag()), &header(m, seq), m, &mut out).expect("sample frame");
     out[..n].to_vec()
 }
 
@@ -191,12 +210,18 @@ fn main() {
     stream.extend_from_slice(b"\x01\x02noise\x00\x00");
     out.put("frame_decode", "stream-all", &stream);
 
-    // session: sealed-mode scripts (a Hello, telemetry, acks, a restart), and raw noise.
+    // session: sealed-mode scripts (a Hello, telemetry, acks, rekeys, hostile
+    // keys and replays), raw noise, and raw noise against a live session.
     let hello = &msgs[0];
-    let recv = |s: Seed, sess: u8, seq: u8, ack: u8, m: &Message, rseq: u8| {
-        s.u8(op::RECEIVE)
-            .u8(sess)
-            .u8(seq)
+    let recv = |s: Seed, key: u8, seq: u8, ack: u8, m: &Message, rseq: u8| {
+        let s = s.u8(op::RECEIVE).u8(key);
+        let s = if key == key_sel::OLDER { s.u8(0) } else { s };
+        let s = if key == key_sel::UNKNOWN_ID {
+            s.u32(0xDEAD_0001)
+        } else {
+            s
+        };
+        s.u8(seq)
             .u8(ack)
             .u8(0)
             .u8(tag_index(m.tag()))
@@ -204,10 +229,13 @@ fn main() {
             .u8(rseq)
             .bytes8(&body(m))
     };
+    let handshake =
+        |s: Seed, flags: u8, n: u64| s.u8(op::HANDSHAKE).u8(flags).u64(n).u64(!n).u32(1);
+    let cur = key_sel::CURRENT;
     for (w, mode) in [(8, 1u8), (2, 3u8)] {
-        let mut s = Seed::new().u8(mode);
-        s = recv(s, 7, 7, 5, &msgs[3], 8); // heartbeat: syncs the stream at the peer's base
-        s = recv(s, 7, 7, 5, hello, 8); // Hello at rseq = base
+        let mut s = Seed::new().u8(mode).u8(0x5A).u64(1).u64(2);
+        s = recv(s, cur, 7, 5, &msgs[3], 8); // heartbeat: syncs the stream at the peer's base
+        s = recv(s, cur, 7, 5, hello, 8); // Hello at rseq = base
         s = s
             .u8(op::SEND)
             .u8(tag_index(MessageTag::Welcome))
@@ -217,34 +245,57 @@ fn main() {
             .u8(tag_index(MessageTag::MacroAction))
             .bytes8(&body(&msgs[5]));
         s = s.u8(op::ADVANCE).u16(20);
-        s = recv(s, 7, 7, 1, &msgs[4], 8); // telemetry acking what we sent
-        s = recv(s, 7, 7, 1, &msgs[7], 8); // a result
-        s = s.u8(op::REPLAY).u8(1);
+        s = recv(s, cur, 7, 1, &msgs[4], 8); // telemetry acking what we sent
+        s = recv(s, cur, 7, 1, &msgs[7], 8); // a result
+        s = s.u8(op::REPLAY).u8(3);
+        s = recv(s, key_sel::UNKNOWN_ID, 7, 1, &msgs[3], 8);
+        s = recv(s, key_sel::FORGED, 7, 1, &msgs[8], 8);
+        s = recv(s, key_sel::MAC_FOR_DATA, 7, 1, &msgs[8], 8);
         s = s.u8(op::TIMEOUT).u8(op::TIMEOUT);
-        s = recv(s, 0, 7, 0, &msgs[3], 8); // the peer restarts
-        s = recv(s, 7, 7, 1, hello, 8);
+        // A rekey left pending, old frames still flowing, then confirmed.
+        s = handshake(s, hs_flag::KEEP_OLD, 3);
+        s = recv(s, cur, 7, 1, &msgs[3], 8);
+        s = recv(s, key_sel::OLDER, 7, 1, &msgs[3], 8);
+        s = s.u8(op::REPLAY).u8(0); // the first Init again
+        // The agent restarts: a new handshake, confirmed at once.
+        s = handshake(s, hs_flag::CONFIRM, 4);
+        s = recv(s, cur, 7, 1, hello, 8);
+        s = recv(s, key_sel::OLDER, 7, 1, &msgs[8], 9); // the first session: stale
         s = s.u8(op::ADVANCE).u16(5000).u8(op::ECHO).u8(0);
         out.put("session", &format!("sealed-w{w}"), &s.0);
     }
-    let mut raw = Seed::new().u8(0);
-    for m in &msgs[..3] {
+    let init = wire(&msgs[9], 0);
+    for (name, mode) in [("raw", 0u8), ("raw-live", 4u8)] {
+        let mut raw = Seed::new().u8(mode).u8(0x33);
+        if mode & 4 == 4 {
+            raw = raw.u64(7).u64(8);
+        }
+        for m in &msgs[..3] {
+            raw = raw
+                .u8(op::RAW)
+                .bytes8(&[&[0x13u8, 0x37][..], &body(m), &[0]].concat());
+        }
         raw = raw
-            .u8(op::RAW)
-            .bytes8(&[&[0x13u8, 0x37][..], &body(m), &[0]].concat());
+            .u8(op::SEND)
+            .u8(tag_index(MessageTag::Control))
+            .bytes8(&body(&msgs[8]));
+        // An authentic Init (the seed knows the key), a data frame under an
+        // unknown session (the base asks for a handshake), a damaged Init.
+        raw = raw.u8(op::RAW).bytes8(&init);
+        raw = raw.u8(op::RAW).bytes8(&wire(&msgs[3], 1));
+        raw = raw.u8(op::HANDSHAKE).u8(77).u64(5).u64(6).u32(0);
+        raw = raw
+            .u8(op::ADVANCE)
+            .u16(1500)
+            .u8(op::TIMEOUT)
+            .u8(op::ECHO)
+            .u8(1)
+            .u8(op::REPLAY)
+            .u8(0)
+            .u8(op::ADVANCE)
+            .u16(12000);
+        out.put("session", name, &raw.0);
     }
-    raw = raw
-        .u8(op::SEND)
-        .u8(tag_index(MessageTag::Control))
-        .bytes8(&body(&msgs[8]));
-    raw = raw
-        .u8(op::ADVANCE)
-        .u16(1500)
-        .u8(op::TIMEOUT)
-        .u8(op::ECHO)
-        .u8(1)
-        .u8(op::ADVANCE)
-        .u16(12000);
-    out.put("session", "raw", &raw.0);
 
     // simproto: a tick's worth of server messages, and an agent Hello + Motor.
     {
@@ -349,8 +400,10 @@ fn main() {
             .map(|now_ms| postcard::to_stdvec(&Record::Completed { now_ms }).unwrap())
             .find(|p| std::str::from_utf8(&journal_record(p)).is_ok())
             .expect("some payload has a UTF-8 record");
-        let name_len = (8 + inner.len()) as u8;
-        let cut = (8 + 2 + 8 + inner.len()) as u16;
+        let inner_len = journal_record(&inner).len();
+        let name_len = inner_len as u8;
+        // The outer record's header, the variant and length bytes, the inner record.
+        let cut = (8 + 2 + inner_len) as u16;
         let s = Seed::new()
             .u8(1)
             .u8(1)

@@ -3,8 +3,8 @@
 //! protocol, the graph/mission/config loaders, firmware images, the journal
 //! and operator command lines.
 //!
-//! Each target is one `pub fn NAME(data: &[u8])` here (the link session has
-//! its own module, [`session`], because its API is about to change). The
+//! Each target is one `pub fn NAME(data: &[u8])` here (the link session,
+//! which plays the handshake by hand, has its own module, [`session`]). The
 //! libFuzzer entry points in `fuzz_targets/` only call these functions, and
 //! the corpus replay test (`tests/replay.rs`) calls the very same functions
 //! through [`TARGETS`], so CI needs neither cargo-fuzz nor a nightly compiler.
@@ -26,7 +26,9 @@ use std::path::{Path, PathBuf};
 use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use shared_msgs::frame::{self, FrameAccumulator, Header, LinkAccumulator, LinkKey};
+use shared_msgs::frame::{
+    self, AeadKey, FrameAccumulator, FrameAuth, Header, LinkAccumulator, LinkKey, MacKey,
+};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::{AgentId, MessageTag, TrafficClass};
 
@@ -50,8 +52,31 @@ pub const TARGETS: &[(&str, Target)] = &[
     ("operator", operator),
 ];
 
-/// The link key every harness seals and opens frames with.
-pub const FUZZ_KEY: LinkKey = LinkKey([0x42; 32]);
+/// The link key of the `session` target (its handshake MAC key and session
+/// keys are derived from it).
+pub const FUZZ_KEY: LinkKey = LinkKey::new([0x42; 32]);
+
+/// The data-frame (AEAD) key `frame_decode` seals and opens frames with.
+pub fn data_key() -> &'static AeadKey {
+    static KEY: OnceLock<AeadKey> = OnceLock::new();
+    KEY.get_or_init(|| AeadKey::new(&[0x42; 32]))
+}
+
+/// The handshake-frame (MAC) key of [`FUZZ_KEY`].
+pub fn mac_key() -> &'static MacKey {
+    static KEY: OnceLock<MacKey> = OnceLock::new();
+    KEY.get_or_init(|| FUZZ_KEY.handshake_key())
+}
+
+/// The key a frame with `tag` is sealed with: the MAC for handshake messages,
+/// the AEAD for everything else.
+pub fn auth_for(tag: MessageTag) -> FrameAuth<'static> {
+    if tag.is_handshake() {
+        FrameAuth::Mac(mac_key())
+    } else {
+        FrameAuth::Aead(data_key())
+    }
+}
 
 /// Seed of the Ed25519 key the `fwimage` harness signs and verifies with.
 pub const FWIMAGE_KEY_SEED: [u8; 32] = [7; 32];
@@ -105,13 +130,16 @@ fn tag_of(b: u8) -> MessageTag {
 }
 
 fn frame_stream(bytes: &[u8]) {
-    let _ = frame::decode(&FUZZ_KEY, bytes);
+    let _ = frame::decode(data_key(), bytes);
+    let _ = frame::decode(mac_key(), bytes);
     let mut link = LinkAccumulator::new();
     let mut frames = 0usize;
     link.feed(bytes, |f| {
         assert!(!f.is_empty() && f.len() <= MAX_WIRE_FRAME && !f.contains(&0));
         frames += 1;
-        let _ = frame::decode(&FUZZ_KEY, f);
+        if let Ok(sealed) = frame::parse(f) {
+            let _ = sealed.open(auth_for(sealed.header().tag));
+        }
     });
     assert!(link.pending() <= MAX_WIRE_FRAME);
     assert!(frames <= bytes.iter().filter(|&&b| b == 0).count());
@@ -149,7 +177,14 @@ fn frame_sealed(inp: &mut Input<'_>) {
     let body = inp.rest();
     let body = &body[..body.len().min(frame::MAX_PAYLOAD)];
     let mut wire = [0u8; MAX_WIRE_FRAME];
-    let n = frame::encode_raw(&FUZZ_KEY, &header, body, &mut wire)
+    // Handshake messages are MAC'd, everything else sealed by the AEAD; a
+    // frame never opens under the other kind of key.
+    let auth = auth_for(header.tag);
+    let other = match auth {
+        FrameAuth::Mac(_) => FrameAuth::Aead(data_key()),
+        FrameAuth::Aead(_) => FrameAuth::Mac(mac_key()),
+    };
+    let n = frame::encode_raw(auth, &header, body, &mut wire)
         .expect("a body of at most MAX_PAYLOAD bytes always fits one frame");
     assert!((frame::FRAME_OVERHEAD..=MAX_WIRE_FRAME).contains(&n));
     assert_eq!(wire[n - 1], 0);
@@ -163,7 +198,16 @@ fn frame_sealed(inp: &mut Input<'_>) {
     acc.feed(&wire[..n], |f| found.push(f.to_vec()));
     assert_eq!(found, vec![cobs.to_vec()]);
 
-    match frame::decode(&FUZZ_KEY, cobs) {
+    if header.version == frame::WIRE_VERSION {
+        let sealed = frame::parse(cobs).expect("a sealed frame parses");
+        assert_eq!(*sealed.header(), header);
+        assert_eq!(
+            sealed.open(other).err(),
+            Some(frame::DecodeError::Auth),
+            "a frame opened under the other kind of key"
+        );
+    }
+    match frame::decode(auth, cobs) {
         Ok((h, msg)) => {
             assert_eq!(h, header, "the header must survive a round trip");
             assert_eq!(msg.tag(), header.tag);
@@ -171,7 +215,7 @@ fn frame_sealed(inp: &mut Input<'_>) {
             // Re-encoding the decoded message gives the same frame whenever
             // the body was in canonical form (postcard accepts overlong varints).
             let mut again = [0u8; MAX_WIRE_FRAME];
-            let m = frame::encode(&FUZZ_KEY, &h, &msg, &mut again).expect("re-encode");
+            let m = frame::encode(auth, &h, &msg, &mut again).expect("re-encode");
             if canonical == body {
                 assert_eq!(&again[..m], &wire[..n], "encode(decode(frame)) != frame");
             }
@@ -196,7 +240,7 @@ fn frame_sealed(inp: &mut Input<'_>) {
         let mut bad = cobs.to_vec();
         bad[bit / 8] ^= 1 << (bit % 8);
         assert!(
-            frame::decode(&FUZZ_KEY, &bad).is_err(),
+            frame::decode(auth, &bad).is_err(),
             "a frame with bit {bit} flipped decoded"
         );
     }
@@ -251,8 +295,8 @@ fn payload_round_trip(tag: MessageTag, body: &[u8]) {
         rseq: 3,
     };
     let mut wire = [0u8; MAX_WIRE_FRAME];
-    let n = frame::encode(&FUZZ_KEY, &header, &msg, &mut wire).expect("fits one frame");
-    let (h, m) = frame::decode(&FUZZ_KEY, &wire[..n - 1]).expect("own frame decodes");
+    let n = frame::encode(auth_for(tag), &header, &msg, &mut wire).expect("fits one frame");
+    let (h, m) = frame::decode(auth_for(tag), &wire[..n - 1]).expect("own frame decodes");
     assert_eq!(h, header);
     assert_eq!(encode_body(&m), canonical);
 }
@@ -424,12 +468,14 @@ fn check_graph(g: &base_daemon::graph::Graph) {
         assert_ne!(e.a, e.b);
         assert!(e.length_m.is_finite() && e.length_m > 0.0, "edge {e:?}");
         assert!(e.p_blocked >= 0.0, "edge {e:?}");
-        known_bug("ctp-p-blocked-one", e.p_blocked >= 1.0, || {
-            format!(
-                "edge {}-{} has p_blocked {} (must be < 1)",
-                e.a.0, e.b.0, e.p_blocked
-            )
-        });
+        // Was known bug `ctp-p-blocked-one` (regressions/ctp/p-open-underflow.graph).
+        assert!(
+            e.p_blocked < 1.0,
+            "edge {}-{} has p_blocked {} (must be < 1)",
+            e.a.0,
+            e.b.0,
+            e.p_blocked
+        );
         assert!(e.polyline.len() >= 2);
         assert!(
             e.polyline
@@ -540,9 +586,7 @@ pub fn ctp(data: &[u8]) {
     let written = graph_to_ctp(&m.graph);
     match base_daemon::load::parse_ctp(&written, "again.graph") {
         Ok(back) => assert_same_graph(&m.graph, &back.graph),
-        Err(e) => known_bug("ctp-p-blocked-one", true, || {
-            format!("accepted benchmark does not load again: {e}\n{written}")
-        }),
+        Err(e) => panic!("accepted benchmark does not load again: {e}\n{written}"),
     }
 }
 
@@ -694,11 +738,12 @@ pub fn agent_config(data: &[u8]) {
     assert!(a.session.lost_after_ms >= a.session.degraded_after_ms);
     assert!(c.key_file.starts_with("/fuzz") || c.key_file.is_absolute());
     let dump = format!("{a:?}");
-    known_bug(
-        "agent-config-non-finite",
-        dump.split(|c: char| !c.is_alphanumeric())
+    // Was known bug `agent-config-non-finite` (regressions/agent_config/nan-mppi-noise.toml).
+    assert!(
+        !dump
+            .split(|c: char| !c.is_alphanumeric())
             .any(|w| w == "NaN" || w == "inf"),
-        || format!("accepted config holds a non-finite number: {dump}"),
+        "accepted config holds a non-finite number: {dump}"
     );
 }
 
@@ -799,34 +844,41 @@ fn encode_records(rs: &[base_daemon::coordinator::Record]) -> Vec<Vec<u8>> {
         .collect()
 }
 
-/// One journal record as stored: length, CRC-32C of length ‖ payload, payload.
+/// One journal record as stored (format 2): length, CRC-32C of the length,
+/// payload, CRC-32C of the payload.
 pub fn journal_record(payload: &[u8]) -> Vec<u8> {
     let len = (payload.len() as u32).to_le_bytes();
-    let mut crc_in = len.to_vec();
-    crc_in.extend_from_slice(payload);
-    let crc = frame::crc32c(&crc_in);
     let mut out = len.to_vec();
-    out.extend_from_slice(&crc.to_le_bytes());
+    out.extend_from_slice(&frame::crc32c(&len).to_le_bytes());
     out.extend_from_slice(payload);
+    out.extend_from_slice(&frame::crc32c(payload).to_le_bytes());
     out
 }
 
 /// Recovery of arbitrary bytes, then what the daemon does next: truncate to the
 /// valid prefix, reopen (same records, nothing torn), append, reopen.
 fn journal_recover_checks(bytes: &[u8]) -> Option<usize> {
-    use base_daemon::journal::{MAGIC, recover};
+    use base_daemon::journal::{MAGIC, Tail, recover};
     let path = Path::new("fuzz.journal");
     let r = recover(path, bytes).ok()?;
     let valid = usize::try_from(r.valid_len).unwrap();
     assert!(valid <= bytes.len());
-    assert_eq!(r.valid_len + r.torn_bytes, bytes.len() as u64);
+    assert_eq!(r.valid_len + r.dropped_bytes(), bytes.len() as u64);
+    assert!(
+        !matches!(r.tail, Tail::CorruptDropped { .. }),
+        "the default policy refuses corruption"
+    );
+    assert!(
+        r.crc_bytes <= bytes.len() as u64,
+        "recovery checksums a byte twice"
+    );
     if valid > 0 {
         assert!(valid >= MAGIC.len() && bytes.starts_with(MAGIC));
     }
     let encoded = encode_records(&r.records);
 
     let again = recover(path, &bytes[..valid]).expect("the valid prefix recovers");
-    assert_eq!(again.torn_bytes, 0);
+    assert_eq!(again.tail, Tail::Clean);
     assert_eq!(again.valid_len, r.valid_len);
     assert_eq!(encode_records(&again.records), encoded);
 
@@ -838,7 +890,7 @@ fn journal_recover_checks(bytes: &[u8]) -> Option<usize> {
     appended.extend(encode_records(&[probe_record()]).concat());
     let after = recover(path, &appended).expect("a journal appended to after recovery recovers");
     assert_eq!(after.records.len(), r.records.len() + 1);
-    assert_eq!(after.torn_bytes, 0);
+    assert_eq!(after.tail, Tail::Clean);
     assert_eq!(encode_records(&after.records[..r.records.len()]), encoded);
     Some(r.records.len())
 }
@@ -848,9 +900,12 @@ fn journal_recover_checks(bytes: &[u8]) -> Option<usize> {
 /// - 1: the rest describes records (payloads, some containing a whole record)
 ///   that the harness frames with valid checksums behind the magic; then the
 ///   file is cut at a chosen point and/or given a zero tail, as a kill can
-///   leave it. A cut file must recover exactly the records wholly before the cut.
+///   leave it. A cut file must recover exactly the records wholly before the
+///   cut; with a zero tail too, unless (as the format documents) the zeros
+///   overwrote part of the torn record's header or payload checksum, which
+///   recovery may refuse as corruption but not misread.
 pub fn journal(data: &[u8]) {
-    use base_daemon::journal::MAGIC;
+    use base_daemon::journal::{JournalError, MAGIC, RECORD_HEADER_LEN, RECORD_TRAILER_LEN};
     let mut inp = Input::new(data);
     if inp.u8() & 1 == 0 {
         journal_recover_checks(inp.rest());
@@ -892,19 +947,39 @@ pub fn journal(data: &[u8]) {
         .take(zeros)
         .take_while(|&&b| b == 0)
         .count();
-    let kept = ends.iter().filter(|&&e| e <= cut + same_zeros).count();
+    // The file is the original up to `diverge`; the zeros after it differ.
+    let diverge = cut + same_zeros;
+    let kept = ends.iter().filter(|&&e| e <= diverge).count();
     torn.extend(std::iter::repeat_n(0u8, zeros));
+    let len = torn.len();
+    // The record the zeros tear, if any: its start and end.
+    let start = ends
+        .iter()
+        .copied()
+        .filter(|&e| e <= diverge)
+        .max()
+        .unwrap_or(MAGIC.len());
+    let end = ends.iter().copied().find(|&e| e > diverge);
+    let may_refuse = len > diverge
+        && end.is_some_and(|end| {
+            let header_hit = diverge > start
+                && diverge < start + RECORD_HEADER_LEN
+                && len >= start + RECORD_HEADER_LEN;
+            let crc_hit = diverge > end - RECORD_TRAILER_LEN && len >= end;
+            header_hit || crc_hit
+        });
     match journal_recover_checks(&torn) {
         Some(n) => assert_eq!(
             n, kept,
             "cut at {cut} (+{zeros} zeros) kept {n} of {kept} records"
         ),
-        None => known_bug("journal-torn-tail-embedded-record", true, || {
-            format!(
-                "a journal cut at byte {cut} (+{zeros} zeros) inside a record is refused as corrupt: {:?}",
-                base_daemon::journal::recover(Path::new("j"), &torn).err()
-            )
-        }),
+        None => {
+            let err = base_daemon::journal::recover(Path::new("j"), &torn).err();
+            assert!(
+                may_refuse && matches!(err, Some(JournalError::Corrupt { .. })),
+                "a journal cut at byte {cut} (+{zeros} zeros) inside a record is refused: {err:?}"
+            );
+        }
     }
 }
 
@@ -935,5 +1010,33 @@ pub fn operator(data: &[u8]) {
                 "stop" | "hold" | "resume" | "continue" | "abort"
             ));
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Guards the journal harness: the embedded-record reproducer builds an
+    /// intact journal that recovers whole, and its cut recovers nothing.
+    #[test]
+    fn the_embedded_record_journal_recovers_and_tears_cleanly() {
+        let data = std::fs::read(
+            Path::new(env!("CARGO_MANIFEST_DIR"))
+                .join("regressions/journal/torn-tail-embedded-record-v2"),
+        )
+        .unwrap();
+        let mut inp = Input::new(&data);
+        assert_eq!((inp.u8(), inp.u8(), inp.u8()), (1, 1, 0));
+        let mut payload = inp.bytes8().to_vec();
+        payload.extend(journal_record(inp.bytes8()));
+        payload.extend_from_slice(inp.bytes8());
+        let cut = usize::from(inp.u16());
+        let mut file = base_daemon::journal::MAGIC.to_vec();
+        file.extend(journal_record(&payload));
+        assert_eq!(journal_recover_checks(&file), Some(1));
+        let torn = &file[..base_daemon::journal::MAGIC.len() + cut];
+        assert_eq!(journal_recover_checks(torn), Some(0));
+        journal(&data);
     }
 }

@@ -17,7 +17,7 @@ use std::fmt;
 use std::path::{Path, PathBuf};
 
 use crate::files::{FileError, MAX_KEY_FILE, read_secret_capped};
-use crate::frame::{KEY_HEX_LEN, KEY_LEN, LinkKey};
+use crate::frame::{KEY_HEX_LEN, KEY_LEN, KeyError, LinkKey};
 
 /// Why a key file could not be loaded. `Display` names the file; no variant
 /// holds any content of the file.
@@ -93,46 +93,33 @@ pub fn parse(bytes: &[u8], path: &Path) -> Result<LinkKey, KeyFileError> {
         .iter()
         .all(|b| b.is_ascii_hexdigit() || b.is_ascii_whitespace());
     if !hex_text && bytes.len() == KEY_LEN {
-        let mut raw = [0u8; KEY_LEN];
-        raw.copy_from_slice(bytes);
-        return Ok(LinkKey(raw));
+        return LinkKey::from_bytes(bytes).map_err(|_| KeyFileError::Length {
+            path: path.to_path_buf(),
+            file_len: bytes.len(),
+            trimmed_len: bytes.len(),
+        });
     }
     let text = bytes.trim_ascii();
-    if text.len() != KEY_HEX_LEN {
-        return Err(KeyFileError::Length {
+    // Only hex digits and whitespace here, so it is ASCII (valid UTF-8) when it matters.
+    let text_str = core::str::from_utf8(text).unwrap_or_default();
+    LinkKey::from_hex(text_str).map_err(|e| match e {
+        KeyError::HexDigit { position } => KeyFileError::NotHex {
+            path: path.to_path_buf(),
+            position,
+        },
+        KeyError::HexLength { .. } | KeyError::ByteLength { .. } => KeyFileError::Length {
             path: path.to_path_buf(),
             file_len: bytes.len(),
             trimmed_len: text.len(),
-        });
-    }
-    let mut key = [0u8; KEY_LEN];
-    for (i, pair) in text.chunks_exact(2).enumerate() {
-        let digit = |k: usize| {
-            hex_value(pair[k]).ok_or_else(|| KeyFileError::NotHex {
-                path: path.to_path_buf(),
-                position: 2 * i + k,
-            })
-        };
-        key[i] = (digit(0)? << 4) | digit(1)?;
-    }
-    Ok(LinkKey(key))
-}
-
-fn hex_value(c: u8) -> Option<u8> {
-    match c {
-        b'0'..=b'9' => Some(c - b'0'),
-        b'a'..=b'f' => Some(c - b'a' + 10),
-        b'A'..=b'F' => Some(c - b'A' + 10),
-        _ => None,
-    }
+        },
+    })
 }
 
 /// Overwrites the file's bytes once they are parsed (best effort: the buffer
 /// is dropped right after).
 fn wipe(bytes: &mut [u8]) {
-    bytes.fill(0);
-    // Keeps the writes: the optimiser cannot see that nothing reads them.
-    std::hint::black_box(&*bytes);
+    use zeroize::Zeroize;
+    bytes.zeroize();
 }
 
 #[cfg(test)]
@@ -164,9 +151,9 @@ mod tests {
             0xee, 0xff, 0x00, 0x11, 0x22, 0x33, 0x44, 0x55, 0x66, 0x77, 0x88, 0x99, 0xaa, 0xbb,
             0xcc, 0xdd, 0xee, 0xff,
         ];
-        assert_eq!(load(&hex).unwrap().0, expected);
+        assert_eq!(load(&hex).unwrap().expose_secret(), &expected);
         let raw = write(&d, "raw.key", &expected, 0o400);
-        assert_eq!(load(&raw).unwrap().0, expected);
+        assert_eq!(load(&raw).unwrap().expose_secret(), &expected);
         // 32 hex digits are a truncated hex key, not a raw key.
         let half = write(&d, "half.key", &HEX.as_bytes()[..32], 0o600);
         assert!(matches!(

@@ -199,7 +199,9 @@ fn dumps_hex_on_stdin_with_a_raw_key_file() {
 }
 
 #[test]
-fn wrong_key_rejects_everything_by_auth() {
+/// Under another key the handshake fails authentication, so no session key
+/// is known and every data frame is refused as of an unknown session.
+fn wrong_key_rejects_the_handshake_by_auth_and_so_every_frame() {
     let dir = tempfile::tempdir().unwrap();
     let key = write_key(dir.path(), "other.key", &[0x55; 32]);
     let cap = write(dir.path(), "cap.bin", &capture());
@@ -207,7 +209,8 @@ fn wrong_key_rejects_everything_by_auth() {
     let stdout = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success());
     assert!(stdout.contains("accepted: 0"), "{stdout}");
-    assert!(stdout.contains("auth=4"), "{stdout}");
+    let rejected = stdout.lines().find(|l| l.starts_with("rejected:")).unwrap();
+    assert_eq!(rejected, "rejected: 8 cobs=1 crc=1 auth=2 stale_session=4");
 }
 
 fn assert_fails(out: &Output, needle: &str) {

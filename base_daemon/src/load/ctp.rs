@@ -21,7 +21,7 @@ use shared_msgs::geo::LocalFrame;
 use shared_msgs::{GeoPoint, NodeId};
 
 use super::error::{LoadError, Location, Problem};
-use super::{EDGE_LENGTH_M, MAX_EDGES, MAX_NODES, P_OPEN, file_stem, read_text};
+use super::{EDGE_LENGTH_M, MAX_EDGES, MAX_NODES, P_BLOCKED, P_OPEN, file_stem, read_text};
 use crate::graph::{AgentSpec, Edge, Graph, Mission, Node, PlannerSettings};
 
 /// Radius of the circle the synthetic node positions lie on, metres.
@@ -90,6 +90,11 @@ pub fn parse_ctp(text: &str, origin: &str) -> Result<Mission, LoadError> {
                 let p_open = parse_f64(p_open, "p_open").map_err(|p| err(line_no, p))?;
                 P_OPEN
                     .check("p_open", p_open)
+                    .map_err(|r| err(line_no, Problem::from(r)))?;
+                // A p_open so small that 1 - p_open rounds to 1 would make an edge
+                // certainly blocked, which no graph may hold.
+                P_BLOCKED
+                    .check("p_blocked (1 - p_open)", 1.0 - p_open)
                     .map_err(|r| err(line_no, Problem::from(r)))?;
                 let cost = parse_f64(cost, "cost").map_err(|p| err(line_no, p))?;
                 EDGE_LENGTH_M

@@ -34,6 +34,8 @@ use crate::frame::{HANDSHAKE_NONCE_LEN, LinkKey, MacKey, Role, SessionKeys};
 use crate::ids::AgentId;
 use crate::msg::{HandshakeInit, HandshakeRequest, HandshakeResponse, Message};
 
+use super::SessionConfig;
+
 /// A handshake nonce.
 pub type Nonce = [u8; HANDSHAKE_NONCE_LEN];
 
@@ -92,28 +94,18 @@ pub(super) struct Handshake {
 }
 
 impl Handshake {
-    pub(super) fn new(
-        role: Role,
-        local: AgentId,
-        peer: AgentId,
-        key: &LinkKey,
-        entropy: [u8; 32],
-        boot: u32,
-        retry_ms: u32,
-        max_retry_ms: u32,
-        now: u64,
-    ) -> Self {
-        let retry_ms = retry_ms.max(1);
+    pub(super) fn new(config: &SessionConfig, key: &LinkKey, entropy: [u8; 32], now: u64) -> Self {
+        let retry_ms = config.handshake_retry_ms.max(1);
         Handshake {
-            role,
-            local,
-            peer,
+            role: config.role,
+            local: config.local,
+            peer: config.peer,
             mac: key.handshake_key(),
             rng: ChaCha20Rng::from_seed(entropy),
-            boot,
+            boot: config.boot_hint,
             retry_ms,
-            max_retry_ms: max_retry_ms.max(retry_ms),
-            wanted: role == Role::Initiator,
+            max_retry_ms: config.max_rto_ms.max(retry_ms),
+            wanted: config.role == Role::Initiator,
             outstanding: None,
             next_init_at: now,
             backoff_ms: retry_ms,

@@ -249,17 +249,7 @@ impl<const W: usize> Session<W> {
     /// derived this session's keys.
     pub fn new(config: SessionConfig, key: LinkKey, entropy: [u8; 32], now: u64) -> Self {
         let () = Self::WINDOW_OK;
-        let mut handshake = Handshake::new(
-            config.role,
-            config.local,
-            config.peer,
-            &key,
-            entropy,
-            config.boot_hint,
-            config.handshake_retry_ms,
-            config.max_rto_ms,
-            now,
-        );
+        let mut handshake = Handshake::new(&config, &key, entropy, now);
         let isn = handshake.random_u32();
         Session {
             config,
