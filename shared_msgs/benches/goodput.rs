@@ -11,7 +11,7 @@ use criterion::{BenchmarkId, Criterion};
 use shared_msgs::fault::{BITS_PER_BYTE, FaultConfig};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::linksim::{GoodputReport, LinkSim, bulk_transfer};
-use shared_msgs::session::{Session, SessionConfig};
+use shared_msgs::session::{Session, SessionConfig, entropy};
 use shared_msgs::{
     AgentId, CommandId, EdgeId, Epoch, GeoPoint, MacroAction, MacroKind, Message, NodeId, PathNode,
     SenseTarget,
@@ -52,14 +52,18 @@ fn action() -> Message {
 }
 
 fn run<const W: usize>(loss: f32, seed: u64) -> GoodputReport {
-    let key = LinkKey([9; 32]);
     let a = Session::<W>::new(
         SessionConfig::new(AgentId::BASE, AgentId(1)),
-        key.clone(),
-        1,
+        LinkKey::new([9; 32]),
+        entropy::simulated(seed, 0, 1),
         0,
     );
-    let b = Session::<W>::new(SessionConfig::new(AgentId(1), AgentId::BASE), key, 1, 0);
+    let b = Session::<W>::new(
+        SessionConfig::new(AgentId(1), AgentId::BASE),
+        LinkKey::new([9; 32]),
+        entropy::simulated(seed, 1, 1),
+        0,
+    );
     let faults = |s| FaultConfig {
         loss,
         ..FaultConfig::radio_57600(s)

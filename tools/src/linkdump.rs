@@ -16,8 +16,8 @@
 //! The key file is a secret: it is refused if its group or others may access
 //! it, and errors never quote it. Both files are read with a size cap.
 
-use std::fmt::Write as _;
 use std::collections::HashMap;
+use std::fmt::Write as _;
 use std::io::{self, Write};
 use std::path::Path;
 
