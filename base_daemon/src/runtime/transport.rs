@@ -21,6 +21,10 @@ use tokio::sync::mpsc;
 pub const SERIAL_READ_TIMEOUT: Duration = Duration::from_millis(50);
 /// Datagrams / serial chunks queued toward the link task.
 pub const RX_QUEUE: usize = 256;
+/// Frames queued toward the serial writer thread. Beyond this the radio is
+/// not keeping up: a new frame is dropped (the session retransmits reliable
+/// data; telemetry and heartbeats are superseded anyway).
+pub const TX_QUEUE: usize = 64;
 /// Largest UDP datagram read.
 pub const MAX_DATAGRAM: usize = 2048;
 
@@ -71,7 +75,7 @@ pub enum TransportError {
 pub enum Transport {
     Serial {
         rx: mpsc::Receiver<std::io::Result<Vec<u8>>>,
-        tx: mpsc::UnboundedSender<Vec<u8>>,
+        tx: mpsc::Sender<Vec<u8>>,
     },
     Udp {
         socket: UdpSocket,
@@ -182,9 +186,17 @@ impl Transport {
     /// Sends one frame (dropped while a UDP link has no address for it yet).
     pub async fn send(&mut self, frame: &[u8], kind: FrameKind) -> std::io::Result<()> {
         match self {
-            Transport::Serial { tx, .. } => tx.send(frame.to_vec()).map_err(|_| {
-                std::io::Error::new(std::io::ErrorKind::BrokenPipe, "serial writer thread ended")
-            }),
+            Transport::Serial { tx, .. } => match tx.try_send(frame.to_vec()) {
+                Ok(()) => Ok(()),
+                Err(mpsc::error::TrySendError::Full(_)) => {
+                    tracing::debug!("serial writer behind: frame dropped");
+                    Ok(())
+                }
+                Err(mpsc::error::TrySendError::Closed(_)) => Err(std::io::Error::new(
+                    std::io::ErrorKind::BrokenPipe,
+                    "serial writer thread ended",
+                )),
+            },
             Transport::Udp {
                 socket,
                 peer,
@@ -219,7 +231,7 @@ fn open_serial(path: &std::path::Path, baud: u32) -> Result<Transport, Transport
     let mut writer = port.try_clone_native().map_err(open_err)?;
     let mut reader = port;
     let (rx_tx, rx) = mpsc::channel::<std::io::Result<Vec<u8>>>(RX_QUEUE);
-    let (tx, mut tx_rx) = mpsc::unbounded_channel::<Vec<u8>>();
+    let (tx, mut tx_rx) = mpsc::channel::<Vec<u8>>(TX_QUEUE);
     let name = path.display().to_string();
     std::thread::Builder::new()
         .name(format!("serial-rx {name}"))
