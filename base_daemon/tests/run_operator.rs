@@ -268,9 +268,9 @@ fn operator_commands_are_refused_busy_while_messages_to_the_agents_back_up() {
     assert_eq!(status.code(), Some(3), "{}", f.log());
 }
 
-#[test]
-fn a_mission_over_udp_links_completes() {
-    let mut f = fixture();
+/// The fixture's daemon arguments with every link on a UDP port of its own;
+/// returns them and the ports.
+fn udp_args(f: &Fixture) -> (Vec<String>, Vec<std::net::SocketAddr>) {
     let mut args: Vec<String> = f
         .args()
         .into_iter()
@@ -280,7 +280,7 @@ fn a_mission_over_udp_links_completes() {
         args.remove(i);
     }
     let mut ports = Vec::new();
-    for a in f.mission.agents.clone() {
+    for a in &f.mission.agents {
         let free = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
         let addr = free.local_addr().unwrap();
         drop(free);
@@ -288,6 +288,13 @@ fn a_mission_over_udp_links_completes() {
         args.push(format!("{}=udp:{addr}", a.id));
         ports.push(addr);
     }
+    (args, ports)
+}
+
+#[test]
+fn a_mission_over_udp_links_completes() {
+    let mut f = fixture();
+    let (args, ports) = udp_args(&f);
     let mut d = f.daemon_with(&args);
     let agents: Vec<AgentThread> = ports
         .iter()
@@ -314,23 +321,7 @@ fn junk_datagrams_from_elsewhere_never_redirect_a_udp_link() {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     let mut f = fixture();
-    let mut args: Vec<String> = f
-        .args()
-        .into_iter()
-        .filter(|a| !a.contains("=serial:"))
-        .collect();
-    while let Some(i) = args.iter().position(|a| a == "--link") {
-        args.remove(i);
-    }
-    let mut ports = Vec::new();
-    for a in f.mission.agents.clone() {
-        let free = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        let addr = free.local_addr().unwrap();
-        drop(free);
-        args.push("--link".into());
-        args.push(format!("{}=udp:{addr}", a.id));
-        ports.push(addr);
-    }
+    let (args, ports) = udp_args(&f);
     let mut d = f.daemon_with(&args);
     let stop = Arc::new(AtomicBool::new(false));
     let received = Arc::new(AtomicUsize::new(0));

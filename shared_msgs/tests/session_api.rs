@@ -9,17 +9,6 @@ use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::session::{Event, LinkState, SendError, Session};
 use shared_msgs::{Ack, AgentId, Message, MessageTag, TrafficClass};
 
-/// Every frame `s` wants to send at `now`.
-fn drain_tx(s: &mut Session<WINDOW>, now: u64) -> Vec<Vec<u8>> {
-    let mut out = Vec::new();
-    let mut buf = [0u8; MAX_WIRE_FRAME];
-    while let Some(n) = s.poll_transmit(now, &mut buf) {
-        out.push(buf[..n].to_vec());
-        assert!(out.len() < 1000, "poll_transmit never ran dry");
-    }
-    out
-}
-
 fn drain_events(s: &mut Session<WINDOW>) -> Vec<Event> {
     std::iter::from_fn(|| s.poll_event()).collect()
 }

@@ -8,19 +8,8 @@ use std::collections::HashSet;
 
 use session_support::*;
 use shared_msgs::frame::{self, RejectReason};
-use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::session::{Event, Session, SessionConfig};
 use shared_msgs::{Control, ControlKind, Message, MessageTag};
-
-fn drain_tx(s: &mut Session<WINDOW>, now: u64) -> Vec<Vec<u8>> {
-    let mut out = Vec::new();
-    let mut buf = [0u8; MAX_WIRE_FRAME];
-    while let Some(n) = s.poll_transmit(now, &mut buf) {
-        out.push(buf[..n].to_vec());
-        assert!(out.len() < 1000, "poll_transmit never ran dry");
-    }
-    out
-}
 
 fn events(s: &mut Session<WINDOW>) -> Vec<Event> {
     std::iter::from_fn(|| s.poll_event()).collect()

@@ -44,6 +44,17 @@ pub fn agent(session: u32, now: u64) -> Session<WINDOW> {
     Session::new(agent_config(), key(), entropy(0xA6, session), now)
 }
 
+/// Every frame `s` wants to send at `now`.
+pub fn drain_tx(s: &mut Session<WINDOW>, now: u64) -> Vec<Vec<u8>> {
+    let mut out = Vec::new();
+    let mut buf = [0u8; shared_msgs::limits::MAX_WIRE_FRAME];
+    while let Some(n) = s.poll_transmit(now, &mut buf) {
+        out.push(buf[..n].to_vec());
+        assert!(out.len() < 1000, "poll_transmit never ran dry");
+    }
+    out
+}
+
 /// Runs the handshake (and the first heartbeats) between `base` and `agent`
 /// at `now` over a perfect line; panics if it does not complete.
 pub fn handshake(base: &mut Session<WINDOW>, agent: &mut Session<WINDOW>, now: u64) {
