@@ -62,6 +62,32 @@ impl Fixture {
     fn s(&self, name: &str) -> String {
         self.p(name).to_string_lossy().into_owned()
     }
+    /// Signs the existing `bin` (in the fixture dir) into `out` for another
+    /// target triple; returns the image's path.
+    fn build_for_target(&self, bin: &str, out: &str, target: &str, version: &str) -> String {
+        let out = self.s(out);
+        ok(&run(
+            FWIMAGE,
+            &[
+                "build",
+                "--bin",
+                &self.s(bin),
+                "--config",
+                &self.s("agent.toml"),
+                "--key",
+                &self.s("signing.key"),
+                "--out",
+                &out,
+                "--target",
+                target,
+                "--version",
+                version,
+            ],
+            &[],
+        ));
+        out
+    }
+
     /// An image whose "firmware" is a shell script.
     fn image(&self, name: &str, version: &str, script: &str) -> String {
         let bin = self.p(&format!("{name}.sh"));
@@ -260,26 +286,7 @@ fn corrupted_images_are_refused_and_the_target_is_unchanged() {
     ));
     let d = f.deploy(&foreign, &[]);
     assert!(!d.status.success());
-    let wrong = f.s("wrong.img");
-    ok(&run(
-        FWIMAGE,
-        &[
-            "build",
-            "--bin",
-            &f.s("v2.sh"),
-            "--config",
-            &f.s("agent.toml"),
-            "--key",
-            &f.s("signing.key"),
-            "--out",
-            &wrong,
-            "--target",
-            "aarch64-unknown-linux-gnu",
-            "--version",
-            "0.2.0",
-        ],
-        &[],
-    ));
+    let wrong = f.build_for_target("v2.sh", "wrong.img", "aarch64-unknown-linux-gnu", "0.2.0");
     assert!(String::from_utf8_lossy(&f.deploy(&wrong, &[]).stderr).contains("aarch64"));
     let old = f.image("v0", "0.0.9", HEALTHY);
     assert!(String::from_utf8_lossy(&f.deploy(&old, &[]).stderr).contains("anti-rollback"));
@@ -567,26 +574,7 @@ fn a_refused_first_deploy_leaves_the_target_exactly_as_it_was() {
     chmod(&f.p("robot"), 0o750);
     let before = snapshot(&f.p("robot"));
     fails(&f.deploy(&bad, &[]));
-    let wrong = f.s("wrong.img");
-    ok(&run(
-        FWIMAGE,
-        &[
-            "build",
-            "--bin",
-            &f.s("v1.sh"),
-            "--config",
-            &f.s("agent.toml"),
-            "--key",
-            &f.s("signing.key"),
-            "--out",
-            &wrong,
-            "--target",
-            "aarch64-unknown-linux-gnu",
-            "--version",
-            "0.1.0",
-        ],
-        &[],
-    ));
+    let wrong = f.build_for_target("v1.sh", "wrong.img", "aarch64-unknown-linux-gnu", "0.1.0");
     assert!(fails(&f.deploy(&wrong, &[])).contains("aarch64"));
     assert_eq!(before, snapshot(&f.p("robot")), "a refused first deploy");
     assert_eq!(mode_of(&f.p("robot")), 0o750);

@@ -412,9 +412,7 @@ impl<const W: usize> Session<W> {
     pub fn handle_datagram(&mut self, now: u64, bytes: &[u8]) {
         self.acc.clear();
         self.handle_bytes(now, bytes);
-        if self.acc.pending() > 0 {
-            self.acc.clear();
-        }
+        self.acc.clear();
     }
 
     /// What the latest [`Self::handle_bytes`] call accepted.
