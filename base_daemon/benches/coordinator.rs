@@ -2,15 +2,15 @@
 //! recovering a mission's journal, and a whole virtual mission through the
 //! coordinator (planner included) with scripted agents.
 
-#[path = "../tests/support/mod.rs"]
+#[path = "../tests/it/support/mod.rs"]
 #[allow(unused_imports)]
 mod support;
 
 use std::hint::black_box;
 
-use base_daemon::coordinator::Coordinator;
-use base_daemon::journal::{Journal, recover};
-use base_daemon::planner::baseline::Baseline;
+use base_core::coordinator::Coordinator;
+use base_core::journal::{Journal, recover};
+use base_core::planner::baseline::Baseline;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 use support::exec::Weather;
@@ -29,7 +29,7 @@ fn benches(c: &mut Criterion) {
     let records = h.journal.clone();
     let result = records
         .iter()
-        .find(|r| matches!(r, base_daemon::coordinator::Record::Result { .. }))
+        .find(|r| matches!(r, base_core::coordinator::Record::Result { .. }))
         .cloned()
         .expect("a result record");
 
@@ -56,14 +56,7 @@ fn benches(c: &mut Criterion) {
     let m = support::fig7_mission();
     c.bench_function("coordinator_replay_fig7_journal", |b| {
         b.iter(|| {
-            Coordinator::open(
-                m.clone(),
-                Box::new(Baseline),
-                sim_config(),
-                black_box(&records),
-                0,
-            )
-            .unwrap()
+            Coordinator::open(m.clone(), "baseline", sim_config(), black_box(&records), 0).unwrap()
         })
     });
     c.bench_function("coordinator_fig7_mission_baseline", |b| b.iter(fig7_run));

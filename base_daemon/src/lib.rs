@@ -1,20 +1,8 @@
-//! Outrider base station.
+//! Outrider base-station daemon: the IO around the sans-IO core in
+//! `base_core` — the tokio runtime (serial and UDP links, the operator's
+//! stdin and control socket, console lines, the journal file) and the CLI.
 //!
-//! - [`graph`]: the stochastic navigation graph and the mission (agents, planner settings).
-//! - [`belief`]: what the team knows of each edge.
-//! - [`load`]: graph and mission loaders (GeoJSON, mission TOML, CTP benchmarks).
-//! - [`paths`]: Dijkstra over a chosen subset of edges.
-//! - [`planner`]: the team planners behind one trait.
-//! - [`sim`]: weather sampling and the abstract team simulator.
-//! - [`eval`]: offline evaluation of planners over sampled weathers.
-pub mod belief;
+//! - [`runtime`]: `base_daemon run`, which drives one `base_core::station::Station`.
+//! - [`cli`]: the subcommands `validate`, `eval` and `run`.
 pub mod cli;
-pub mod coordinator;
-pub mod eval;
-pub mod graph;
-pub mod journal;
-pub mod load;
-pub mod paths;
-pub mod planner;
 pub mod runtime;
-pub mod sim;

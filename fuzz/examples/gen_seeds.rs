@@ -345,7 +345,7 @@ fn main() {
 
     // journal: a real journal, and the structured layout with the same payloads.
     {
-        use base_daemon::coordinator::{OperatorCommand, Record};
+        use base_core::coordinator::{OperatorCommand, Record};
         let records = [
             Record::Started {
                 mission: "fig1".into(),
@@ -380,7 +380,7 @@ fn main() {
             .map(|r| postcard::to_stdvec(r).unwrap())
             .collect();
         let mut file = vec![0u8];
-        file.extend_from_slice(base_daemon::journal::MAGIC);
+        file.extend_from_slice(base_core::journal::MAGIC);
         for p in &payloads {
             file.extend(journal_record(p));
         }
@@ -466,7 +466,7 @@ fn main() {
     ctps.sort();
     for path in ctps.iter().take(3) {
         let text = std::fs::read_to_string(path).expect("readable CTP seed");
-        if let Ok(m) = base_daemon::load::parse_ctp(&text, "seed.graph") {
+        if let Ok(m) = base_core::load::parse_ctp(&text, "seed.graph") {
             let stem = path.file_stem().and_then(|s| s.to_str()).unwrap_or("ctp");
             let json = outrider_fuzz::graph_to_geojson(&m.graph);
             out.put("geojson", &format!("ctp-{stem}.geojson"), json.as_bytes());

@@ -452,8 +452,8 @@ impl SimScanCheck for agent_fw::host::simproto::SimToAgent {
 // --------------------------------------------------------------------- loaders
 
 /// What every loaded graph must satisfy (the loaders' documented contract).
-fn check_graph(g: &base_daemon::graph::Graph) {
-    use base_daemon::load::{MAX_EDGES, MAX_NODES};
+fn check_graph(g: &base_core::graph::Graph) {
+    use base_core::load::{MAX_EDGES, MAX_NODES};
     assert!(!g.nodes.is_empty() && g.nodes.len() <= MAX_NODES);
     assert!(g.edges.len() <= MAX_EDGES);
     assert_eq!(g.adjacency.len(), g.nodes.len());
@@ -490,7 +490,7 @@ fn close(a: f64, b: f64) -> bool {
 }
 
 /// Same nodes (names, positions) and edges (ends, length, p_blocked).
-fn assert_same_graph(a: &base_daemon::graph::Graph, b: &base_daemon::graph::Graph) {
+fn assert_same_graph(a: &base_core::graph::Graph, b: &base_core::graph::Graph) {
     assert_eq!(a.nodes.len(), b.nodes.len());
     assert_eq!(a.edges.len(), b.edges.len());
     assert_eq!(a.datum, b.datum);
@@ -517,9 +517,9 @@ fn assert_same_graph(a: &base_daemon::graph::Graph, b: &base_daemon::graph::Grap
 
 /// Writes a loaded graph back as GeoJSON (explicit datum, string ids,
 /// straight edges with explicit `length_m`).
-pub fn graph_to_geojson(g: &base_daemon::graph::Graph) -> String {
+pub fn graph_to_geojson(g: &base_core::graph::Graph) -> String {
     use serde_json::json;
-    let pos = |n: &base_daemon::graph::Node| json!([n.geo.lon_deg(), n.geo.lat_deg()]);
+    let pos = |n: &base_core::graph::Node| json!([n.geo.lon_deg(), n.geo.lat_deg()]);
     let mut features: Vec<serde_json::Value> = g
         .nodes
         .iter()
@@ -539,24 +539,24 @@ pub fn graph_to_geojson(g: &base_daemon::graph::Graph) -> String {
     .to_string()
 }
 
-/// `base_daemon::load::parse_geojson` on the input as text: an accepted graph
+/// `base_core::load::parse_geojson` on the input as text: an accepted graph
 /// satisfies the graph contract and, written back, loads to the same graph.
 pub fn geojson(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let Ok(g) = base_daemon::load::parse_geojson(text, "fuzz.geojson") else {
+    let Ok(g) = base_core::load::parse_geojson(text, "fuzz.geojson") else {
         return;
     };
     check_graph(&g);
     let written = graph_to_geojson(&g);
-    let back = base_daemon::load::parse_geojson(&written, "again.geojson")
+    let back = base_core::load::parse_geojson(&written, "again.geojson")
         .unwrap_or_else(|e| panic!("accepted graph does not load again: {e}\n{written}"));
     assert_same_graph(&g, &back);
 }
 
 /// Writes a CTP mission's graph back in the CTP format.
-pub fn graph_to_ctp(g: &base_daemon::graph::Graph) -> String {
+pub fn graph_to_ctp(g: &base_core::graph::Graph) -> String {
     let mut s = format!("p {} {}\n", g.nodes.len(), g.edges.len());
     for e in &g.edges {
         s.push_str(&format!(
@@ -570,13 +570,13 @@ pub fn graph_to_ctp(g: &base_daemon::graph::Graph) -> String {
     s
 }
 
-/// `base_daemon::load::parse_ctp`: an accepted benchmark satisfies the graph
+/// `base_core::load::parse_ctp`: an accepted benchmark satisfies the graph
 /// contract (one agent from node 1 to node N) and, written back, loads again.
 pub fn ctp(data: &[u8]) {
     let Ok(text) = std::str::from_utf8(data) else {
         return;
     };
-    let Ok(m) = base_daemon::load::parse_ctp(text, "fuzz.graph") else {
+    let Ok(m) = base_core::load::parse_ctp(text, "fuzz.graph") else {
         return;
     };
     check_graph(&m.graph);
@@ -584,7 +584,7 @@ pub fn ctp(data: &[u8]) {
     assert_eq!(m.agents[0].start.0, 0);
     assert_eq!(usize::from(m.agents[0].goal.0), m.graph.nodes.len() - 1);
     let written = graph_to_ctp(&m.graph);
-    match base_daemon::load::parse_ctp(&written, "again.graph") {
+    match base_core::load::parse_ctp(&written, "again.graph") {
         Ok(back) => assert_same_graph(&m.graph, &back.graph),
         Err(e) => panic!("accepted benchmark does not load again: {e}\n{written}"),
     }
@@ -620,8 +620,8 @@ fn mission_dir() -> &'static Path {
 }
 
 /// Writes a loaded mission back as mission TOML (node names, explicit planner).
-pub fn mission_to_toml(m: &base_daemon::load::LoadedMission, graph_file: &str) -> String {
-    use base_daemon::load::Vehicle;
+pub fn mission_to_toml(m: &base_core::load::LoadedMission, graph_file: &str) -> String {
+    use shared_msgs::VehicleClass as Vehicle;
     use toml::Value;
     let mut t = toml::Table::new();
     t.insert("name".into(), Value::String(m.mission.name.clone()));
@@ -663,7 +663,7 @@ pub fn mission_to_toml(m: &base_daemon::load::LoadedMission, graph_file: &str) -
     toml::to_string(&t).expect("a TOML table serialises")
 }
 
-/// `base_daemon::load::parse_mission_full` on the input as mission TOML whose
+/// `base_core::load::parse_mission_full` on the input as mission TOML whose
 /// `graph` is one of [`MISSION_GRAPHS`]: an accepted mission names existing
 /// nodes, unique agents with usable speeds, a known planner, and written back
 /// loads to the same mission.
@@ -682,14 +682,14 @@ pub fn mission(data: &[u8]) {
         return;
     }
     let dir = mission_dir();
-    let Ok(m) = base_daemon::load::parse_mission_full(text, "fuzz.toml", dir) else {
+    let Ok(m) = base_core::load::parse_mission_full(text, "fuzz.toml", dir) else {
         return;
     };
     check_graph(&m.mission.graph);
     assert_eq!(m.vehicles.len(), m.mission.agents.len());
     assert!(
         !m.mission.agents.is_empty()
-            && m.mission.agents.len() <= base_daemon::load::mission::MAX_AGENTS
+            && m.mission.agents.len() <= base_core::load::mission::MAX_AGENTS
     );
     let mut ids = HashSet::new();
     for a in &m.mission.agents {
@@ -701,13 +701,13 @@ pub fn mission(data: &[u8]) {
     let p = &m.mission.planner;
     assert!(p.rollouts >= 1);
     assert!(
-        base_daemon::planner::KNOWN
+        base_core::planner::KNOWN
             .split(',')
             .any(|k| k.trim() == p.kind)
     );
 
     let written = mission_to_toml(&m, graph);
-    let back = base_daemon::load::parse_mission_full(&written, "again.toml", dir)
+    let back = base_core::load::parse_mission_full(&written, "again.toml", dir)
         .unwrap_or_else(|e| panic!("accepted mission does not load again: {e}\n{written}"));
     assert_eq!(back.mission.name, m.mission.name);
     assert_eq!(back.mission.agents, m.mission.agents);
@@ -831,16 +831,16 @@ pub fn fwimage(data: &[u8]) {
 // --------------------------------------------------------------------- journal
 
 /// A record every journal can take after recovery (the daemon appends after a crash).
-fn probe_record() -> base_daemon::coordinator::Record {
-    base_daemon::coordinator::Record::AgentAt {
+fn probe_record() -> base_core::coordinator::Record {
+    base_core::coordinator::Record::AgentAt {
         agent: AgentId(3),
         node: shared_msgs::NodeId(5),
     }
 }
 
-fn encode_records(rs: &[base_daemon::coordinator::Record]) -> Vec<Vec<u8>> {
+fn encode_records(rs: &[base_core::coordinator::Record]) -> Vec<Vec<u8>> {
     rs.iter()
-        .map(|r| base_daemon::journal::encode_record(Path::new("j"), r).expect("record encodes"))
+        .map(|r| base_core::journal::encode_record(Path::new("j"), r).expect("record encodes"))
         .collect()
 }
 
@@ -858,7 +858,7 @@ pub fn journal_record(payload: &[u8]) -> Vec<u8> {
 /// Recovery of arbitrary bytes, then what the daemon does next: truncate to the
 /// valid prefix, reopen (same records, nothing torn), append, reopen.
 fn journal_recover_checks(bytes: &[u8]) -> Option<usize> {
-    use base_daemon::journal::{MAGIC, Tail, recover};
+    use base_core::journal::{MAGIC, Tail, recover};
     let path = Path::new("fuzz.journal");
     let r = recover(path, bytes).ok()?;
     let valid = usize::try_from(r.valid_len).unwrap();
@@ -895,7 +895,7 @@ fn journal_recover_checks(bytes: &[u8]) -> Option<usize> {
     Some(r.records.len())
 }
 
-/// `base_daemon::journal::recover`: byte 0 picks a mode.
+/// `base_core::journal::recover`: byte 0 picks a mode.
 /// - 0: the rest is a journal file as found after a crash.
 /// - 1: the rest describes records (payloads, some containing a whole record)
 ///   that the harness frames with valid checksums behind the magic; then the
@@ -905,7 +905,7 @@ fn journal_recover_checks(bytes: &[u8]) -> Option<usize> {
 ///   overwrote part of the torn record's header or payload checksum, which
 ///   recovery may refuse as corruption but not misread.
 pub fn journal(data: &[u8]) {
-    use base_daemon::journal::{JournalError, MAGIC, RECORD_HEADER_LEN, RECORD_TRAILER_LEN};
+    use base_core::journal::{JournalError, MAGIC, RECORD_HEADER_LEN, RECORD_TRAILER_LEN};
     let mut inp = Input::new(data);
     if inp.u8() & 1 == 0 {
         journal_recover_checks(inp.rest());
@@ -974,7 +974,7 @@ pub fn journal(data: &[u8]) {
             "cut at {cut} (+{zeros} zeros) kept {n} of {kept} records"
         ),
         None => {
-            let err = base_daemon::journal::recover(Path::new("j"), &torn).err();
+            let err = base_core::journal::recover(Path::new("j"), &torn).err();
             assert!(
                 may_refuse && matches!(err, Some(JournalError::Corrupt { .. })),
                 "a journal cut at byte {cut} (+{zeros} zeros) inside a record is refused: {err:?}"
@@ -1032,10 +1032,10 @@ mod tests {
         payload.extend(journal_record(inp.bytes8()));
         payload.extend_from_slice(inp.bytes8());
         let cut = usize::from(inp.u16());
-        let mut file = base_daemon::journal::MAGIC.to_vec();
+        let mut file = base_core::journal::MAGIC.to_vec();
         file.extend(journal_record(&payload));
         assert_eq!(journal_recover_checks(&file), Some(1));
-        let torn = &file[..base_daemon::journal::MAGIC.len() + cut];
+        let torn = &file[..base_core::journal::MAGIC.len() + cut];
         assert_eq!(journal_recover_checks(torn), Some(0));
         journal(&data);
     }

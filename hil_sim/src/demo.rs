@@ -36,7 +36,7 @@ pub fn run(
     planners: &[String],
     max_sim_s: f64,
     mut progress: impl FnMut(&str),
-) -> Result<(DemoReport, Vec<Timing>), lockstep::RunError> {
+) -> Result<(DemoReport, Vec<Timing>), lockstep::LockstepError> {
     let mut runs = Vec::new();
     let mut timings = Vec::new();
     for p in planners {

@@ -5,7 +5,7 @@
 //! - [`hardware`]: one robot's vehicle + sensors and the tick both runners share.
 //! - [`sensors`]: GPS (NMEA bytes), IMU + odometry, LIDAR stand-ins.
 //! - [`setup`]: mission + scenario + weather → a world.
-//! - [`lockstep`]: the in-process lockstep runner (coordinator, agents, world on one clock).
+//! - [`lockstep`]: the in-process lockstep runner (the base `Station`, the firmware agents and the world on one clock).
 //! - [`processes`]: the real `base_daemon` and `agent_fw` binaries in the loop (`run --processes`).
 //! - [`demo`]: the README's main job (Table I, report.json, SVG).
 //! - [`svg`]: SVG plots of runs.

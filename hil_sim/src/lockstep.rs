@@ -17,17 +17,16 @@ use agent_fw::map::GRID_DIM;
 use agent_fw::mppi::MPPI_HORIZON;
 use agent_fw::nav::VehicleLimits;
 use agent_fw::types::Pose;
-use base_daemon::coordinator::{
-    Action, Coordinator, CoordinatorConfig, FinishReason, LinkStatus, MissionSummary,
-};
-use base_daemon::load::Vehicle as VehicleKind;
-use base_daemon::planner::{self, Plan, PlanError, PlanRequest, TeamPlanner};
+use base_core::coordinator::{Coordinator, CoordinatorConfig, FinishReason, MissionSummary};
+use base_core::plan::PlanError;
+use base_core::planner;
+use base_core::station::{BaseLink, Output, Station};
 use serde::Serialize;
 use shared_msgs::fault::{FaultConfig, FaultyChannel};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::geo::LocalFrame;
 use shared_msgs::nvstore::{NvBlobStore, NvKey, RamStore};
-use shared_msgs::session::{Event, Session, SessionConfig, entropy};
+use shared_msgs::session::entropy;
 use shared_msgs::{AgentId, Message, NodeId, PrimitiveKind, VehicleClass};
 
 use crate::hardware::{Hardware, Measured};
@@ -44,7 +43,7 @@ pub const TRACE_PERIOD_MS: u64 = 500;
 /// batch is a const generic, so the same code runs, only smaller).
 pub const SIM_MPPI_SAMPLES: usize = 64;
 /// The firmware as the simulator runs it.
-pub type SimAgent = Agent<GRID_DIM, GRID_DIM, SIM_MPPI_SAMPLES, MPPI_HORIZON>;
+pub type SimFirmware = Agent<GRID_DIM, GRID_DIM, SIM_MPPI_SAMPLES, MPPI_HORIZON>;
 /// A robot stops once its *estimate* is inside the goal region; its true position
 /// may lie further out by the estimator's error (GPS noise is correlated over tens of
 /// seconds). A final true position within the region plus this margin counts as arrived.
@@ -55,7 +54,7 @@ pub const BASE_WINDOW: usize = 8;
 /// Knobs of one run.
 #[derive(Clone, Debug, PartialEq)]
 pub struct RunSettings {
-    /// Team planner name (`base_daemon::planner::by_name`).
+    /// Team planner name (`base_core::planner::by_name`).
     pub planner: String,
     /// Give up after this much simulated time.
     pub max_sim_s: f64,
@@ -71,7 +70,7 @@ impl Default for RunSettings {
 }
 
 #[derive(Debug, thiserror::Error)]
-pub enum RunError {
+pub enum LockstepError {
     #[error("planner: {0}")]
     Planner(#[from] PlanError),
     #[error("agent `{agent}` failed to boot: {why}")]
@@ -147,43 +146,17 @@ impl Timing {
     }
 }
 
-/// Shared list of decision wall times (`TeamPlanner` must be `Send`).
-struct SendTimes(std::sync::Arc<std::sync::Mutex<Vec<f64>>>);
-
-/// A planner wrapper that records the wall time of every decision.
-struct TimedPlanner {
-    inner: Box<dyn TeamPlanner>,
-    times: SendTimes,
-}
-
-impl TeamPlanner for TimedPlanner {
-    fn name(&self) -> &'static str {
-        self.inner.name()
-    }
-    fn plan(&mut self, req: &PlanRequest<'_>) -> Result<Plan, PlanError> {
-        let t = Instant::now();
-        let r = self.inner.plan(req);
-        if let Ok(mut v) = self.times.0.lock() {
-            v.push(t.elapsed().as_secs_f64() * 1e3);
-        }
-        r
-    }
-}
-
 /// One simulated robot: vehicle, sensors, radio, firmware.
 struct Robot {
     name: String,
     id: AgentId,
     cfg: AgentConfig,
     key: [u8; 32],
-    agent: Box<SimAgent>,
+    agent: Box<SimFirmware>,
     nv: RamStore,
     hw: Hardware,
     up: FaultyChannel,
     down: FaultyChannel,
-    base: Session<BASE_WINDOW>,
-    /// Reliable messages the base session could not take yet (window full).
-    backlog: std::collections::VecDeque<Message>,
     goal: (f64, f64),
     route: Vec<NodeId>,
     trajectory: Vec<(f64, f64)>,
@@ -204,30 +177,22 @@ fn agent_entropy(key: &[u8; 32], id: AgentId, nv: &RamStore) -> [u8; 32] {
 
 pub(crate) fn link_key(seed: u64, agent: u8) -> [u8; 32] {
     let mut k = [0u8; 32];
-    let mut x = base_daemon::sim::weather::derive_seed(seed, 0x11_4B_00 + agent as u64);
+    let mut x = base_core::sim::weather::derive_seed(seed, 0x11_4B_00 + agent as u64);
     for chunk in k.chunks_mut(8) {
-        x = base_daemon::sim::weather::derive_seed(x, 1);
+        x = base_core::sim::weather::derive_seed(x, 1);
         chunk.copy_from_slice(&x.to_le_bytes());
     }
     k
 }
 
-pub(crate) fn vehicle_params(kind: VehicleKind, speed_mps: f64) -> VehicleParams {
+pub(crate) fn vehicle_params(kind: VehicleClass, speed_mps: f64) -> VehicleParams {
     let mut p = match kind {
-        VehicleKind::Scout => VehicleParams::scout(),
-        VehicleKind::Heavy | VehicleKind::Other => VehicleParams::heavy(),
+        VehicleClass::Scout => VehicleParams::scout(),
+        VehicleClass::Heavy | VehicleClass::Other => VehicleParams::heavy(),
     };
     // The planner's speed is the vehicle's cruise speed; leave headroom for turning.
     p.max_track_speed = speed_mps * 1.15;
     p
-}
-
-fn class_of(kind: VehicleKind) -> VehicleClass {
-    match kind {
-        VehicleKind::Scout => VehicleClass::Scout,
-        VehicleKind::Heavy => VehicleClass::Heavy,
-        VehicleKind::Other => VehicleClass::Other,
-    }
 }
 
 pub(crate) fn radio_config(
@@ -262,13 +227,13 @@ pub(crate) fn agent_config(
     setup: &Setup,
     i: usize,
     params: &VehicleParams,
-    kind: VehicleKind,
+    kind: VehicleClass,
 ) -> AgentConfig {
     let m = &setup.loaded.mission;
     let spec = &m.agents[i];
     let graph = &m.graph;
     let id = AgentId(i as u8 + 1);
-    let mut cfg = AgentConfig::new(id, class_of(kind), graph.datum, spec.start);
+    let mut cfg = AgentConfig::new(id, kind, graph.datum, spec.start);
     let start = graph.node(spec.start).enu;
     let yaw = graph
         .incident(spec.start)
@@ -296,15 +261,15 @@ pub(crate) fn agent_config(
 }
 
 impl Robot {
-    fn boot(&mut self, now: u64, initial: bool) -> Result<(), RunError> {
+    fn boot(&mut self, now: u64, initial: bool) -> Result<(), LockstepError> {
         let mut cfg = self.cfg;
         if !initial {
             // After a reboot the robot knows only what GPS tells it.
             cfg.initial_pose = None;
         }
         let entropy = agent_entropy(&self.key, cfg.agent, &self.nv);
-        let agent = SimAgent::new(cfg, LinkKey::new(self.key), entropy, &mut self.nv, now)
-            .map_err(|e| RunError::Boot {
+        let agent = SimFirmware::new(cfg, LinkKey::new(self.key), entropy, &mut self.nv, now)
+            .map_err(|e| LockstepError::Boot {
                 agent: self.name.clone(),
                 why: format!("{e:?}"),
             })?;
@@ -319,13 +284,13 @@ pub const SIM_STACK_BYTES: usize = 64 << 20;
 
 /// Runs one mission in lockstep with the given planner; returns the report and timing.
 /// The simulation runs on a thread of its own with [`SIM_STACK_BYTES`] of stack.
-pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), RunError> {
+pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), LockstepError> {
     std::thread::scope(|scope| {
         std::thread::Builder::new()
             .name("lockstep".into())
             .stack_size(SIM_STACK_BYTES)
             .spawn_scoped(scope, || run_here(setup, settings))
-            .map_err(|e| RunError::Boot {
+            .map_err(|e| LockstepError::Boot {
                 agent: "simulator".into(),
                 why: format!("cannot start the simulation thread: {e}"),
             })?
@@ -334,29 +299,31 @@ pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing),
     })
 }
 
-fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), RunError> {
+fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), LockstepError> {
     let wall = Instant::now();
     let m = &setup.loaded.mission;
     let seed = setup.scenario.seed;
     let frame = LocalFrame::new(m.graph.datum);
-    let times = std::sync::Arc::new(std::sync::Mutex::new(Vec::new()));
+    let mut plan_ms: Vec<f64> = Vec::new();
     let mut psettings = m.planner.clone();
     psettings.seed = seed;
-    let inner = planner::by_name(&settings.planner, &psettings)?;
-    let timed = TimedPlanner {
-        inner,
-        times: SendTimes(times.clone()),
-    };
+    let mut team_planner = planner::by_name(&settings.planner, &psettings)?;
     let ccfg = CoordinatorConfig {
         wait_for_hello: true,
         ..CoordinatorConfig::default()
     };
-    let mut coord = Coordinator::new(m.clone(), Box::new(timed), ccfg, 0);
+    let coord = Coordinator::new(m.clone(), team_planner.name(), ccfg, 0);
+    let mut links: Vec<BaseLink<BASE_WINDOW>> = Vec::new();
 
     let faults = &setup.scenario.faults;
     let mut robots = Vec::new();
     for (i, spec) in m.agents.iter().enumerate() {
-        let kind = setup.loaded.vehicles.get(i).copied().unwrap_or_default();
+        let kind = setup
+            .loaded
+            .vehicles
+            .get(i)
+            .copied()
+            .unwrap_or(VehicleClass::Other);
         let params = vehicle_params(kind, spec.speed_mps);
         let cfg = agent_config(setup, i, &params, kind);
         let id = cfg.agent;
@@ -365,13 +332,20 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
         let key = link_key(seed, id.0);
         let mut nv = RamStore::new();
         let entropy = agent_entropy(&key, id, &nv);
-        let agent = SimAgent::new(cfg, LinkKey::new(key), entropy, &mut nv, 0).map_err(|e| {
-            RunError::Boot {
+        let agent = SimFirmware::new(cfg, LinkKey::new(key), entropy, &mut nv, 0).map_err(|e| {
+            LockstepError::Boot {
                 agent: spec.id.clone(),
                 why: format!("{e:?}"),
             }
         })?;
         let stream = 100 * (i as u64 + 1);
+        links.push(BaseLink::new(
+            id,
+            LinkKey::new(key),
+            entropy::simulated(seed, 0x100 + u32::from(id.0), 1),
+            0,
+            0,
+        ));
         robots.push(Robot {
             name: spec.id.clone(),
             id,
@@ -382,13 +356,6 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             hw: Hardware::new(params, (start.0, start.1, yaw), frame, seed, stream),
             up: FaultyChannel::new(radio_config(setup, seed ^ (stream + 4), faults, &spec.id)),
             down: FaultyChannel::new(radio_config(setup, seed ^ (stream + 5), faults, &spec.id)),
-            base: Session::new(
-                SessionConfig::new(AgentId::BASE, id),
-                LinkKey::new(key),
-                entropy::simulated(seed, 0x100 + u32::from(id.0), 1),
-                0,
-            ),
-            backlog: Default::default(),
             goal: m.graph.node(spec.goal).enu,
             route: vec![spec.start],
             trajectory: vec![start],
@@ -398,7 +365,9 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
         });
     }
 
+    let mut station = Station::new(coord, links);
     let max_ms = (settings.max_sim_s * 1000.0) as u64;
+    let mut delivered: Vec<u8> = Vec::new();
     let mut buf = [0u8; 512];
     let mut measured = Measured::default();
     let mut summary: Option<MissionSummary> = None;
@@ -481,26 +450,33 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             while let Some(n) = r.agent.poll_transmit(now, &mut buf) {
                 r.up.push(now, &buf[..n]);
             }
+            delivered.clear();
             while let Some(n) = r.up.poll_deliver(now, &mut buf) {
-                r.base.handle_bytes(now, &buf[..n]);
+                delivered.extend_from_slice(&buf[..n]);
             }
-            r.base.handle_timeout(now);
-            while let Some(ev) = r.base.poll_event() {
-                if let Event::Message(Message::MacroResult(res)) = &ev {
-                    events.push(format!(
-                        "{:>8.2} s  {} → base: {}",
-                        now as f64 / 1000.0,
-                        r.name,
-                        describe_result(&m.graph, res)
-                    ));
-                }
-                route_event(&mut coord, now, r.id, ev);
-            }
+            // Every robot has a link, so this cannot be refused.
+            let _ = station.handle_bytes(now, r.id, &delivered);
         }
-        coord.handle_timeout(now);
-        while let Some(a) = coord.poll_action() {
-            match a {
-                Action::Send { agent, message } => {
+        station.poll(now);
+        while let Some(out) = station.poll_output() {
+            match out {
+                Output::Plan(job) => {
+                    let t = Instant::now();
+                    let outcome = job.run(team_planner.as_mut());
+                    plan_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                    // The ticket is the one just polled, so it is always expected.
+                    let _ = station.handle_plan(now, job.ticket, outcome);
+                }
+                Output::Received {
+                    agent,
+                    message: Message::MacroResult(res),
+                } => events.push(format!(
+                    "{:>8.2} s  {} → base: {}",
+                    now as f64 / 1000.0,
+                    name_of(agent),
+                    describe_result(&m.graph, &res)
+                )),
+                Output::Sent { agent, message } => {
                     if let Some(e) = describe_send(&m.graph, &message) {
                         events.push(format!(
                             "{:>8.2} s  base → {}: {e}",
@@ -508,22 +484,13 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
                             name_of(agent)
                         ));
                     }
-                    if let Some(r) = robots.iter_mut().find(|r| r.id == agent) {
-                        r.backlog.push_back(message);
-                    }
                 }
-                Action::MissionComplete { summary: s } => summary = Some(s),
-                Action::Journal(_) | Action::Replanned { .. } | Action::MissionStatus(_) => {}
+                Output::Complete(s) => summary = Some(s),
+                _ => {}
             }
         }
         for r in robots.iter_mut() {
-            while let Some(msg) = r.backlog.pop_front() {
-                if let Err(_full) = r.base.send(now, msg.clone()) {
-                    r.backlog.push_front(msg);
-                    break;
-                }
-            }
-            while let Some(n) = r.base.poll_transmit(now, &mut buf) {
+            while let Some((n, _)) = station.poll_transmit(now, r.id, &mut buf) {
                 r.down.push(now, &buf[..n]);
             }
             while let Some(n) = r.down.poll_deliver(now, &mut buf) {
@@ -534,7 +501,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
     }
 
     let ended = summary.is_some();
-    let summary = summary.unwrap_or_else(|| coord.summary());
+    let summary = summary.unwrap_or_else(|| station.coordinator().summary());
     // Complete = the mission ended with every robot at its goal (an agent the base
     // gave up on also "finishes", but that is not success).
     let complete = ended
@@ -591,7 +558,6 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             commands: s.commands,
         });
     }
-    let plan_ms = times.lock().map(|v| v.clone()).unwrap_or_default();
     let report = RunReport {
         planner: settings.planner.clone(),
         complete,
@@ -622,13 +588,13 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
     ))
 }
 
-fn node_name(g: &base_daemon::graph::Graph, n: NodeId) -> String {
+fn node_name(g: &base_core::graph::Graph, n: NodeId) -> String {
     g.nodes
         .get(n.0 as usize)
         .map_or_else(|| n.to_string(), |x| x.name.clone())
 }
 
-fn edge_label(g: &base_daemon::graph::Graph, e: shared_msgs::EdgeId) -> String {
+fn edge_label(g: &base_core::graph::Graph, e: shared_msgs::EdgeId) -> String {
     if (e.0 as usize) < g.edges.len() {
         crate::setup::edge_name(g, e.0 as usize)
     } else {
@@ -636,7 +602,7 @@ fn edge_label(g: &base_daemon::graph::Graph, e: shared_msgs::EdgeId) -> String {
     }
 }
 
-fn describe_send(g: &base_daemon::graph::Graph, msg: &Message) -> Option<String> {
+fn describe_send(g: &base_core::graph::Graph, msg: &Message) -> Option<String> {
     match msg {
         Message::MacroAction(a) => {
             let path: Vec<String> = a.path.iter().map(|p| node_name(g, p.node)).collect();
@@ -659,7 +625,7 @@ fn describe_send(g: &base_daemon::graph::Graph, msg: &Message) -> Option<String>
     }
 }
 
-fn describe_result(g: &base_daemon::graph::Graph, r: &shared_msgs::MacroResult) -> String {
+fn describe_result(g: &base_core::graph::Graph, r: &shared_msgs::MacroResult) -> String {
     let obs: Vec<String> = r
         .observations
         .iter()
@@ -688,17 +654,4 @@ fn describe_result(g: &base_daemon::graph::Graph, r: &shared_msgs::MacroResult) 
 
 pub(crate) fn round3(x: f64) -> f64 {
     (x * 1000.0).round() / 1000.0
-}
-
-/// Feeds one base-side session event into the coordinator (the same mapping the
-/// daemon's runtime uses).
-fn route_event(coord: &mut Coordinator, now: u64, agent: AgentId, ev: Event) {
-    let _ = match ev {
-        Event::Message(Message::Hello(h)) => coord.handle_hello(now, agent, h),
-        Event::Message(Message::MacroResult(r)) => coord.handle_result(now, agent, r).map(|_| ()),
-        Event::Message(_) => Ok(()),
-        Event::Telemetry(t) => coord.handle_telemetry(agent, t),
-        Event::LinkState(s) => coord.handle_link_state(now, agent, LinkStatus::from(s)),
-        Event::PeerHeartbeat(_) | Event::PeerRestarted { .. } => Ok(()),
-    };
 }

@@ -36,7 +36,7 @@
 
 use std::path::{Path, PathBuf};
 
-use base_daemon::load::bounds::{FloatRange, IntRange, OutOfRange};
+use base_core::load::bounds::{FloatRange, IntRange, OutOfRange};
 use serde::Deserialize;
 use shared_msgs::files::{FileError, MAX_CONFIG_FILE, read_text_capped};
 
@@ -44,7 +44,7 @@ use crate::world::{Obstacle, SlowZone};
 
 /// The valid range of every number of a scenario file, in one place.
 pub mod ranges {
-    use base_daemon::load::bounds::{FloatRange, IntRange};
+    use base_core::load::bounds::{FloatRange, IntRange};
 
     /// Radio probabilities: `loss`, `duplicate`, `reorder`, `corrupt`.
     pub const PROBABILITY: FloatRange = FloatRange::closed(0.0, 1.0);

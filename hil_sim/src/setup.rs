@@ -3,9 +3,9 @@
 
 use std::path::Path;
 
-use base_daemon::graph::Graph;
-use base_daemon::load::{self, LoadedMission};
-use base_daemon::sim::weather::{derive_seed, rng, uniform};
+use base_core::graph::Graph;
+use base_core::load::{self, LoadedMission};
+use base_core::sim::weather::{derive_seed, rng, uniform};
 
 use crate::scenario::{ObstaclePlace, Scenario, ScenarioError};
 use crate::world::{Obstacle, World, WorldConfig};

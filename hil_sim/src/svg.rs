@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 
-use base_daemon::graph::Graph;
+use base_core::graph::Graph;
 
 /// What one robot did in a run.
 #[derive(Clone, Debug, PartialEq)]

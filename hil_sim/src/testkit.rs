@@ -1,6 +1,6 @@
 //! Test fixtures shared by the unit tests of this crate.
 
-use base_daemon::graph::{Edge, Graph, Node};
+use base_core::graph::{Edge, Graph, Node};
 use shared_msgs::{GeoPoint, NodeId};
 
 /// Nodes on the East axis at the given `(name, x)`, joined in order by straight

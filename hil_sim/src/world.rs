@@ -7,7 +7,7 @@
 //! never from a flag it could read. Scenario extras add obstacles (which may
 //! cover a node's exact coordinate) and slow terrain.
 
-use base_daemon::graph::Graph;
+use base_core::graph::Graph;
 
 /// Raster resolution, metres per cell.
 pub const WORLD_RES_M: f64 = 0.2;

@@ -1,5 +1,5 @@
 //! `base_daemon eval`: evaluate planners offline over sampled good weathers
-//! (see [`crate::eval`]) and print a table per planner, or the JSON report
+//! (see [`base_core::eval`]) and print a table per planner, or the JSON report
 //! (`--json`) from which anyone can recheck each trial.
 //!
 //! Numeric flags are checked against their ranges ([`EvalConfig::TRIALS`],
@@ -11,10 +11,10 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::eval::{EvalConfig, EvalReport, evaluate_with};
-use crate::graph::PlannerSettings;
-use crate::load;
-use crate::load::bounds::int_flag;
+use base_core::eval::{EvalConfig, EvalReport, evaluate_with};
+use base_core::graph::PlannerSettings;
+use base_core::load;
+use base_core::load::bounds::int_flag;
 
 /// Trials from which on a progress bar is drawn.
 pub const PROGRESS_MIN_TRIALS: usize = 20;

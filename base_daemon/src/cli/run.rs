@@ -10,9 +10,9 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
 
-use crate::coordinator::{CoordinatorConfig, MissionOutcome};
-use crate::load::bounds::{FloatRange, float_flag};
 use crate::runtime::{self, LinkSpec, OPERATOR_HELP, RunConfig};
+use base_core::coordinator::{CoordinatorConfig, MissionOutcome};
+use base_core::load::bounds::{FloatRange, float_flag};
 
 /// Valid `--link-timeout-s`, seconds (a day at most).
 pub const LINK_TIMEOUT_S: FloatRange = FloatRange::closed(0.0, 86_400.0);

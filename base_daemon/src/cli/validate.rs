@@ -11,9 +11,9 @@ use std::fmt::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use crate::graph::Mission;
-use crate::load;
-use crate::paths::dijkstra;
+use base_core::graph::Mission;
+use base_core::load;
+use base_core::paths::{dijkstra, lengths_where};
 
 /// Unknown edges listed one per line before the list is cut short.
 pub const MAX_LISTED_UNKNOWN: usize = 20;
@@ -80,8 +80,8 @@ pub fn summary(m: &Mission) -> (String, Vec<String>) {
     }
     let _ = writeln!(out, "agents:");
     for a in &m.agents {
-        let known = dijkstra(g, a.start, |e| !g.edge(e).is_uncertain());
-        let optimistic = dijkstra(g, a.start, |_| true);
+        let known = dijkstra(g, a.start, lengths_where(g, |e| !g.edge(e).is_uncertain()));
+        let optimistic = dijkstra(g, a.start, lengths_where(g, |_| true));
         let route = match known.distance(a.goal) {
             Some(d) => format!("guaranteed route {d:.1} m"),
             None => "no guaranteed route".to_string(),

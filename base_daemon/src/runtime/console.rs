@@ -4,7 +4,7 @@
 
 use std::fmt::Write as _;
 
-use crate::coordinator::{LinkStatus, Phase, TeamStatus};
+use base_core::coordinator::{LinkStatus, Phase, TeamStatus};
 
 /// `h:mm:ss` of a duration in milliseconds.
 pub fn hms(ms: u64) -> String {

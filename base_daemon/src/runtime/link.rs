@@ -1,28 +1,24 @@
-//! One agent's link: the `--link` syntax, its key file, and the tokio task
-//! that drives a `shared_msgs` session over a transport — bytes in and out,
-//! messages from the coordinator in, agent messages and link states out, and
-//! clear warnings when frames fail authentication or come from the wrong id.
+//! One agent's link as IO: the `--link` syntax, its key file, and the tokio
+//! task that moves bytes between a transport and the station task. The
+//! session itself lives in the station (`base_core::station::BaseLink`): this
+//! task only reads and writes.
 
-use std::collections::VecDeque;
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
-use std::sync::Arc;
-use std::sync::atomic::{AtomicUsize, Ordering};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
-use shared_msgs::frame::{LinkKey, RejectReason};
-use shared_msgs::limits::MAX_WIRE_FRAME;
-use shared_msgs::session::{Event, LinkState, SendError, Session, SessionConfig};
-use shared_msgs::{AgentId, Hello, MacroResult, Message, Telemetry};
+use shared_msgs::AgentId;
+use shared_msgs::frame::LinkKey;
+use shared_msgs::session::{FrameKind, Received};
 use tokio::sync::mpsc;
 
 use super::transport::{Transport, TransportSpec};
 
-/// Reliable window of each link session.
-pub const WINDOW: usize = 8;
 /// Default serial baud rate when a `--link` gives none.
 pub const DEFAULT_BAUD: u32 = 115_200;
-/// Least time between two warnings of the same kind on one link.
-pub const WARN_INTERVAL: Duration = Duration::from_secs(5);
+/// Frames queued from the station task to one link task; when full a frame is
+/// dropped (the session retransmits what matters).
+pub const LINK_TX_QUEUE: usize = 64;
 
 /// A parsed `--link AGENT=TRANSPORT`.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -98,7 +94,7 @@ impl std::str::FromStr for LinkSpec {
 /// and never includes key material).
 #[derive(Debug, thiserror::Error)]
 #[error("agent `{agent}`: {source}")]
-pub struct KeyFileError {
+pub struct AgentKeyError {
     pub agent: String,
     #[source]
     pub source: shared_msgs::keyfile::KeyFileError,
@@ -106,203 +102,84 @@ pub struct KeyFileError {
 
 /// Reads `DIR/<agent>.key` with the loader every program shares
 /// (`shared_msgs::keyfile`: 64 hex digits or 32 raw bytes, owner-only file).
-pub fn load_key(dir: &Path, agent: &str) -> Result<LinkKey, KeyFileError> {
-    shared_msgs::keyfile::load(&dir.join(format!("{agent}.key"))).map_err(|source| KeyFileError {
+pub fn load_key(dir: &Path, agent: &str) -> Result<LinkKey, AgentKeyError> {
+    shared_msgs::keyfile::load(&dir.join(format!("{agent}.key"))).map_err(|source| AgentKeyError {
         agent: agent.to_string(),
         source,
     })
 }
 
-/// What a link task reports to the coordinator task.
-#[derive(Clone, Debug, PartialEq)]
-#[allow(clippy::large_enum_variant)]
-pub enum LinkEvent {
-    Hello(Hello),
-    Result(MacroResult),
-    Telemetry(Telemetry),
-    State(LinkState),
-    /// The agent rebooted (a new session id): it will say Hello again.
-    Restarted(u32),
-}
-
-/// One report from a link task.
+/// Bytes a link task read, for the station task.
 #[derive(Clone, Debug, PartialEq)]
 pub struct FromLink {
     pub agent: AgentId,
-    pub event: LinkEvent,
+    pub bytes: Vec<u8>,
+    /// One datagram of whole frames (UDP), not a piece of a stream.
+    pub datagram: bool,
+    /// The datagram's source (UDP).
+    pub from: Option<SocketAddr>,
 }
 
-/// What the coordinator task holds of a running link.
-pub struct LinkHandle {
-    pub agent: AgentId,
-    pub name: String,
-    pub tx: mpsc::UnboundedSender<Message>,
-    /// Reliable messages not yet acknowledged (queued here or in the session).
-    pub pending: Arc<AtomicUsize>,
+/// What the station task asks of a link task, in order.
+#[derive(Clone, Debug, PartialEq)]
+pub enum ToLink {
+    /// What the session accepted of a datagram from `from` (UDP roaming).
+    Accepted {
+        from: SocketAddr,
+        received: Received,
+    },
+    Frame {
+        bytes: Vec<u8>,
+        kind: FrameKind,
+    },
 }
 
-/// Everything a link task needs.
-pub struct LinkTask {
+/// One link's IO task.
+pub struct LinkIo {
     pub agent: AgentId,
     pub name: String,
-    pub key: LinkKey,
-    /// The base's boot counter (a diagnostic hint in the handshake).
-    pub boot: u32,
-    /// Fresh OS randomness for this link's handshake nonces.
-    pub entropy: [u8; 32],
     pub transport: Transport,
-    pub events: mpsc::Sender<FromLink>,
-    pub messages: mpsc::UnboundedReceiver<Message>,
-    pub pending: Arc<AtomicUsize>,
+    pub inbound: mpsc::Sender<FromLink>,
+    pub outbound: mpsc::Receiver<ToLink>,
 }
 
-/// Rate-limited warnings for one rejection counter.
-struct RejectWatch {
-    reason: RejectReason,
-    seen: u32,
-    last_warn: Option<Instant>,
-}
-
-impl RejectWatch {
-    fn new(reason: RejectReason) -> Self {
-        RejectWatch {
-            reason,
-            seen: 0,
-            last_warn: None,
-        }
-    }
-    /// True when the counter grew and no warning was given recently.
-    fn check(&mut self, count: u32) -> bool {
-        if count <= self.seen {
-            return false;
-        }
-        self.seen = count;
-        let due = self.last_warn.is_none_or(|t| t.elapsed() >= WARN_INTERVAL);
-        if due {
-            self.last_warn = Some(Instant::now());
-        }
-        due
-    }
-}
-
-impl LinkTask {
-    /// Runs until the coordinator drops its sender.
+impl LinkIo {
+    /// Runs until the station task drops its sender or its receiver.
     pub async fn run(self) {
-        let LinkTask {
+        let LinkIo {
             agent,
             name,
-            key,
-            boot,
-            entropy,
             mut transport,
-            events,
-            mut messages,
-            pending,
+            inbound,
+            mut outbound,
         } = self;
-        let epoch = Instant::now();
-        let now = move || u64::try_from(epoch.elapsed().as_millis()).unwrap_or(u64::MAX);
-        let mut session: Session<WINDOW> = Session::new(
-            SessionConfig {
-                boot_hint: boot,
-                ..SessionConfig::new(AgentId::BASE, agent)
-            },
-            key,
-            entropy,
-            now(),
-        );
-        let mut backlog: VecDeque<Message> = VecDeque::new();
-        let mut frame = [0u8; MAX_WIRE_FRAME];
-        let mut auth = RejectWatch::new(RejectReason::Auth);
-        let mut misaddressed = RejectWatch::new(RejectReason::Misaddressed);
-        let mut stale = RejectWatch::new(RejectReason::StaleSession);
         loop {
-            // Queue what fits the reliable window; the rest waits here, in order.
-            while let Some(m) = backlog.front() {
-                match session.send(now(), m.clone()) {
-                    Ok(()) => {}
-                    Err(SendError::Full) => break,
-                    Err(e) => tracing::error!(agent = %name, error = %e, "message dropped"),
-                }
-                backlog.pop_front();
-            }
-            while let Some((n, kind)) = session.poll_transmit_kind(now(), &mut frame) {
-                let Some(bytes) = frame.get(..n) else { break };
-                if let Err(e) = transport.send(bytes, kind).await {
-                    tracing::debug!(agent = %name, error = %e, "send failed");
-                }
-            }
-            while let Some(ev) = session.poll_event() {
-                let event = match ev {
-                    Event::Message(Message::Hello(h)) => LinkEvent::Hello(h),
-                    Event::Message(Message::MacroResult(r)) => LinkEvent::Result(r),
-                    Event::Message(other) => {
-                        tracing::warn!(agent = %name, tag = ?other.tag(), "unexpected message from the agent ignored");
-                        continue;
-                    }
-                    Event::Telemetry(t) => LinkEvent::Telemetry(t),
-                    Event::LinkState(s) => LinkEvent::State(s),
-                    Event::PeerRestarted { session } => LinkEvent::Restarted(session),
-                    Event::PeerHeartbeat(_) => continue,
-                };
-                if events.send(FromLink { agent, event }).await.is_err() {
-                    return;
-                }
-            }
-            let stats = session.stats();
-            if auth.check(stats.rejects.get(auth.reason)) {
-                tracing::error!(
-                    agent = %name,
-                    rejected = auth.seen,
-                    "frames from {name} fail authentication: wrong key?"
-                );
-            }
-            if misaddressed.check(stats.rejects.get(misaddressed.reason)) {
-                tracing::error!(
-                    agent = %name,
-                    rejected = misaddressed.seen,
-                    "frames on the {name} link are addressed from another agent id (expected agent {agent}): wrong --link?"
-                );
-            }
-            if stale.check(stats.rejects.get(stale.reason)) {
-                tracing::warn!(agent = %name, "frames from an older session of {name} refused");
-            }
-            pending.store(
-                backlog.len() + session.pending_reliable(),
-                Ordering::Relaxed,
-            );
-
-            let deadline = session
-                .poll_timeout()
-                .map(|t| super::deadline_instant(t, now()));
             tokio::select! {
                 r = transport.recv() => match r {
-                    Ok(bytes) => {
-                        if transport.is_datagram() {
-                            session.handle_datagram(now(), &bytes);
-                        } else {
-                            session.handle_bytes(now(), &bytes);
+                    Ok((bytes, from)) => {
+                        if bytes.is_empty() {
+                            continue;
                         }
-                        transport.accepted(session.received());
+                        let datagram = transport.is_datagram();
+                        if inbound.send(FromLink { agent, bytes, datagram, from }).await.is_err() {
+                            return;
+                        }
                     }
                     Err(e) => {
                         tracing::error!(agent = %name, error = %e, "link transport failed");
                         tokio::time::sleep(Duration::from_millis(200)).await;
                     }
                 },
-                m = messages.recv() => match m {
-                    Some(Message::Interrupt(i)) => backlog.push_front(Message::Interrupt(i)),
-                    Some(m) => backlog.push_back(m),
+                m = outbound.recv() => match m {
+                    Some(ToLink::Accepted { from, received }) => transport.accepted(from, received),
+                    Some(ToLink::Frame { bytes, kind }) => {
+                        if let Err(e) = transport.send(&bytes, kind).await {
+                            tracing::debug!(agent = %name, error = %e, "send failed");
+                        }
+                    }
                     None => return,
                 },
-                () = sleep_until_opt(deadline) => session.handle_timeout(now()),
             }
         }
-    }
-}
-
-async fn sleep_until_opt(deadline: Option<tokio::time::Instant>) {
-    match deadline {
-        Some(d) => tokio::time::sleep_until(d).await,
-        None => std::future::pending().await,
     }
 }

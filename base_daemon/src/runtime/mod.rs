@@ -1,26 +1,28 @@
-//! The daemon's runtime (`base_daemon run`): tokio, one task per agent link
-//! (a `shared_msgs` session over serial or UDP), the sans-IO
-//! [`Coordinator`] in one task fed by channels, the journal written ahead of
-//! every send, operator input from stdin and a control socket, console status
-//! lines and the final Table-I summary.
+//! The daemon's runtime (`base_daemon run`): tokio around the sans-IO
+//! [`Station`] (every link session and the coordinator, in one task). One IO
+//! task per agent link (serial or UDP) moves bytes; the journal is written
+//! ahead of every send; plans run on a blocking thread while the station keeps
+//! serving the links; operator input comes from stdin and a control socket;
+//! console status lines and the final Table-I summary.
 //!
 //! Setup failures (mission, planner, `--link`, key file, serial device, UDP
 //! socket, journal, control socket) are [`RunError`]s naming the thing at
 //! fault. Nothing an agent sends can make it panic: frames are checked by the
 //! session, Hellos and results by the coordinator, refusals are logged.
 //!
-//! Clocks: sessions use a monotonic clock; the coordinator is given Unix-epoch
-//! milliseconds, so the times journaled before a crash and after the restart
-//! are on one scale.
+//! Clock: one monotonic clock on the Unix-epoch scale (the wall time at start
+//! plus the monotonic time since), so session timers never jump and the times
+//! journaled before a crash and after the restart are on one scale.
 //!
 //! Queues: every queue between the tasks is bounded, each with a policy for
 //! when it is full (also in ARCHITECTURE.md):
 //!
 //! | queue | bound | when full |
 //! | --- | --- | --- |
-//! | link events, link tasks → coordinator | [`EVENT_QUEUE`] | the link task waits (backpressure); telemetry never queues (the session keeps the latest value only) |
+//! | received bytes, link tasks → station | [`EVENT_QUEUE`] | the link task waits (backpressure), then its transport's own bounded queue fills |
+//! | frames, station → one link task | [`link::LINK_TX_QUEUE`] | the frame is dropped; the session retransmits |
 //! | operator commands, stdin/socket → coordinator | [`operator::OPERATOR_QUEUE`] | `stop`/`resume` refused with `error: busy`; `abort` waits for room |
-//! | messages to one agent, coordinator → link task | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume` are refused as busy; at the second a message is dropped, logged and counted |
+//! | messages to one agent not yet acknowledged | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume` are refused as busy; at the second the station drops the message and reports it |
 //! | control-socket connections | [`operator::MAX_CONTROL_CONNECTIONS`] | the extra connection gets one error line and is closed |
 //! | one operator line | [`operator::MAX_OPERATOR_LINE`] bytes | answered with an error, discarded up to its newline |
 
@@ -32,18 +34,20 @@ pub mod transport;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use base_core::coordinator::{
+    Coordinator, CoordinatorConfig, MissionEvent, MissionSummary, OperatorCommand, PlanTicket,
+    ResumeError,
+};
+use base_core::journal::{CorruptPolicy, Journal, JournalError};
+use base_core::load::LoadError;
+use base_core::plan::{Plan, PlanError, TeamPlanner};
+use base_core::station::{BaseLink, LINK_SEND_LIMIT, LinkNote, Output, Station, WINDOW};
+use shared_msgs::Message;
+use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::nvstore::{FileStore, next_session};
 use tokio::sync::mpsc;
-
-use crate::coordinator::{
-    Action, Coordinator, CoordinatorConfig, LinkStatus, MissionEvent, MissionSummary,
-    OperatorCommand, ResumeError,
-};
-use crate::journal::{CorruptPolicy, Journal, JournalError};
-use crate::load::LoadError;
-use crate::planner::PlanError;
 
 pub use link::{LinkSpec, LinkSpecError};
 pub use operator::{OPERATOR_HELP, OperatorGate, OperatorInput, parse_operator};
@@ -52,18 +56,10 @@ pub use transport::TransportSpec;
 /// How long, after the mission ends, the daemon waits for the last messages
 /// (final controls, acks) to be acknowledged before exiting.
 pub const FLUSH_TIMEOUT: Duration = Duration::from_secs(3);
-/// Events queued from the link tasks to the coordinator task; when full a
-/// link task waits until there is room (it then stops reading its transport,
-/// whose own queue is bounded too).
+/// Received chunks queued from the link tasks to the station task; when full
+/// a link task waits until there is room (it then stops reading its
+/// transport, whose own queue is bounded too).
 pub const EVENT_QUEUE: usize = 256;
-/// Messages to one agent not yet acknowledged beyond which the coordinator's
-/// messages to it are dropped (logged and counted) instead of queued. The
-/// coordinator itself sends at most a command, an interrupt and a control per
-/// agent and round, and operator commands stop at
-/// [`operator::LINK_SEND_QUEUE`], so only an agent that acknowledges nothing
-/// for a whole mission gets here; a returning agent is re-sent its current
-/// command by the coordinator.
-pub const LINK_SEND_LIMIT: usize = 1024;
 /// Longest single sleep of a task (far deadlines are re-checked after it).
 pub const MAX_SLEEP: Duration = Duration::from_secs(3600);
 
@@ -118,7 +114,7 @@ pub enum RunError {
     #[error("agent `{0}` has two --link options")]
     DuplicateLink(String),
     #[error(transparent)]
-    Key(#[from] link::KeyFileError),
+    Key(#[from] link::AgentKeyError),
     #[error("link of agent `{agent}`: {source}")]
     Transport {
         agent: String,
@@ -138,13 +134,37 @@ pub enum RunError {
     Runtime(std::io::Error),
 }
 
-/// Wall-clock milliseconds since the Unix epoch (the coordinator's clock).
+/// Wall-clock milliseconds since the Unix epoch.
 pub fn wall_ms() -> u64 {
     SystemTime::now()
         .duration_since(UNIX_EPOCH)
         .map(|d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
         .unwrap_or(0)
 }
+
+/// The station's clock: monotonic, on the Unix-epoch scale.
+#[derive(Clone, Copy, Debug)]
+pub struct Clock {
+    start_wall_ms: u64,
+    start: Instant,
+}
+
+impl Clock {
+    pub fn start() -> Self {
+        Clock {
+            start_wall_ms: wall_ms(),
+            start: Instant::now(),
+        }
+    }
+    pub fn now(&self) -> u64 {
+        self.start_wall_ms
+            .saturating_add(u64::try_from(self.start.elapsed().as_millis()).unwrap_or(u64::MAX))
+    }
+}
+
+/// A plan running on a blocking thread: the planner comes back with the answer.
+type PlanTask =
+    tokio::task::JoinHandle<(Box<dyn TeamPlanner>, PlanTicket, Result<Plan, PlanError>)>;
 
 /// Runs a mission to its end on a new tokio runtime.
 pub fn run_blocking(cfg: RunConfig) -> Result<MissionSummary, RunError> {
@@ -160,12 +180,12 @@ pub fn run_blocking(cfg: RunConfig) -> Result<MissionSummary, RunError> {
 
 /// Runs a mission to its end (completed or aborted) and returns its summary.
 pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
-    let mission = crate::load::load_any(&cfg.mission)?;
+    let mission = base_core::load::load_any(&cfg.mission)?;
     let planner_name = cfg
         .planner
         .clone()
         .unwrap_or_else(|| mission.planner.kind.clone());
-    let planner = crate::planner::by_name(&planner_name, &mission.planner)?;
+    let planner = base_core::planner::by_name(&planner_name, &mission.planner)?;
 
     // Every agent has exactly one link, every link an agent.
     let mut specs: Vec<Option<LinkSpec>> = vec![None; mission.agents.len()];
@@ -225,12 +245,13 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
         }
     };
     let resuming = !records.is_empty();
-    let mut coord = Coordinator::open(
+    let clock = Clock::start();
+    let coord = Coordinator::open(
         mission.clone(),
-        planner,
+        planner.name(),
         cfg.coordinator.clone(),
         &records,
-        wall_ms(),
+        clock.now(),
     )?;
     if resuming {
         tracing::info!(
@@ -241,9 +262,10 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
         );
     }
 
-    // Links.
-    let (ev_tx, mut ev_rx) = mpsc::channel(EVENT_QUEUE);
+    // Links: the sessions go to the station, the transports to IO tasks.
+    let (in_tx, mut in_rx) = mpsc::channel(EVENT_QUEUE);
     let mut handles = Vec::new();
+    let mut links = Vec::new();
     for (i, (spec, key)) in specs.into_iter().zip(keys).enumerate() {
         let Some(spec) = spec else { continue };
         let agent = Coordinator::agent_id(i);
@@ -253,31 +275,35 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 agent: spec.agent.clone(),
                 source,
             })?;
-        let (tx, rx) = mpsc::unbounded_channel();
-        let pending = Arc::new(AtomicUsize::new(0));
+        let (tx, rx) = mpsc::channel(link::LINK_TX_QUEUE);
         tracing::info!(agent = %spec.agent, id = %agent, link = %spec.transport, "link open");
+        let entropy = shared_msgs::session::entropy::os().map_err(RunError::Entropy)?;
+        links.push(BaseLink::<WINDOW>::new(
+            agent,
+            key,
+            entropy,
+            session_id,
+            clock.now(),
+        ));
         tokio::spawn(
-            link::LinkTask {
+            link::LinkIo {
                 agent,
                 name: spec.agent.clone(),
-                key,
-                boot: session_id,
-                entropy: shared_msgs::session::entropy::os().map_err(RunError::Entropy)?,
                 transport,
-                events: ev_tx.clone(),
-                messages: rx,
-                pending: pending.clone(),
+                inbound: in_tx.clone(),
+                outbound: rx,
             }
             .run(),
         );
-        handles.push(link::LinkHandle {
+        handles.push(LinkHandle {
             agent,
             name: spec.agent,
             tx,
-            pending,
+            pending: Arc::new(AtomicUsize::new(0)),
         });
     }
-    drop(ev_tx);
+    drop(in_tx);
+    let mut station = Station::new(coord, links);
 
     // Operator input.
     let status_text = Arc::new(Mutex::new(String::new()));
@@ -297,7 +323,6 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
         tokio::spawn(operator::stdin_task(gate.clone(), status_text.clone()));
     }
     drop(gate);
-    let mut dropped_sends = 0u64;
 
     let mut status_tick = cfg.status_interval.map(|d| {
         let mut t = tokio::time::interval(d.max(Duration::from_millis(100)));
@@ -305,76 +330,81 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
         t
     });
     let mut operator_open = true;
-    let summary = loop {
-        // Perform the coordinator's actions in order: journal before send.
-        let mut done = None;
-        while let Some(action) = coord.poll_action() {
-            match action {
-                Action::Journal(r) => {
+    let mut planner: Option<Box<dyn TeamPlanner>> = Some(planner);
+    let mut plan_task: Option<PlanTask> = None;
+    let mut frame = vec![0u8; MAX_WIRE_FRAME];
+    let mut done: Option<MissionSummary> = None;
+    let mut links_open = true;
+    station.poll(clock.now());
+    loop {
+        // Perform the station's effects in order: journal before send.
+        while let Some(out) = station.poll_output() {
+            match out {
+                Output::Journal(r) => {
                     if let Some(j) = journal.as_mut() {
                         j.append(&r)?;
                     }
                 }
-                Action::Send { agent, message } => {
-                    match handles.iter().find(|h| h.agent == agent) {
-                        Some(h) if h.pending.load(Ordering::Relaxed) >= LINK_SEND_LIMIT => {
-                            dropped_sends += 1;
-                            tracing::error!(
-                                agent = %h.name,
-                                tag = ?message.tag(),
-                                limit = LINK_SEND_LIMIT,
-                                dropped = dropped_sends,
-                                "message dropped: the agent has acknowledged nothing for too long"
-                            );
-                        }
-                        Some(h) => {
-                            tracing::debug!(agent = %h.name, tag = ?message.tag(), "send");
-                            let _ = h.tx.send(message);
-                        }
-                        None => tracing::error!(agent = %agent, "no link for agent"),
+                Output::Plan(job) => match planner.take() {
+                    Some(mut p) => {
+                        plan_task = Some(tokio::task::spawn_blocking(move || {
+                            let outcome = job.run(p.as_mut());
+                            (p, job.ticket, outcome)
+                        }));
                     }
-                }
-                Action::Replanned { epoch, plan } => {
-                    tracing::info!(
-                        epoch = %epoch,
-                        expected_makespan_s = ?plan.expected_makespan_s,
-                        actions = ?plan.actions,
-                        "replanned"
-                    );
-                }
-                Action::MissionStatus(ev) => log_event(&coord, &ev),
-                Action::MissionComplete { summary } => done = Some(summary),
+                    None => tracing::error!("a plan was asked for while one is running"),
+                },
+                Output::Complete(summary) => done = Some(summary),
+                other => log_output(station.coordinator(), &handles, &other),
             }
         }
-        let text = console::status_lines(&coord.status(wall_ms()));
+        let now = clock.now();
+        transmit(&mut station, &handles, now, &mut frame);
         if let Ok(mut s) = status_text.lock() {
-            *s = text;
+            *s = console::status_lines(&station.coordinator().status(now));
         }
-        if let Some(s) = done {
-            break s;
+        if done.is_some() {
+            break;
         }
-        let deadline = coord.poll_timeout().map(|t| deadline_instant(t, wall_ms()));
+        let deadline = station.poll_timeout().map(|t| deadline_instant(t, now));
         tokio::select! {
-            ev = ev_rx.recv() => match ev {
-                Some(ev) => planning(|| handle_link_event(&mut coord, ev)),
+            m = in_rx.recv(), if links_open => match m {
+                Some(m) => receive(&mut station, &handles, &clock, m),
                 None => {
                     tracing::error!("every link task ended");
-                    coord.handle_operator(wall_ms(), OperatorCommand::Abort);
+                    links_open = false;
+                    station.handle_operator(clock.now(), OperatorCommand::Abort);
                 }
             },
             cmd = op_rx.recv(), if operator_open => match cmd {
                 Some(c) => {
                     tracing::info!(command = ?c, "operator");
-                    planning(|| coord.handle_operator(wall_ms(), c));
+                    station.handle_operator(clock.now(), c);
                 }
                 None => operator_open = false,
             },
-            () = async {
-                match deadline {
-                    Some(d) => tokio::time::sleep_until(d).await,
+            r = async {
+                match plan_task.as_mut() {
+                    Some(t) => t.await,
                     None => std::future::pending().await,
                 }
-            } => planning(|| coord.handle_timeout(wall_ms())),
+            } => {
+                plan_task = None;
+                match r {
+                    Ok((p, ticket, outcome)) => {
+                        planner = Some(p);
+                        if let Err(e) = station.handle_plan(clock.now(), ticket, outcome) {
+                            tracing::error!("{e}");
+                        }
+                    }
+                    Err(e) => {
+                        // The planner panicked: the mission cannot go on without it.
+                        tracing::error!(error = %e, "the planner failed");
+                        station.handle_operator(clock.now(), OperatorCommand::Abort);
+                    }
+                }
+            },
+            () = sleep_until_opt(deadline) => station.poll(clock.now()),
             _ = async {
                 match status_tick.as_mut() {
                     Some(t) => t.tick().await,
@@ -386,73 +416,156 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 }
             }
         }
-    };
+    }
+    let summary = done.unwrap_or_else(|| station.coordinator().summary());
 
     // Let the last messages (final controls, acks) reach the agents.
     let flush_until = tokio::time::Instant::now() + FLUSH_TIMEOUT;
     while tokio::time::Instant::now() < flush_until
-        && handles
-            .iter()
-            .any(|h| h.pending.load(Ordering::Relaxed) > 0)
+        && station.links().iter().any(|l| l.pending() > 0)
     {
+        let now = clock.now();
+        transmit(&mut station, &handles, now, &mut frame);
+        while let Some(out) = station.poll_output() {
+            log_output(station.coordinator(), &handles, &out);
+        }
         tokio::select! {
-            ev = ev_rx.recv() => if ev.is_none() { break },
-            () = tokio::time::sleep(Duration::from_millis(20)) => {}
+            m = in_rx.recv(), if links_open => match m {
+                Some(m) => receive(&mut station, &handles, &clock, m),
+                None => links_open = false,
+            },
+            () = tokio::time::sleep(Duration::from_millis(20)) => station.poll(clock.now()),
         }
     }
     Ok(summary)
 }
 
-/// Runs a coordinator step that may call the planner (which can take its whole
-/// time budget): on a multi-thread runtime the link tasks move to other workers
-/// meanwhile.
-fn planning<R>(f: impl FnOnce() -> R) -> R {
-    let multi = tokio::runtime::Handle::try_current()
-        .is_ok_and(|h| h.runtime_flavor() == tokio::runtime::RuntimeFlavor::MultiThread);
-    if multi {
-        tokio::task::block_in_place(f)
+/// What the station task holds of a link task.
+struct LinkHandle {
+    agent: shared_msgs::AgentId,
+    name: String,
+    tx: mpsc::Sender<link::ToLink>,
+    /// Reliable messages not yet acknowledged (for the operator's busy gate).
+    pending: Arc<AtomicUsize>,
+}
+
+/// Feeds received bytes to the station; tells a UDP link what was accepted.
+fn receive(station: &mut Station, handles: &[LinkHandle], clock: &Clock, m: link::FromLink) {
+    let now = clock.now();
+    let r = if m.datagram {
+        station.handle_datagram(now, m.agent, &m.bytes)
     } else {
-        f()
+        station.handle_bytes(now, m.agent, &m.bytes)
+    };
+    match r {
+        Ok(received) => {
+            if let (Some(from), Some(h)) = (m.from, handles.iter().find(|h| h.agent == m.agent)) {
+                let _ = h.tx.try_send(link::ToLink::Accepted { from, received });
+            }
+        }
+        Err(e) => tracing::error!("{e}"),
+    }
+    station.poll(now);
+}
+
+/// Hands every frame the sessions have to their link tasks.
+fn transmit(station: &mut Station, handles: &[LinkHandle], now: u64, frame: &mut [u8]) {
+    for h in handles {
+        while let Some((n, kind)) = station.poll_transmit(now, h.agent, frame) {
+            let Some(bytes) = frame.get(..n) else { break };
+            let msg = link::ToLink::Frame {
+                bytes: bytes.to_vec(),
+                kind,
+            };
+            if h.tx.try_send(msg).is_err() {
+                tracing::debug!(agent = %h.name, "link writer behind: frame dropped");
+            }
+        }
+        let pending = station
+            .links()
+            .iter()
+            .find(|l| l.agent() == h.agent)
+            .map_or(0, |l| l.pending());
+        h.pending.store(pending, Ordering::Relaxed);
     }
 }
 
-fn handle_link_event(coord: &mut Coordinator, ev: link::FromLink) {
-    let now = wall_ms();
-    let name = coord
-        .agent_name(ev.agent)
-        .map(str::to_string)
-        .unwrap_or_else(|| ev.agent.to_string());
-    let r = match ev.event {
-        link::LinkEvent::Hello(h) => {
-            tracing::info!(agent = %name, boot = h.boot, state = ?h.state, "hello");
-            coord.handle_hello(now, ev.agent, h)
-        }
-        link::LinkEvent::Result(r) => {
-            tracing::info!(
-                agent = %name,
+async fn sleep_until_opt(deadline: Option<tokio::time::Instant>) {
+    match deadline {
+        Some(d) => tokio::time::sleep_until(d).await,
+        None => std::future::pending().await,
+    }
+}
+
+fn log_output(coord: &Coordinator, handles: &[LinkHandle], out: &Output) {
+    let name = |a: shared_msgs::AgentId| {
+        handles
+            .iter()
+            .find(|h| h.agent == a)
+            .map(|h| h.name.clone())
+            .unwrap_or_else(|| a.to_string())
+    };
+    match out {
+        Output::Received { agent, message } => match message {
+            Message::Hello(h) => {
+                tracing::info!(agent = %name(*agent), boot = h.boot, state = ?h.state, "hello")
+            }
+            Message::MacroResult(r) => tracing::info!(
+                agent = %name(*agent),
                 command = %r.command,
                 outcome = ?r.outcome,
                 node = %r.final_node,
                 observations = r.observations.len(),
                 "result"
-            );
-            coord.handle_result(now, ev.agent, r).map(|_| ())
+            ),
+            _ => {}
+        },
+        Output::Sent { agent, message } => {
+            tracing::debug!(agent = %name(*agent), tag = ?message.tag(), "send")
         }
-        link::LinkEvent::Telemetry(t) => coord.handle_telemetry(ev.agent, t),
-        link::LinkEvent::State(s) => {
-            tracing::info!(agent = %name, link = %s, "link state");
-            coord.handle_link_state(now, ev.agent, LinkStatus::from(s))
-        }
-        link::LinkEvent::Restarted(session) => {
-            tracing::info!(agent = %name, session, "agent restarted");
-            Ok(())
-        }
-    };
-    if let Err(e) = r {
-        tracing::error!(agent = %name, "{e}");
+        Output::Replanned { epoch, plan } => tracing::info!(
+            epoch = %epoch,
+            expected_makespan_s = ?plan.expected_makespan_s,
+            actions = ?plan.actions,
+            "replanned"
+        ),
+        Output::Mission(ev) => log_event(coord, ev),
+        Output::Link { agent, note } => log_note(&name(*agent), *agent, note),
+        Output::Refused { agent, error } => tracing::error!(agent = %name(*agent), "{error}"),
+        Output::Journal(_) | Output::Plan(_) | Output::Complete(_) => {}
     }
 }
 
+fn log_note(name: &str, agent: shared_msgs::AgentId, note: &LinkNote) {
+    match note {
+        LinkNote::State(s) => tracing::info!(agent = %name, link = %s, "link state"),
+        LinkNote::Restarted { session } => {
+            tracing::info!(agent = %name, session, "agent restarted")
+        }
+        LinkNote::Unexpected(tag) => {
+            tracing::warn!(agent = %name, tag = ?tag, "unexpected message from the agent ignored")
+        }
+        LinkNote::AuthFailures { total } => tracing::error!(
+            agent = %name,
+            rejected = total,
+            "frames from {name} fail authentication: wrong key?"
+        ),
+        LinkNote::Misaddressed { total } => tracing::error!(
+            agent = %name,
+            rejected = total,
+            "frames on the {name} link are addressed from another agent id (expected agent {agent}): wrong --link?"
+        ),
+        LinkNote::StaleSession { .. } => {
+            tracing::warn!(agent = %name, "frames from an older session of {name} refused")
+        }
+        LinkNote::Dropped { tag, why } => tracing::error!(
+            agent = %name,
+            tag = ?tag,
+            limit = LINK_SEND_LIMIT,
+            "message dropped: {why}"
+        ),
+    }
+}
 fn log_event(coord: &Coordinator, ev: &MissionEvent) {
     let name = |a: shared_msgs::AgentId| {
         coord

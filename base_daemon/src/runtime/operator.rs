@@ -24,7 +24,7 @@ use tokio::io::{AsyncBufRead, AsyncBufReadExt, AsyncWriteExt, BufReader};
 use tokio::net::UnixListener;
 use tokio::sync::{Semaphore, mpsc};
 
-use crate::coordinator::OperatorCommand;
+use base_core::coordinator::OperatorCommand;
 
 /// Longest operator line accepted, in bytes (without its newline; a `\r`
 /// before the newline counts).

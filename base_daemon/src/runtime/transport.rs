@@ -84,8 +84,6 @@ pub enum Transport {
         fixed_peer: bool,
         /// Where handshake answers go: the source of the latest authentic handshake message.
         handshake_peer: Option<SocketAddr>,
-        /// Source of the datagram most recently returned by `recv`.
-        last_from: Option<SocketAddr>,
         buf: Vec<u8>,
     },
 }
@@ -108,18 +106,17 @@ impl Transport {
                     peer: *peer,
                     fixed_peer: peer.is_some(),
                     handshake_peer: None,
-                    last_from: None,
                     buf: vec![0; MAX_DATAGRAM],
                 })
             }
         }
     }
 
-    /// The next chunk of received bytes. Cancel-safe.
-    pub async fn recv(&mut self) -> std::io::Result<Vec<u8>> {
+    /// The next chunk of received bytes, and its source (UDP). Cancel-safe.
+    pub async fn recv(&mut self) -> std::io::Result<(Vec<u8>, Option<SocketAddr>)> {
         match self {
             Transport::Serial { rx, .. } => match rx.recv().await {
-                Some(r) => r,
+                Some(r) => r.map(|b| (b, None)),
                 None => Err(std::io::Error::new(
                     std::io::ErrorKind::BrokenPipe,
                     "serial reader thread ended",
@@ -128,7 +125,6 @@ impl Transport {
             Transport::Udp {
                 socket,
                 fixed_peer,
-                last_from,
                 buf,
                 peer,
                 ..
@@ -136,27 +132,26 @@ impl Transport {
                 let (n, from) = socket.recv_from(buf).await?;
                 // A pinned peer's link takes datagrams from that address only.
                 if *fixed_peer && Some(from) != *peer {
-                    *last_from = None;
-                    return Ok(Vec::new());
+                    return Ok((Vec::new(), None));
                 }
-                *last_from = Some(from);
-                Ok(buf.get(..n).map(<[u8]>::to_vec).unwrap_or_default())
+                Ok((
+                    buf.get(..n).map(<[u8]>::to_vec).unwrap_or_default(),
+                    Some(from),
+                ))
             }
         }
     }
 
-    /// What the session accepted from the datagram `recv` returned last: an
-    /// authenticated live frame moves the peer address there (unless pinned),
-    /// an authentic handshake message makes it the target of the answer.
-    pub fn accepted(&mut self, received: Received) {
+    /// What the session accepted from a datagram `recv` returned from `from`:
+    /// an authenticated live frame moves the peer address there (unless
+    /// pinned), an authentic handshake message makes it the target of the answer.
+    pub fn accepted(&mut self, from: SocketAddr, received: Received) {
         if let Transport::Udp {
             peer,
             fixed_peer,
             handshake_peer,
-            last_from,
             ..
         } = self
-            && let Some(from) = *last_from
         {
             if received.live > 0 && !*fixed_peer && *peer != Some(from) {
                 if peer.is_some() {

@@ -8,7 +8,7 @@ use std::os::unix::fs::PermissionsExt;
 use std::path::{Path, PathBuf};
 
 use agent_fw::agent::AgentConfig;
-use base_daemon::load::Vehicle as VehicleKind;
+use shared_msgs::VehicleClass;
 
 use super::ProcessError;
 
@@ -28,11 +28,11 @@ pub fn key_hex(key: &[u8; 32]) -> String {
     })
 }
 
-fn vehicle_name(kind: VehicleKind) -> &'static str {
+fn vehicle_name(kind: VehicleClass) -> &'static str {
     match kind {
-        VehicleKind::Scout => "scout",
-        VehicleKind::Heavy => "heavy",
-        VehicleKind::Other => "other",
+        VehicleClass::Scout => "scout",
+        VehicleClass::Heavy => "heavy",
+        VehicleClass::Other => "other",
     }
 }
 
@@ -42,7 +42,7 @@ fn vehicle_name(kind: VehicleKind) -> &'static str {
 /// `time_scale` times further apart.
 pub fn agent_toml(
     cfg: &AgentConfig,
-    kind: VehicleKind,
+    kind: VehicleClass,
     key_file: &str,
     nv_dir: &str,
     time_scale: f64,
@@ -108,7 +108,7 @@ pub fn write_agent(
     key_dir: &Path,
     name: &str,
     cfg: &AgentConfig,
-    kind: VehicleKind,
+    kind: VehicleClass,
     key: &[u8; 32],
     time_scale: f64,
 ) -> Result<AgentFiles, ProcessError> {
@@ -160,7 +160,7 @@ mod tests {
             yaw: 0.25,
         });
         cfg.nav.limits.max_v = 0.7;
-        let text = agent_toml(&cfg, VehicleKind::Heavy, "k.key", "nv", 2.0);
+        let text = agent_toml(&cfg, VehicleClass::Heavy, "k.key", "nv", 2.0);
         let back = agent_fw::host::config::parse(&text, Path::new("agent.toml"), Path::new("/x"))
             .expect("parses");
         assert_eq!(back.agent.agent, AgentId(2));

@@ -28,9 +28,9 @@ use std::sync::Arc;
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::time::{Duration, Instant};
 
-use base_daemon::coordinator::{Coordinator, CoordinatorConfig, MissionOutcome, MissionSummary};
-use base_daemon::journal::Journal;
-use base_daemon::planner;
+use base_core::coordinator::{Coordinator, CoordinatorConfig, MissionOutcome, MissionSummary};
+use base_core::journal::Journal;
+use base_core::planner;
 use shared_msgs::geo::LocalFrame;
 
 use crate::demo::DemoReport;
@@ -189,7 +189,12 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
     // Robots: files, radio bridge, sensor listener, hardware.
     let mut pending = Vec::new();
     for (i, spec) in m.agents.iter().enumerate() {
-        let kind = setup.loaded.vehicles.get(i).copied().unwrap_or_default();
+        let kind = setup
+            .loaded
+            .vehicles
+            .get(i)
+            .copied()
+            .unwrap_or(shared_msgs::VehicleClass::Other);
         let params = lockstep::vehicle_params(kind, spec.speed_mps);
         let cfg = lockstep::agent_config(setup, i, &params, kind);
         let key = lockstep::link_key(seed, cfg.agent.0);
@@ -412,8 +417,14 @@ fn journal_summary(
     }
     let m = &setup.loaded.mission;
     let p = planner::by_name(planner_name, &m.planner).map_err(|e| jerr(e.to_string()))?;
-    let c = Coordinator::open(m.clone(), p, CoordinatorConfig::default(), &records, 0)
-        .map_err(|e| jerr(format!("{e:?}")))?;
+    let c = Coordinator::open(
+        m.clone(),
+        p.name(),
+        CoordinatorConfig::default(),
+        &records,
+        0,
+    )
+    .map_err(|e| jerr(format!("{e:?}")))?;
     Ok(Some(c.summary()))
 }
 

@@ -8,7 +8,7 @@
 
 use std::path::{Path, PathBuf};
 
-use base_daemon::graph::Graph;
+use base_core::graph::Graph;
 use hil_sim::lockstep::{self, AgentReport, RunReport, RunSettings};
 use hil_sim::scenario::Scenario;
 use hil_sim::setup::{Setup, edge_by_name};

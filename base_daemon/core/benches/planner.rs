@@ -1,0 +1,106 @@
+//! Planning time per decision of the collaborative planner (criterion): the
+//! speed targets (2 agents / 20 nodes; 8 agents / 100 nodes within the 1 s
+//! budget) and how time grows with agents, nodes and unknown edges, on seeded
+//! random planar-ish missions (`sim::random`). Each sample is the team's first
+//! decision from scratch (fresh search tree).
+
+use std::hint::black_box;
+use std::time::Duration;
+
+use base_core::graph::Mission;
+use base_core::plan::PlanRequest;
+use base_core::planner::by_name;
+use base_core::sim::random::random_mission;
+use base_core::sim::{SimLimits, TeamSim, Weather};
+use criterion::{Criterion, criterion_group, criterion_main};
+
+/// Benchmarks one first decision on `m` with the planner budget `budget_ms`.
+fn bench_decision(c: &mut Criterion, group: &str, label: &str, m: &Mission, budget_ms: u64) {
+    let weather = Weather::all_open(&m.graph);
+    let sim = TeamSim::new(
+        &m.graph,
+        &weather,
+        &m.agents,
+        SimLimits::for_problem(&m.graph, &m.agents),
+    );
+    let views = sim.views();
+    let mut settings = m.planner.clone();
+    settings.budget_ms = budget_ms;
+    let Ok(mut planner) = by_name("collab", &settings) else {
+        return;
+    };
+    let mut g = c.benchmark_group(group);
+    g.sample_size(10);
+    g.bench_function(label, |b| {
+        b.iter(|| {
+            planner.new_trial(1);
+            let req = PlanRequest {
+                graph: &m.graph,
+                belief: &sim.belief,
+                agents: &views,
+                now_s: 0.0,
+            };
+            black_box(planner.plan(&req).ok())
+        })
+    });
+    g.finish();
+}
+
+fn targets(c: &mut Criterion) {
+    bench_decision(
+        c,
+        "target",
+        "2_agents_20_nodes",
+        &random_mission(20, 2, 0.5, 11),
+        200,
+    );
+    bench_decision(
+        c,
+        "target",
+        "8_agents_100_nodes",
+        &random_mission(100, 8, 0.5, 11),
+        1000,
+    );
+    // The anytime cap: the same decision with a 100 ms budget.
+    let m = random_mission(100, 8, 0.5, 11);
+    bench_decision(c, "target", "8_agents_100_nodes_budget_100ms", &m, 100);
+}
+
+fn scaling(c: &mut Criterion) {
+    for agents in [1, 2, 4, 8] {
+        bench_decision(
+            c,
+            "agents_50_nodes",
+            &format!("{agents}_agents"),
+            &random_mission(50, agents, 0.5, 12),
+            1000,
+        );
+    }
+    for nodes in [20, 50, 100] {
+        bench_decision(
+            c,
+            "nodes_2_agents",
+            &format!("{nodes}_nodes"),
+            &random_mission(nodes, 2, 0.5, 13),
+            1000,
+        );
+    }
+    for frac in [0.2, 0.5, 0.9] {
+        let m = random_mission(50, 2, frac, 14);
+        let unknown = m.graph.edges.iter().filter(|e| e.p_blocked > 0.0).count();
+        bench_decision(
+            c,
+            "unknown_50_nodes_2_agents",
+            &format!("{unknown}_unknown"),
+            &m,
+            1000,
+        );
+    }
+}
+
+criterion_group! {
+    name = benches;
+    config = Criterion::default().warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3));
+    targets = targets, scaling
+}
+criterion_main!(benches);

@@ -1,0 +1,342 @@
+//! The coordinator's durable state: what a journal replay must rebuild.
+//!
+//! Invariant: this state changes only in [`MissionState::apply`], one
+//! [`Record`] at a time. The coordinator holds it behind [`Journaled`], which
+//! hands out shared references only, so the event handlers and the round logic
+//! cannot change it except by committing a record (which is journaled before
+//! anything that depends on it is sent). Link health, telemetry and counters
+//! of ignored results are not durable: they live beside it.
+
+use std::collections::HashSet;
+
+use shared_msgs::{
+    AgentId, CommandId, Epoch, FailureReason, MacroAction, MacroResult, NodeId, Outcome,
+};
+
+use super::api::Phase;
+use super::record::{FinishReason, OperatorCommand, Record};
+use super::to_wire::driven_length;
+use crate::belief::Belief;
+use crate::graph::Mission;
+
+/// One agent's durable state.
+#[derive(Clone, Debug)]
+pub struct AgentRecord {
+    /// Last known node.
+    pub node: NodeId,
+    /// The command it is executing (as the coordinator believes).
+    pub current: Option<MacroAction>,
+    pub finished: Option<FinishReason>,
+    pub finished_ms: Option<u64>,
+    /// Lost beyond the link timeout: planned without.
+    pub absent: bool,
+    pub graph_distance_m: f64,
+    pub waited_ms: u64,
+    pub driven_dm: u64,
+    pub commands: u32,
+    /// Consecutive failures that named no edge.
+    pub failures: u32,
+}
+
+/// The durable state of a mission.
+#[derive(Clone, Debug)]
+pub struct MissionState {
+    pub belief: Belief,
+    pub agents: Vec<AgentRecord>,
+    pub epoch: Epoch,
+    pub phase: Phase,
+    /// Something happened this epoch that calls for a new round.
+    pub dirty: bool,
+    pub stopped: bool,
+    pub aborted: bool,
+    pub planner_failed: Option<String>,
+    pub next_command: u32,
+    pub accepted: HashSet<CommandId>,
+    pub start_ms: Option<u64>,
+    pub plan_ms: u64,
+    pub expected_makespan_ms: Option<u64>,
+}
+
+/// Read-only access to a [`MissionState`]; [`Journaled::apply`] is the one
+/// way to change it.
+pub struct Journaled(MissionState);
+
+impl std::ops::Deref for Journaled {
+    type Target = MissionState;
+    fn deref(&self) -> &MissionState {
+        &self.0
+    }
+}
+
+impl Journaled {
+    /// The state of a mission before its first record.
+    pub fn new(mission: &Mission, now_ms: u64) -> Self {
+        Journaled(MissionState {
+            belief: Belief::prior(&mission.graph),
+            agents: mission
+                .agents
+                .iter()
+                .map(|a| AgentRecord {
+                    node: a.start,
+                    current: None,
+                    finished: None,
+                    finished_ms: None,
+                    absent: false,
+                    graph_distance_m: 0.0,
+                    waited_ms: 0,
+                    driven_dm: 0,
+                    commands: 0,
+                    failures: 0,
+                })
+                .collect(),
+            epoch: Epoch(0),
+            phase: Phase::Starting,
+            dirty: false,
+            stopped: false,
+            aborted: false,
+            planner_failed: None,
+            next_command: 1,
+            accepted: HashSet::new(),
+            start_ms: None,
+            plan_ms: now_ms,
+            expected_makespan_ms: None,
+        })
+    }
+
+    /// Applies one record.
+    pub fn apply(&mut self, mission: &Mission, max_failures: u32, rec: &Record) {
+        self.0.apply(mission, max_failures, rec);
+    }
+}
+
+/// The mission's index of an agent address (`AgentId(i + 1)`).
+pub fn index_of(agents: usize, agent: AgentId) -> Option<usize> {
+    let i = usize::from(agent.0).checked_sub(1)?;
+    (i < agents).then_some(i)
+}
+
+impl MissionState {
+    fn agent_mut(&mut self, agent: AgentId) -> Option<&mut AgentRecord> {
+        let i = index_of(self.agents.len(), agent)?;
+        self.agents.get_mut(i)
+    }
+
+    fn apply(&mut self, mission: &Mission, max_failures: u32, rec: &Record) {
+        match rec {
+            Record::Started {
+                now_ms,
+                first_command,
+                ..
+            } => {
+                self.plan_ms = *now_ms;
+                self.next_command = self.next_command.max(*first_command);
+            }
+            Record::Plan {
+                epoch,
+                now_ms,
+                expected_makespan_ms,
+                commands,
+                finished,
+            } => {
+                self.epoch = *epoch;
+                self.phase = Phase::Executing;
+                self.dirty = false;
+                self.plan_ms = *now_ms;
+                self.start_ms.get_or_insert(*now_ms);
+                self.expected_makespan_ms = *expected_makespan_ms;
+                for (agent, action) in commands {
+                    self.next_command = self.next_command.max(action.command.0.saturating_add(1));
+                    if let Some(a) = self.agent_mut(*agent) {
+                        a.current = Some(action.clone());
+                        a.commands += 1;
+                    }
+                }
+                for (agent, reason) in finished {
+                    if let Some(a) = self.agent_mut(*agent)
+                        && a.finished.is_none()
+                    {
+                        a.finished = Some(*reason);
+                        a.finished_ms = Some(*now_ms);
+                    }
+                }
+            }
+            Record::InterruptsSent { epoch, .. } => {
+                if *epoch == self.epoch && self.phase == Phase::Executing {
+                    self.phase = Phase::Gathering;
+                }
+            }
+            Record::Result {
+                agent,
+                result,
+                now_ms,
+            } => self.apply_result(mission, max_failures, *agent, result, *now_ms),
+            Record::AgentAt { agent, node } => {
+                if let Some(a) = self.agent_mut(*agent) {
+                    a.node = *node;
+                }
+            }
+            Record::AgentAbsent { agent, .. } => {
+                if let Some(a) = self.agent_mut(*agent) {
+                    a.absent = true;
+                    self.dirty = true;
+                }
+            }
+            Record::AgentPresent { agent, .. } => {
+                if let Some(a) = self.agent_mut(*agent) {
+                    a.absent = false;
+                    self.dirty = true;
+                }
+            }
+            Record::AgentFinished {
+                agent,
+                reason,
+                now_ms,
+            } => {
+                if let Some(a) = self.agent_mut(*agent)
+                    && a.finished.is_none()
+                {
+                    a.finished = Some(*reason);
+                    a.finished_ms = Some(*now_ms);
+                }
+            }
+            Record::Operator { command, .. } => match command {
+                OperatorCommand::Stop => self.stopped = true,
+                OperatorCommand::Resume => self.stopped = false,
+                OperatorCommand::Abort => self.aborted = true,
+            },
+            Record::PlannerFailed { message, .. } => {
+                self.planner_failed = Some(message.clone());
+            }
+            Record::Completed { .. } => {
+                self.phase = Phase::Complete;
+            }
+        }
+    }
+
+    fn apply_result(
+        &mut self,
+        mission: &Mission,
+        max_failures: u32,
+        agent: AgentId,
+        res: &MacroResult,
+        now_ms: u64,
+    ) {
+        self.accepted.insert(res.command);
+        let Some(i) = index_of(self.agents.len(), agent) else {
+            return;
+        };
+        for o in &res.observations {
+            if (o.edge.0 as usize) < self.belief.edges.len() {
+                self.belief.observe(o.edge, o.traversable);
+            }
+        }
+        if let (Outcome::Failed, Some(f)) = (res.outcome, res.failure)
+            && f.reason != FailureReason::GoalUnreachable
+            && let Some(e) = f.edge
+            && (e.0 as usize) < self.belief.edges.len()
+        {
+            self.belief.observe(e, false);
+        }
+        let goal = mission.agents.get(i).map(|s| s.goal);
+        let graph = &mission.graph;
+        let Some(a) = self.agents.get_mut(i) else {
+            return;
+        };
+        if let Some(o) = a.current.take_if(|o| o.command == res.command) {
+            a.graph_distance_m += driven_length(graph, &o, res.final_node);
+        }
+        if graph.nodes.get(res.final_node.0 as usize).is_some() {
+            a.node = res.final_node;
+        }
+        a.waited_ms += u64::from(res.waited_ms);
+        a.driven_dm += u64::from(res.distance_dm);
+        a.absent = false;
+        self.dirty = true;
+        let finish = match (res.outcome, res.failure) {
+            (_, _) if Some(a.node) == goal => Some(FinishReason::AtGoal),
+            (Outcome::Failed, Some(f)) => match f.reason {
+                FailureReason::GoalUnreachable => Some(FinishReason::GoalUnreachable),
+                FailureReason::Aborted => Some(FinishReason::Aborted),
+                _ if f.edge.is_some() => {
+                    a.failures = 0;
+                    None
+                }
+                reason => {
+                    a.failures += 1;
+                    (a.failures >= max_failures).then_some(FinishReason::Failed(reason))
+                }
+            },
+            (Outcome::Failed, None) => {
+                a.failures += 1;
+                (a.failures >= max_failures)
+                    .then_some(FinishReason::Failed(FailureReason::NavigationFailed))
+            }
+            _ => {
+                a.failures = 0;
+                None
+            }
+        };
+        if let Some(r) = finish
+            && a.finished.is_none()
+        {
+            a.finished = Some(r);
+            a.finished_ms = Some(now_ms);
+        }
+    }
+}
+
+/// The agents a record names.
+pub fn record_agents(r: &Record) -> Vec<AgentId> {
+    match r {
+        Record::Result { agent, .. }
+        | Record::AgentAt { agent, .. }
+        | Record::AgentAbsent { agent, .. }
+        | Record::AgentPresent { agent, .. }
+        | Record::AgentFinished { agent, .. } => vec![*agent],
+        Record::Plan {
+            commands, finished, ..
+        } => commands
+            .iter()
+            .map(|c| c.0)
+            .chain(finished.iter().map(|f| f.0))
+            .collect(),
+        _ => Vec::new(),
+    }
+}
+
+/// The first command id of a mission started at `now_ms` (Unix ms in the
+/// daemon): the start time in seconds, so a later mission's ids are larger
+/// than an earlier one's (agents that keep their last command id across
+/// missions do not mistake new commands for old ones). At least 1.
+pub fn first_command_id(now_ms: u64) -> u32 {
+    u32::try_from(now_ms / 1000).unwrap_or(u32::MAX / 2).max(1)
+}
+/// FNV-1a (64-bit) over what makes a mission the same mission: graph shape,
+/// edge lengths and priors, agents, starts and goals.
+pub fn mission_fingerprint(m: &Mission) -> u64 {
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    let mut eat = |bytes: &[u8]| {
+        for b in bytes {
+            h ^= u64::from(*b);
+            h = h.wrapping_mul(0x0000_0100_0000_01b3);
+        }
+    };
+    eat(&(m.graph.nodes.len() as u64).to_le_bytes());
+    for n in &m.graph.nodes {
+        eat(n.name.as_bytes());
+        eat(&[0]);
+    }
+    for e in &m.graph.edges {
+        eat(&e.a.0.to_le_bytes());
+        eat(&e.b.0.to_le_bytes());
+        eat(&e.length_m.to_bits().to_le_bytes());
+        eat(&e.p_blocked.to_bits().to_le_bytes());
+    }
+    for a in &m.agents {
+        eat(a.id.as_bytes());
+        eat(&[0]);
+        eat(&a.start.0.to_le_bytes());
+        eat(&a.goal.0.to_le_bytes());
+    }
+    h
+}

@@ -1,0 +1,26 @@
+//! Outrider base-station core: everything the base station decides, without IO
+//! threads or an async runtime, so the daemon, the simulators and the tests
+//! drive the very same code.
+//!
+//! - [`graph`]: the stochastic navigation graph and the mission (agents, planner settings).
+//! - [`belief`]: what the team knows of each edge.
+//! - [`load`]: graph and mission loaders (GeoJSON, mission TOML, CTP benchmarks), with bounds.
+//! - [`paths`]: the one Dijkstra, over a chosen subset of edges.
+//! - [`plan`]: the planning vocabulary (requests, planned actions, the `TeamPlanner` trait).
+//! - [`planner`]: the concrete team planners and `by_name`.
+//! - [`sim`]: weather sampling and the abstract team simulator.
+//! - [`eval`]: offline evaluation of planners over sampled weathers.
+//! - [`coordinator`]: the mission owner (rounds, interrupts, replans, durable records).
+//! - [`station`]: the sans-IO base station: every link session and the coordinator.
+//! - [`journal`]: the append-only record file the coordinator's records go to.
+pub mod belief;
+pub mod coordinator;
+pub mod eval;
+pub mod graph;
+pub mod journal;
+pub mod load;
+pub mod paths;
+pub mod plan;
+pub mod planner;
+pub mod sim;
+pub mod station;

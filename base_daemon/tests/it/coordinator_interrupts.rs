@@ -1,0 +1,523 @@
+//! The coordinator's interrupt round (paper III-G, Fig. 7), failures, finished
+//! agents, link loss and return, stale and duplicate results, operator
+//! commands, the Hello checks — with scripted agents in virtual time.
+
+use base_core::belief::EdgeState;
+use base_core::coordinator::{
+    CoordError, FinishReason, MissionEvent, MissionOutcome, OperatorCommand, Phase, Record,
+};
+use base_core::plan::PlannedAction;
+use base_core::station::Output;
+use shared_msgs::{
+    AgentId, CommandId, ControlKind, EdgeId, Epoch, Failure, FailureReason, MacroKind, MacroResult,
+    Message, NodeId, Outcome,
+};
+
+use crate::support::exec::Weather;
+use crate::support::harness::{Harness, hello, sim_config};
+use crate::support::planners::{Scripted, path};
+use crate::support::{fig7_mission, graph, mission};
+
+const JACKAL: AgentId = AgentId(1);
+const HUSKY: AgentId = AgentId(2);
+
+fn sends_to(actions: &[Output], to: AgentId) -> Vec<Message> {
+    actions
+        .iter()
+        .filter_map(|a| match a {
+            Output::Sent { agent, message } if *agent == to => Some(message.clone()),
+            _ => None,
+        })
+        .collect()
+}
+
+fn replans(actions: &[Output]) -> Vec<Epoch> {
+    actions
+        .iter()
+        .filter_map(|a| match a {
+            Output::Replanned { epoch, .. } => Some(*epoch),
+            _ => None,
+        })
+        .collect()
+}
+
+type Asked = std::sync::Arc<std::sync::Mutex<Vec<crate::support::planners::Asked>>>;
+
+/// Fig. 7: the Husky senses C-D from C (A → B → C); the Jackal does `jackal_first`.
+fn fig7_harness(jackal_first: PlannedAction) -> (Harness, Asked) {
+    fig7_with(
+        jackal_first,
+        PlannedAction::Sense {
+            path: path(&[0, 1, 2]),
+            edge: EdgeId(2),
+        },
+    )
+}
+
+fn fig7_with(jackal_first: PlannedAction, husky_first: PlannedAction) -> (Harness, Asked) {
+    let m = fig7_mission();
+    let weather = Weather::with_blocked(&m.graph, &[2]);
+    let (planner, asked) = Scripted::new(vec![vec![jackal_first, husky_first]]);
+    (
+        Harness::new(m, Box::new(planner), weather, sim_config()),
+        asked,
+    )
+}
+
+#[test]
+fn fig7_interrupted_between_a_and_b_stops_at_b() {
+    let (mut h, asked) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    assert_eq!(replans(&h.actions), vec![Epoch(1)]);
+    let husky_cmd = h
+        .coord()
+        .outstanding(HUSKY)
+        .expect("husky has a command")
+        .command;
+    assert_eq!(h.coord().outstanding(HUSKY).unwrap().kind, MacroKind::Sense);
+
+    // The Jackal finishes first (20 m at 8 m/s); the Husky is between A and B.
+    let before = h.actions.len();
+    assert!(h.step());
+    assert_eq!(h.now, 2500);
+    let round = h.actions[before..].to_vec();
+    let to_husky = sends_to(&round, HUSKY);
+    assert!(
+        matches!(to_husky.as_slice(), [Message::Interrupt(i)] if i.command == husky_cmd && i.epoch == Epoch(1)),
+        "interrupt expected, got {to_husky:?}"
+    );
+    assert!(
+        sends_to(&round, JACKAL).is_empty(),
+        "the reporter is not interrupted"
+    );
+    assert!(
+        replans(&round).is_empty(),
+        "no replan before every agent reported"
+    );
+    assert_eq!(h.coord().phase(), Phase::Gathering);
+    assert_eq!(h.coord().agent_finished(JACKAL), Some(FinishReason::AtGoal));
+
+    // The Husky completes its navigation to B, stops there, reports.
+    let before = h.actions.len();
+    assert!(h.step());
+    assert_eq!(h.now, 100_000);
+    let res = h.agents[1].results.last().unwrap().clone();
+    assert_eq!(res.outcome, Outcome::Interrupted);
+    assert_eq!(res.final_node, NodeId(1));
+    assert!(res.observations.iter().all(|o| o.edge != EdgeId(2)));
+    let round = h.actions[before..].to_vec();
+    assert_eq!(replans(&round), vec![Epoch(2)]);
+    let asked = asked.lock().unwrap().clone();
+    assert_eq!(asked.len(), 2);
+    assert_eq!(asked[1].at[1], NodeId(1), "replanned with the Husky at B");
+    assert!(asked[1].finished[0], "the Jackal is at its goal");
+    assert_eq!(asked[1].belief.state(EdgeId(2)), EdgeState::Unknown);
+    let next = sends_to(&round, HUSKY);
+    assert!(
+        matches!(next.as_slice(), [Message::MacroAction(m)] if m.epoch == Epoch(2) && m.path[0].node == NodeId(1)),
+        "new macro-action from B expected, got {next:?}"
+    );
+    assert!(h.run(100));
+    assert_eq!(h.coord().agent_node(HUSKY), Some(NodeId(4)));
+    assert!(h.duplicate_executions().is_empty());
+}
+
+#[test]
+fn fig7_interrupted_between_b_and_c_senses_c_d_then_stops() {
+    // The Husky drives A-B-C-H-G, sensing C-D on arrival at C; the Jackal waits
+    // 150 s, so the interrupt reaches the Husky between B and C.
+    let (mut h, asked) = fig7_with(
+        PlannedAction::Wait { max_s: 150.0 },
+        PlannedAction::GoToGoal {
+            path: path(&[0, 1, 2, 7, 4]),
+        },
+    );
+    let first = h.coord().outstanding(HUSKY).unwrap().clone();
+    assert_eq!(first.path[2].sense[0].edge, EdgeId(2), "C-D is sensed at C");
+    assert!(h.step());
+    assert_eq!(h.now, 150_000);
+    assert_eq!(h.coord().phase(), Phase::Gathering);
+    assert!(h.step());
+    assert_eq!(h.now, 200_000, "finishes the navigation to C");
+    let res = h.agents[1].results.last().unwrap().clone();
+    assert_eq!(res.outcome, Outcome::Interrupted);
+    assert_eq!(res.final_node, NodeId(2));
+    assert!(
+        res.observations
+            .iter()
+            .any(|o| o.edge == EdgeId(2) && !o.traversable),
+        "sensed C-D before stopping: {res:?}"
+    );
+    let asked = asked.lock().unwrap().clone();
+    assert_eq!(asked[1].at, vec![NodeId(5), NodeId(2)]);
+    assert_eq!(asked[1].belief.state(EdgeId(2)), EdgeState::Blocked);
+    assert!(h.run(100));
+    let s = h.coord().summary();
+    assert_eq!(s.outcome, MissionOutcome::Completed);
+    // Husky: A-B-C (200 m) then the detour C-H-G (2 × 141.42 m).
+    let husky = &s.agents[1];
+    assert!((husky.graph_distance_m - (200.0 + 2.0 * 20_000f64.sqrt())).abs() < 1e-6);
+    assert!((s.agents[0].wait_s - 150.0).abs() < 1e-9);
+    assert!(s.makespan_s.unwrap() > 400.0);
+    let table = s.to_string();
+    assert!(
+        table.contains("Graph distance traveled, husky (m)"),
+        "{table}"
+    );
+}
+
+#[test]
+fn failure_marks_the_edge_blocked_and_replans() {
+    // S(0) - X(1) - G(2) short, S - Y(3) - G long; X-G is impassable in truth.
+    let g = graph(
+        &[
+            ("S", 0.0, 0.0),
+            ("X", 50.0, 0.0),
+            ("G", 100.0, 0.0),
+            ("Y", 50.0, 80.0),
+        ],
+        &[(0, 1, 0.0), (1, 2, 0.0), (0, 3, 0.0), (3, 2, 0.0)],
+    );
+    let m = mission("fail", g, &[("husky", 1.0, 0, 2), ("jackal", 8.0, 3, 3)]);
+    let weather = Weather::with_blocked(&m.graph, &[1]);
+    let (planner, asked) = Scripted::new(vec![]);
+    let mut h = Harness::new(m, Box::new(planner), weather, sim_config());
+    // Agent ids follow the mission's order: the husky is agent 1 here.
+    let (husky, jackal) = (AgentId(1), AgentId(2));
+    assert_eq!(h.coord().agent_finished(husky), None);
+    assert_eq!(h.coord().agent_finished(jackal), Some(FinishReason::AtGoal));
+    assert!(h.step());
+    let res = h.agents[0].results.last().unwrap().clone();
+    assert_eq!(res.outcome, Outcome::Failed);
+    assert_eq!(res.final_node, NodeId(1));
+    assert_eq!(h.coord().belief().state(EdgeId(1)), EdgeState::Blocked);
+    assert!(h.actions.iter().any(|a| matches!(
+        a,
+        Output::Mission(MissionEvent::EdgeBlocked {
+            edge: EdgeId(1),
+            ..
+        })
+    )));
+    let replan = h.coord().outstanding(husky).expect("replanned").clone();
+    assert_eq!(replan.epoch, Epoch(2));
+    assert_eq!(replan.path[0].node, NodeId(1));
+    assert!(replan.path.iter().all(|p| p.via != Some(EdgeId(1))));
+    assert_eq!(asked.lock().unwrap()[1].at[0], NodeId(1));
+    assert!(h.run(100));
+    assert_eq!(h.coord().agent_node(husky), Some(NodeId(2)));
+    assert_eq!(h.coord().agent_finished(husky), Some(FinishReason::AtGoal));
+}
+
+#[test]
+fn goal_unreachable_agent_is_finished_while_the_others_continue() {
+    let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    let cmd = h.coord().outstanding(JACKAL).unwrap().command;
+    h.agents[0].running = None;
+    let res = MacroResult {
+        command: cmd,
+        epoch: Epoch(1),
+        outcome: Outcome::Failed,
+        final_node: NodeId(5),
+        observations: heapless::Vec::new(),
+        elapsed_ms: 10,
+        waited_ms: 0,
+        distance_dm: 0,
+        failure: Some(Failure {
+            reason: FailureReason::GoalUnreachable,
+            edge: None,
+        }),
+    };
+    h.now = 10;
+    h.finish_agent(0, res);
+    assert_eq!(h.coord().stale_results() + h.coord().duplicate_results(), 0);
+    assert_eq!(
+        h.coord().agent_finished(JACKAL),
+        Some(FinishReason::GoalUnreachable)
+    );
+    assert!(h.actions.iter().any(|a| matches!(
+        a,
+        Output::Mission(MissionEvent::AgentFinished {
+            agent: JACKAL,
+            reason: FinishReason::GoalUnreachable
+        })
+    )));
+    assert!(!h.coord().is_complete());
+    assert!(h.run(100));
+    let s = h.coord().summary();
+    assert_eq!(s.outcome, MissionOutcome::Completed);
+    assert_eq!(s.agents[0].finish, Some(FinishReason::GoalUnreachable));
+    assert_eq!(s.agents[1].finish, Some(FinishReason::AtGoal));
+    assert!(s.to_string().contains("goal unreachable"));
+}
+
+#[test]
+fn planner_idle_unreachable_finishes_the_agent() {
+    // The rover's goal (node 2) is not connected: the baseline says unreachable.
+    let g = graph(
+        &[("S", 0.0, 0.0), ("G", 10.0, 0.0), ("Island", 500.0, 0.0)],
+        &[(0, 1, 0.0)],
+    );
+    let m = mission("island", g, &[("jackal", 2.0, 0, 1), ("rover", 1.0, 0, 2)]);
+    let weather = Weather::all_open(&m.graph);
+    let (planner, _) = Scripted::new(vec![]);
+    let mut h = Harness::new(m, Box::new(planner), weather, sim_config());
+    assert_eq!(
+        h.coord().agent_finished(HUSKY),
+        Some(FinishReason::GoalUnreachable)
+    );
+    assert!(h.coord().outstanding(JACKAL).is_some());
+    assert!(h.run(10));
+    assert_eq!(h.coord().agent_finished(JACKAL), Some(FinishReason::AtGoal));
+}
+
+#[test]
+fn link_loss_replans_the_others_and_the_return_folds_the_result_in_once() {
+    let m = fig7_mission();
+    let weather = Weather::with_blocked(&m.graph, &[2]);
+    let (planner, asked) = Scripted::new(vec![
+        vec![
+            PlannedAction::Wait { max_s: 2.0 },
+            PlannedAction::Sense {
+                path: path(&[0, 1, 2]),
+                edge: EdgeId(2),
+            },
+        ],
+        vec![
+            PlannedAction::GoToGoal {
+                path: path(&[5, 6]),
+            },
+            PlannedAction::Idle {
+                goal_unreachable: false,
+            },
+        ],
+    ]);
+    let mut h = Harness::new(m, Box::new(planner), weather, sim_config());
+    let husky_cmd = h.coord().outstanding(HUSKY).unwrap().command;
+    h.now = 1000;
+    h.disconnect(1);
+    // The Jackal's wait ends at 2 s: interrupts go out, the Husky cannot answer.
+    assert!(h.step());
+    assert_eq!(h.now, 2000);
+    assert_eq!(h.coord().phase(), Phase::Gathering);
+    // The link timeout (5 s after the loss) ends the wait: replan without the Husky.
+    assert!(h.step());
+    assert_eq!(h.now, 6000);
+    assert!(h.actions.iter().any(|a| matches!(
+        a,
+        Output::Mission(MissionEvent::AgentAbsent { agent: HUSKY })
+    )));
+    {
+        let asked = asked.lock().unwrap();
+        assert_eq!(asked.len(), 2);
+        assert_eq!(
+            asked[1].at[1],
+            NodeId(0),
+            "the Husky holds at its last known node"
+        );
+        assert!(asked[1].finished[1], "the planner relies on no one absent");
+    }
+    assert_eq!(h.coord().epoch(), Epoch(2));
+    assert_eq!(h.coord().outstanding(HUSKY).unwrap().command, husky_cmd);
+    // The Jackal reaches its goal; the Husky, out of contact, finishes A-B-C.
+    while h.agents[1].held.is_none() {
+        assert!(h.step());
+    }
+    assert_eq!(h.coord().agent_finished(JACKAL), Some(FinishReason::AtGoal));
+    assert!(!h.coord().is_complete());
+    let held = h.agents[1].held.clone().unwrap();
+    assert_eq!(held.final_node, NodeId(2));
+
+    // Back: the Hello carries the pending result; it is folded in, then a replan.
+    h.reconnect(1);
+    let welcome = h.agents[1].inbox.iter().rev().find_map(|m| match m {
+        Message::Welcome(w) => Some(w.clone()),
+        _ => None,
+    });
+    assert_eq!(welcome.unwrap().result_accepted, Some(husky_cmd));
+    assert_eq!(h.coord().belief().state(EdgeId(2)), EdgeState::Blocked);
+    assert_eq!(h.coord().agent_node(HUSKY), Some(NodeId(2)));
+    assert_eq!(h.coord().epoch(), Epoch(3));
+    let epoch = h.coord().epoch();
+    // The same result again (a retransmission) is a duplicate: nothing changes.
+    let out = h.result(1, held);
+    assert!(
+        out.iter()
+            .any(|o| matches!(o, Output::Mission(MissionEvent::DuplicateResult { .. })))
+    );
+    assert_eq!(h.coord().duplicate_results(), 1);
+    assert_eq!(h.coord().epoch(), epoch);
+    assert!(h.run(100));
+    assert_eq!(h.coord().agent_finished(HUSKY), Some(FinishReason::AtGoal));
+    assert!(h.duplicate_executions().is_empty());
+    let results: Vec<_> = h
+        .journal
+        .iter()
+        .filter(|r| matches!(r, Record::Result { result, .. } if result.command == husky_cmd))
+        .collect();
+    assert_eq!(results.len(), 1, "the returning result is journaled once");
+}
+
+#[test]
+fn stale_results_are_ignored_and_counted() {
+    let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    let belief = h.coord().belief().clone();
+    let husky_cmd = h.coord().outstanding(HUSKY).unwrap().command;
+    let stale = MacroResult {
+        command: CommandId(husky_cmd.0 + 100),
+        epoch: Epoch(0),
+        outcome: Outcome::Succeeded,
+        final_node: NodeId(3),
+        observations: heapless::Vec::from_slice(&[shared_msgs::Observation {
+            edge: EdgeId(2),
+            traversable: false,
+        }])
+        .unwrap(),
+        elapsed_ms: 1,
+        waited_ms: 0,
+        distance_dm: 0,
+        failure: None,
+    };
+    let n = h.actions.len();
+    h.now = 5;
+    h.result(1, stale);
+    assert_eq!(h.coord().stale_results(), 1);
+    assert_eq!(h.coord().belief(), &belief);
+    assert_eq!(h.coord().agent_node(HUSKY), Some(NodeId(0)));
+    assert_eq!(h.coord().phase(), Phase::Executing);
+    assert!(
+        h.actions[n..].iter().all(|a| matches!(
+            a,
+            Output::Mission(MissionEvent::StaleResult { .. }) | Output::Received { .. }
+        )),
+        "{:?}",
+        &h.actions[n..]
+    );
+    assert!(h.run(100));
+}
+
+#[test]
+fn stop_defers_the_replan_until_resume_and_abort_ends_the_mission() {
+    let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    h.now = 1;
+    h.operator(OperatorCommand::Stop);
+    assert!(
+        sends_to(&h.actions, HUSKY)
+            .iter()
+            .any(|m| matches!(m, Message::Control(c) if c.kind == ControlKind::Stop))
+    );
+    assert!(h.step()); // jackal result
+    assert!(h.step()); // husky interrupted at B
+    assert_eq!(
+        h.coord().phase(),
+        Phase::Gathering,
+        "no replan while stopped"
+    );
+    assert_eq!(h.coord().epoch(), Epoch(1));
+    h.operator(OperatorCommand::Resume);
+    assert_eq!(h.coord().epoch(), Epoch(2));
+    let before = h.actions.len();
+    h.operator(OperatorCommand::Abort);
+    let out = h.actions[before..].to_vec();
+    assert!(h.coord().is_complete());
+    assert!(out.iter().any(
+        |a| matches!(a, Output::Complete(summary) if summary.outcome == MissionOutcome::Aborted)
+    ));
+    assert!(
+        sends_to(&out, HUSKY)
+            .iter()
+            .any(|m| matches!(m, Message::Control(c) if c.kind == ControlKind::Abort))
+    );
+}
+
+#[test]
+fn hello_checks_refuse_version_unknown_agent_and_impostor() {
+    let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    let mut bad = hello(JACKAL, None);
+    bad.protocol_version += 1;
+    let e = h.hello_on(JACKAL, bad).unwrap();
+    assert!(matches!(e, CoordError::Handshake { .. }));
+    assert!(
+        e.to_string().contains("jackal") && e.to_string().contains("version"),
+        "{e}"
+    );
+    let e = h.hello_on(AgentId(9), hello(AgentId(9), None)).unwrap();
+    assert_eq!(e, CoordError::UnknownAgent(AgentId(9), 2));
+    let e = h.hello_on(JACKAL, hello(HUSKY, None)).unwrap();
+    assert!(matches!(e, CoordError::AgentMismatch { .. }));
+}
+
+#[test]
+fn first_plan_waits_for_every_hello_or_the_link_timeout() {
+    let m = fig7_mission();
+    let (planner, _) = Scripted::new(vec![]);
+    let config = base_core::coordinator::CoordinatorConfig {
+        wait_for_hello: true,
+        link_timeout_ms: 1000,
+        abandon_after_ms: None,
+        ..Default::default()
+    };
+    let weather = Weather::with_blocked(&m.graph, &[]);
+    let mut h = Harness::new(m, Box::new(planner), weather, config);
+    h.now = 10;
+    assert_eq!(h.hello_on(JACKAL, hello(JACKAL, None)), None);
+    assert_eq!(h.coord().epoch(), Epoch(0), "husky not heard yet");
+    let welcomed = h.actions.iter().any(|a| {
+        matches!(
+            a,
+            Output::Sent {
+                agent: JACKAL,
+                message: Message::Welcome(_)
+            }
+        )
+    });
+    assert!(welcomed);
+    assert_eq!(h.station.poll_timeout(), Some(1000));
+    h.now = 1000;
+    h.station.poll(1000);
+    h.pump();
+    let c = h.coord();
+    assert_eq!(c.epoch(), Epoch(1));
+    assert!(c.outstanding(JACKAL).is_some());
+    assert!(
+        c.outstanding(HUSKY).is_none(),
+        "the absent husky gets nothing"
+    );
+    // The husky turns up: it is folded in by a new round.
+    h.now = 1500;
+    assert_eq!(h.hello_on(HUSKY, hello(HUSKY, None)), None);
+    let c = h.coord();
+    assert_eq!(
+        c.epoch(),
+        Epoch(1),
+        "the jackal is still executing: gathering"
+    );
+    assert_eq!(c.phase(), Phase::Gathering);
+}
+
+#[test]
+fn command_ids_grow_across_missions() {
+    let start_ms = 1_765_000_000_000u64;
+    let mk = |t: u64| {
+        let (planner, _) = Scripted::new(vec![]);
+        let m = fig7_mission();
+        let weather = Weather::with_blocked(&m.graph, &[]);
+        Harness::new_at(m, Box::new(planner), weather, sim_config(), t)
+    };
+    let first = mk(start_ms);
+    let id = first.coord().outstanding(JACKAL).unwrap().command;
+    assert!(id.0 >= (start_ms / 1000) as u32, "{id}");
+    let later = mk(start_ms + 60_000);
+    assert!(
+        later.coord().outstanding(JACKAL).unwrap().command.0
+            > first.coord().outstanding(HUSKY).unwrap().command.0
+    );
+}

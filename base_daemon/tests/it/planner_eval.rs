@@ -1,0 +1,207 @@
+//! The evaluation engine: determinism, bad-weather accounting, the clairvoyant
+//! bound on every trial, clear errors.
+
+use crate::planner_support::{agent, assert_never_below_clairvoyant, graph, mission};
+use base_core::eval::{EvalConfig, EvalError, EvalReport, evaluate, evaluate_with};
+use base_core::plan::PlanError;
+use base_core::sim::random::random_mission;
+
+fn config(planners: &[&str], trials: usize, seed: u64) -> EvalConfig {
+    EvalConfig {
+        planners: planners.iter().map(|s| s.to_string()).collect(),
+        trials,
+        seed,
+        budget_ms: Some(60_000),
+        rollouts: Some(8),
+        threads: 2,
+    }
+}
+
+/// The report without the wall-clock fields.
+fn timeless(mut r: EvalReport) -> EvalReport {
+    for p in &mut r.planners {
+        p.mean_plan_ms = 0.0;
+        p.max_plan_ms = 0.0;
+    }
+    r
+}
+
+#[test]
+fn same_seed_gives_the_same_report() {
+    let mut m = random_mission(12, 2, 0.6, 5);
+    m.planner.rollouts = 8;
+    let planners = ["collab", "baseline", "clairvoyant"];
+    let a = timeless(evaluate_with(&m, &config(&planners, 12, 9), |_| {}).unwrap());
+    let b = timeless(
+        evaluate_with(
+            &m,
+            &{
+                let mut c = config(&planners, 12, 9);
+                c.threads = 1;
+                c
+            },
+            |_| {},
+        )
+        .unwrap(),
+    );
+    assert_eq!(a, b, "thread count must not change the report");
+    let c = timeless(evaluate_with(&m, &config(&planners, 12, 10), |_| {}).unwrap());
+    assert_ne!(
+        a.per_trial, c.per_trial,
+        "another seed gives other weathers"
+    );
+}
+
+#[test]
+fn bad_weathers_are_rejected_and_counted() {
+    // The only route 0-1 is blocked half the time.
+    let m = mission(
+        "bridge",
+        graph(2, &[(0, 1, 3.0, 0.5)]),
+        vec![agent("a", 1.0, 0, 1)],
+        4,
+    );
+    let mut progress = Vec::new();
+    let r = evaluate(&m, &["baseline", "clairvoyant"], 200, 1, None, |d| {
+        progress.push(d)
+    })
+    .unwrap();
+    assert_eq!(r.trials, 200);
+    assert!(
+        r.bad_weather_fraction > 0.4 && r.bad_weather_fraction < 0.6,
+        "{}",
+        r.bad_weather_fraction
+    );
+    assert!(
+        r.per_trial.iter().all(|t| t.blocked.is_empty()),
+        "good weathers only"
+    );
+    assert_eq!(r.planners[0].mean_makespan, 3.0);
+    assert_eq!(progress.last(), Some(&200));
+
+    let certain = mission(
+        "certain",
+        graph(2, &[(0, 1, 3.0, 0.0)]),
+        vec![agent("a", 1.0, 0, 1)],
+        4,
+    );
+    let r = evaluate(&certain, &["baseline"], 5, 1, None, |_| {}).unwrap();
+    assert_eq!(r.bad_weather_fraction, 0.0);
+}
+
+#[test]
+fn no_planner_beats_clairvoyant_on_any_trial() {
+    for (nodes, agents, seed) in [(8, 1, 1), (10, 2, 2), (14, 3, 3)] {
+        let mut m = random_mission(nodes, agents, 0.7, seed);
+        m.planner.rollouts = 8;
+        let planners: &[&str] = if agents == 1 {
+            &["collab", "baseline", "exact", "clairvoyant"]
+        } else {
+            &["collab", "baseline", "clairvoyant"]
+        };
+        let r = evaluate_with(&m, &config(planners, 15, seed), |_| {}).unwrap();
+        assert_never_below_clairvoyant(&r);
+        let blocked: usize = r.per_trial.iter().map(|t| t.blocked.len()).sum();
+        assert!(
+            blocked > 0,
+            "the instances must have blocked edges to be a test"
+        );
+    }
+}
+
+#[test]
+fn collab_plays_the_optimal_policy_on_a_toy() {
+    // The exact test's toy: probing node 1 is optimal; collab must find it,
+    // so every trial's cost equals the exact planner's.
+    let g = graph(3, &[(0, 1, 1.0, 0.0), (1, 2, 1.0, 0.5), (0, 2, 10.0, 0.0)]);
+    let m = mission("toy", g, vec![agent("a", 1.0, 0, 2)], 64);
+    let r = evaluate(
+        &m,
+        &["collab", "exact", "baseline", "clairvoyant"],
+        40,
+        4,
+        Some(60_000),
+        |_| {},
+    )
+    .unwrap();
+    for t in &r.per_trial {
+        assert_eq!(t.makespan.get("collab"), t.makespan.get("exact"), "{:?}", t);
+    }
+    assert!((r.planners[1].mean_makespan - 7.0).abs() < 2.0);
+}
+
+#[test]
+fn errors_name_the_problem() {
+    let m = random_mission(12, 1, 0.5, 1);
+    let err = evaluate(&m, &["collab", "greedy"], 1, 1, None, |_| {}).unwrap_err();
+    assert!(matches!(err, EvalError::Plan(PlanError::UnknownPlanner(ref n)) if n == "greedy"));
+    assert!(
+        err.to_string()
+            .contains("collab, baseline, clairvoyant, exact"),
+        "{err}"
+    );
+    let err = evaluate(&m, &["exact"], 1, 1, None, |_| {}).unwrap_err();
+    assert!(
+        err.to_string().contains("12 nodes") && err.to_string().contains("limited to 10"),
+        "{err}"
+    );
+    let err = evaluate(&m, &["baseline", "baseline"], 1, 1, None, |_| {}).unwrap_err();
+    assert!(matches!(err, EvalError::DuplicatePlanner(_)));
+    assert!(matches!(
+        evaluate(&m, &["baseline"], 0, 1, None, |_| {}),
+        Err(EvalError::NoTrials)
+    ));
+}
+
+#[test]
+fn json_report_has_the_documented_shape() {
+    let g = graph(3, &[(0, 1, 1.0, 0.0), (1, 2, 1.0, 0.5), (0, 2, 10.0, 0.0)]);
+    let m = mission("toy", g, vec![agent("a", 1.0, 0, 2)], 4);
+    let r = evaluate(&m, &["baseline", "clairvoyant"], 30, 2, None, |_| {}).unwrap();
+    let v = serde_json::to_value(&r).unwrap();
+    let keys = |v: &serde_json::Value| {
+        let mut k: Vec<String> = v.as_object().unwrap().keys().cloned().collect();
+        k.sort();
+        k
+    };
+    assert_eq!(
+        keys(&v),
+        [
+            "bad_weather_fraction",
+            "instance",
+            "per_trial",
+            "planners",
+            "trials"
+        ]
+    );
+    assert_eq!(
+        keys(&v["planners"][0]),
+        [
+            "agents",
+            "max_plan_ms",
+            "mean_makespan",
+            "mean_plan_ms",
+            "name",
+            "stderr"
+        ]
+    );
+    assert_eq!(
+        keys(&v["planners"][0]["agents"][0]),
+        ["id", "mean_distance_m", "mean_wait_s"]
+    );
+    let blocked_trial = v["per_trial"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|t| !t["blocked"].as_array().unwrap().is_empty())
+        .expect("some trial has the unknown edge blocked");
+    assert_eq!(blocked_trial["blocked"], serde_json::json!([["1", "2"]]));
+    assert_eq!(
+        blocked_trial["makespan"]["baseline"],
+        serde_json::json!(12.0)
+    );
+    assert_eq!(
+        blocked_trial["makespan"]["clairvoyant"],
+        serde_json::json!(10.0)
+    );
+}
