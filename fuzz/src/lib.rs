@@ -621,7 +621,6 @@ fn mission_dir() -> &'static Path {
 
 /// Writes a loaded mission back as mission TOML (node names, explicit planner).
 pub fn mission_to_toml(m: &base_core::load::LoadedMission, graph_file: &str) -> String {
-    use shared_msgs::VehicleClass as Vehicle;
     use toml::Value;
     let mut t = toml::Table::new();
     t.insert("name".into(), Value::String(m.mission.name.clone()));
@@ -650,12 +649,7 @@ pub fn mission_to_toml(m: &base_core::load::LoadedMission, graph_file: &str) -> 
             at.insert("speed_mps".into(), Value::Float(a.speed_mps));
             at.insert("start".into(), Value::String(g.node(a.start).name.clone()));
             at.insert("goal".into(), Value::String(g.node(a.goal).name.clone()));
-            let v = match v {
-                Vehicle::Scout => "scout",
-                Vehicle::Heavy => "heavy",
-                Vehicle::Other => "other",
-            };
-            at.insert("vehicle".into(), Value::String(v.into()));
+            at.insert("vehicle".into(), Value::String(v.name().into()));
             Value::Table(at)
         })
         .collect();

@@ -99,6 +99,29 @@ pub enum VehicleClass {
     Other,
 }
 
+impl VehicleClass {
+    /// Every class, in the order of [`VehicleClass::name`]'s names.
+    pub const ALL: [VehicleClass; 3] = [
+        VehicleClass::Scout,
+        VehicleClass::Heavy,
+        VehicleClass::Other,
+    ];
+
+    /// The name mission and agent files use (`scout`, `heavy`, `other`).
+    pub const fn name(self) -> &'static str {
+        match self {
+            VehicleClass::Scout => "scout",
+            VehicleClass::Heavy => "heavy",
+            VehicleClass::Other => "other",
+        }
+    }
+
+    /// The class a file names, if any.
+    pub fn from_name(name: &str) -> Option<Self> {
+        Self::ALL.into_iter().find(|c| c.name() == name)
+    }
+}
+
 /// What the agent was doing and where it is, so the base can resume after a
 /// reboot of either side without duplicating or losing a result.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -28,14 +28,6 @@ pub fn key_hex(key: &[u8; 32]) -> String {
     })
 }
 
-fn vehicle_name(kind: VehicleClass) -> &'static str {
-    match kind {
-        VehicleClass::Scout => "scout",
-        VehicleClass::Heavy => "heavy",
-        VehicleClass::Other => "other",
-    }
-}
-
 /// The `agent.toml` text for `cfg` (paths relative to the config file). The
 /// agent's link timeouts are stretched by `time_scale` (when above 1): the base's
 /// heartbeats come on the wall clock, so the agent's simulated clock sees them
@@ -50,7 +42,7 @@ pub fn agent_toml(
     let mut s = String::new();
     let _ = writeln!(s, "# Written by hil_sim --processes.");
     let _ = writeln!(s, "agent = {}", cfg.agent.0);
-    let _ = writeln!(s, "vehicle = \"{}\"", vehicle_name(kind));
+    let _ = writeln!(s, "vehicle = \"{}\"", kind.name());
     let _ = writeln!(s, "key_file = \"{key_file}\"");
     let _ = writeln!(s, "nv_path = \"{nv_dir}\"");
     let _ = writeln!(s, "start_node = {}", cfg.start_node.0);

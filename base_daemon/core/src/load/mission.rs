@@ -46,15 +46,9 @@ fn other_class() -> VehicleClass {
 /// A vehicle class as a mission file names it (`scout`, `heavy`, `other`).
 fn vehicle_class<'de, D: serde::Deserializer<'de>>(d: D) -> Result<VehicleClass, D::Error> {
     let name = String::deserialize(d)?;
-    match name.as_str() {
-        "scout" => Ok(VehicleClass::Scout),
-        "heavy" => Ok(VehicleClass::Heavy),
-        "other" => Ok(VehicleClass::Other),
-        _ => Err(serde::de::Error::invalid_value(
-            serde::de::Unexpected::Str(&name),
-            &"scout, heavy or other",
-        )),
-    }
+    VehicleClass::from_name(&name).ok_or_else(|| {
+        serde::de::Error::invalid_value(serde::de::Unexpected::Str(&name), &"scout, heavy or other")
+    })
 }
 
 /// A mission plus what the file says beyond [`Mission`].
