@@ -3,8 +3,8 @@
 
 use std::hint::black_box;
 
-use agent_fw::estimator::{Estimator, EstimatorConfig};
-use agent_fw::gps::{FixMode, FixQuality, GpsFix, GpsReceiver};
+use agent_fw::perception::estimator::{Estimator, EstimatorConfig};
+use agent_fw::perception::gps::{FixMode, FixQuality, GpsFix, GpsReceiver};
 use agent_fw::types::{ImuSample, Pose};
 use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 use shared_msgs::geo::{GeoPoint, LocalFrame};

@@ -6,8 +6,8 @@ mod nav_support;
 
 use std::hint::black_box;
 
-use agent_fw::gridplan::{GridPlanner, Path, PlannerConfig};
-use agent_fw::map::GRID_DIM;
+use agent_fw::nav::gridplan::{GridPlanner, Path, PlannerConfig};
+use agent_fw::perception::map::GRID_DIM;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nav_support::{GOAL, START, world};
 

@@ -6,10 +6,11 @@ mod nav_support;
 
 use std::hint::black_box;
 
-use agent_fw::gridplan::{GridPlanner, Path, PlannerConfig};
-use agent_fw::map::GRID_DIM;
-use agent_fw::mppi::{MPPI_HORIZON, Mppi, MppiConfig};
-use agent_fw::nav::{DefaultNavStack, NavConfig, NavStack, NavStackConfig, VehicleLimits, carrot};
+use agent_fw::nav::gridplan::{GridPlanner, Path, PlannerConfig};
+use agent_fw::nav::limits::VehicleLimits;
+use agent_fw::nav::mppi::{MPPI_HORIZON, Mppi, MppiConfig};
+use agent_fw::nav::navigator::{DefaultNavStack, NavConfig, NavStack, NavStackConfig, carrot};
+use agent_fw::perception::map::GRID_DIM;
 use agent_fw::primitives::Primitives;
 use agent_fw::types::{LidarScan, MAX_BEAMS, MotorCommand, NavStatus, Pose};
 use criterion::{Criterion, criterion_group, criterion_main};

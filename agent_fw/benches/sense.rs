@@ -6,9 +6,9 @@ mod nav_support;
 
 use std::hint::black_box;
 
-use agent_fw::gridplan::{GridPlanner, PlannerConfig};
-use agent_fw::map::GRID_DIM;
-use agent_fw::sense::{SenseConfig, probe_along, sense_edge};
+use agent_fw::nav::gridplan::{GridPlanner, PlannerConfig};
+use agent_fw::nav::sense::{SenseConfig, probe_along, sense_edge};
+use agent_fw::perception::map::GRID_DIM;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nav_support::{GOAL, START, world};
 

@@ -8,18 +8,13 @@
 #![cfg_attr(not(feature = "std"), no_std)]
 
 pub mod agent;
-pub mod estimator;
 pub mod executor;
-pub mod gps;
-pub mod gridplan;
 pub mod hal;
 #[cfg(feature = "std")]
 pub mod host;
-pub mod map;
-pub mod mppi;
 pub mod nav;
+pub mod perception;
 pub mod primitives;
-pub mod sense;
 pub mod types;
 
 /// Identifies the firmware core build (linked by the no_std proof).

@@ -2,7 +2,7 @@
 //! printed with `--nocapture`, bounded here so a change that balloons it fails.
 
 use agent_fw::agent::{AgentSession, FlightAgent, LightAgent};
-use agent_fw::nav::DefaultNavStack;
+use agent_fw::nav::navigator::DefaultNavStack;
 
 #[test]
 fn agent_sizes_stay_within_budget() {

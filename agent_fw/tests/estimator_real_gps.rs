@@ -3,10 +3,10 @@
 //! receiver stood still, so the estimator must take its position but must not
 //! invent a heading from the receiver's wander or drift.
 
-use agent_fw::estimator::{Estimator, EstimatorConfig, EstimatorHealth, Phase};
-use agent_fw::gps::GpsReceiver;
 use agent_fw::hal::GpsSource;
 use agent_fw::hal::mock::SliceGps;
+use agent_fw::perception::estimator::{Estimator, EstimatorConfig, EstimatorHealth, Phase};
+use agent_fw::perception::gps::GpsReceiver;
 use agent_fw::types::OdomSample;
 use shared_msgs::geo::{GeoPoint, LocalFrame};
 

@@ -4,8 +4,10 @@
 //! checks one promise: convergence from a wrong pose, glitch rejection,
 //! dropout → Degraded → Ok, bias estimation, Lost before initialisation.
 
-use agent_fw::estimator::{Estimator, EstimatorConfig, EstimatorHealth, Phase, wrap_angle};
-use agent_fw::gps::{FixMode, FixQuality, GpsFix};
+use agent_fw::perception::estimator::{
+    Estimator, EstimatorConfig, EstimatorHealth, Phase, wrap_angle,
+};
+use agent_fw::perception::gps::{FixMode, FixQuality, GpsFix};
 use agent_fw::types::{ImuSample, OdomSample, Pose};
 use rand_core::{Rng, SeedableRng};
 use rand_xoshiro::Xoshiro256PlusPlus;

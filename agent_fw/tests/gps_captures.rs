@@ -6,7 +6,9 @@
 use std::collections::BTreeMap;
 use std::path::PathBuf;
 
-use agent_fw::gps::{EPOCH_HOLD_MS, FixMode, FixQuality, GpsFix, GpsReceiver, GpsStats};
+use agent_fw::perception::gps::{
+    EPOCH_HOLD_MS, FixMode, FixQuality, GpsFix, GpsReceiver, GpsStats,
+};
 
 fn data_dir() -> PathBuf {
     std::env::var_os("OUTRIDER_NMEA_DIR")

@@ -2,7 +2,7 @@
 //! the sentences that the damage actually hit: random bytes, binary UBX frames
 //! spliced into sentences, truncated sentences and bad checksums, all counted.
 
-use agent_fw::gps::{EPOCH_HOLD_MS, GpsFix, GpsReceiver, GpsStats, LINE_CAPACITY};
+use agent_fw::perception::gps::{EPOCH_HOLD_MS, GpsFix, GpsReceiver, GpsStats, LINE_CAPACITY};
 use proptest::prelude::*;
 
 fn capture() -> Vec<u8> {

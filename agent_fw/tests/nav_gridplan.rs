@@ -3,8 +3,8 @@
 
 mod nav_common;
 
-use agent_fw::gridplan::{GridPlanner, MAX_SEGMENT_CELLS, Path, PlanError, PlannerConfig};
-use agent_fw::map::{CellState, OccupancyGrid};
+use agent_fw::nav::gridplan::{GridPlanner, MAX_SEGMENT_CELLS, Path, PlanError, PlannerConfig};
+use agent_fw::perception::map::{CellState, OccupancyGrid};
 use nav_common::{free_grid, geometric_planner, reference_cost, set_cell};
 use proptest::prelude::*;
 
@@ -242,7 +242,7 @@ proptest! {
         let mut p: Box<GridPlanner<64, 64>> = Box::new(GridPlanner::new(cfg));
         p.update_costmap(&g);
         let start_code = p.costmap().code(sx, sy).unwrap();
-        prop_assume!(start_code < agent_fw::map::COST_INSCRIBED);
+        prop_assume!(start_code < agent_fw::perception::map::COST_INSCRIBED);
         let goal = g.cell_to_world(gx, gy);
         let mut path = Path::new();
         let r = p.plan(&g, g.cell_to_world(sx, sy), goal, radius, &mut path);

@@ -1,6 +1,6 @@
 //! Occupancy grid: ray-casting a synthetic scan, rolling recentre, robustness.
 
-use agent_fw::map::{CellState, OccupancyGrid, RECENTRE_MARGIN_M};
+use agent_fw::perception::map::{CellState, OccupancyGrid, RECENTRE_MARGIN_M};
 use agent_fw::types::{LidarScan, MAX_BEAMS, Pose};
 use proptest::prelude::*;
 

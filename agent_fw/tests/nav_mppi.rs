@@ -4,10 +4,11 @@
 
 mod nav_common;
 
-use agent_fw::gridplan::{GridPlanner, Path, PlannerConfig};
-use agent_fw::map::{COST_INSCRIBED, COST_LETHAL, CellState, CostMap, OccupancyGrid};
-use agent_fw::mppi::{Mppi, MppiConfig};
-use agent_fw::nav::{VehicleLimits, carrot};
+use agent_fw::nav::gridplan::{GridPlanner, Path, PlannerConfig};
+use agent_fw::nav::limits::VehicleLimits;
+use agent_fw::nav::mppi::{Mppi, MppiConfig};
+use agent_fw::nav::navigator::carrot;
+use agent_fw::perception::map::{COST_INSCRIBED, COST_LETHAL, CellState, CostMap, OccupancyGrid};
 use agent_fw::types::{MotorCommand, Pose};
 use nav_common::{free_grid, integrate, set_cell};
 use proptest::prelude::*;

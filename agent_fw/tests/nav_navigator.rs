@@ -5,8 +5,8 @@
 
 mod nav_common;
 
-use agent_fw::map::{CellState, GRID_RESOLUTION_M};
-use agent_fw::nav::{NavConfig, NavStack, NavStackConfig};
+use agent_fw::nav::navigator::{NavConfig, NavStack, NavStackConfig};
+use agent_fw::perception::map::{CellState, GRID_RESOLUTION_M};
 use agent_fw::primitives::Primitives;
 use agent_fw::types::{LidarScan, NavFailure, NavStatus, Pose};
 use nav_common::{integrate, set_cell};

@@ -3,9 +3,9 @@
 
 mod nav_common;
 
-use agent_fw::gridplan::{GridPlanner, PlannerConfig};
-use agent_fw::map::{CellState, OccupancyGrid};
-use agent_fw::sense::{SenseConfig, probe_along, sense_edge};
+use agent_fw::nav::gridplan::{GridPlanner, PlannerConfig};
+use agent_fw::nav::sense::{SenseConfig, probe_along, sense_edge};
+use agent_fw::perception::map::{CellState, OccupancyGrid};
 use nav_common::{free_grid, geometric_planner, set_cell};
 
 /// All occupied except the corridor rows `rows` between columns `x0..=x1`.
@@ -97,7 +97,7 @@ fn detour_grid(h: usize) -> Box<OccupancyGrid<220, 32>> {
     g
 }
 
-fn detour_outcome(h: usize) -> agent_fw::sense::SenseOutcome {
+fn detour_outcome(h: usize) -> agent_fw::nav::sense::SenseOutcome {
     let g = detour_grid(h);
     let mut p: Box<GridPlanner<220, 32>> = Box::new(GridPlanner::new(geometric_planner()));
     let from = g.cell_to_world(10, 2);

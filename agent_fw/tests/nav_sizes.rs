@@ -1,10 +1,10 @@
 //! Static RAM of the navigation stack (`size_of`), held to budgets so growth is noticed.
 //! Run with `--nocapture` to print the figures.
 
-use agent_fw::gridplan::GridPlanner;
-use agent_fw::map::{CostMap, GRID_DIM, OccupancyGrid};
-use agent_fw::mppi::Mppi;
-use agent_fw::nav::{DefaultNavStack, Navigator};
+use agent_fw::nav::gridplan::GridPlanner;
+use agent_fw::nav::mppi::Mppi;
+use agent_fw::nav::navigator::{DefaultNavStack, Navigator};
+use agent_fw::perception::map::{CostMap, GRID_DIM, OccupancyGrid};
 
 #[test]
 fn ram_budgets() {

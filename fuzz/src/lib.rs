@@ -310,12 +310,12 @@ pub fn session(data: &[u8]) {
 
 // ------------------------------------------------------------------------ nmea
 
-/// `agent_fw::gps`: byte 0 picks a chunk size, the rest is receiver UART bytes.
+/// `agent_fw::perception::gps`: byte 0 picks a chunk size, the rest is receiver UART bytes.
 /// The receiver must give the same fixes (with sane values) however the bytes
 /// are chunked; the framer only yields printable `$` lines within capacity.
 pub fn nmea(data: &[u8]) {
-    use agent_fw::gps::framer::{FrameEvent, verify_checksum};
-    use agent_fw::gps::{GpsFix, GpsReceiver, LINE_CAPACITY, NmeaFramer};
+    use agent_fw::perception::gps::framer::{FrameEvent, verify_checksum};
+    use agent_fw::perception::gps::{GpsFix, GpsReceiver, LINE_CAPACITY, NmeaFramer};
 
     let mut inp = Input::new(data);
     let chunk = 1 + usize::from(inp.u8() % 64);
@@ -372,10 +372,13 @@ pub fn nmea(data: &[u8]) {
     assert!(s.skipped <= s.bytes);
     assert_eq!(s.fixes as usize, whole.len());
     // A held GGA is released once the epoch hold has passed, and only once.
-    if let Some(f) = rx.poll(now + agent_fw::gps::EPOCH_HOLD_MS + 1) {
+    if let Some(f) = rx.poll(now + agent_fw::perception::gps::EPOCH_HOLD_MS + 1) {
         check(&f);
     }
-    assert!(rx.poll(now + 10 * agent_fw::gps::EPOCH_HOLD_MS).is_none());
+    assert!(
+        rx.poll(now + 10 * agent_fw::perception::gps::EPOCH_HOLD_MS)
+            .is_none()
+    );
 }
 
 // -------------------------------------------------------------------- simproto

@@ -13,9 +13,9 @@
 use std::time::Instant;
 
 use agent_fw::agent::{Agent, AgentConfig, SensorInputs};
-use agent_fw::map::GRID_DIM;
-use agent_fw::mppi::MPPI_HORIZON;
-use agent_fw::nav::VehicleLimits;
+use agent_fw::nav::limits::VehicleLimits;
+use agent_fw::nav::mppi::MPPI_HORIZON;
+use agent_fw::perception::map::GRID_DIM;
 use agent_fw::types::Pose;
 use base_daemon::coordinator::{
     Action, Coordinator, CoordinatorConfig, FinishReason, LinkStatus, MissionSummary,

@@ -3,8 +3,8 @@
 //! untraversable and an open one traversable — the firmware learns it only
 //! from LIDAR, as a real robot would.
 
-use agent_fw::nav::{NavStack, NavStackConfig};
-use agent_fw::sense::probe_along;
+use agent_fw::nav::navigator::{NavStack, NavStackConfig};
+use agent_fw::nav::sense::probe_along;
 use agent_fw::types::Pose;
 use hil_sim::scenario::Scenario;
 use hil_sim::sensors::lidar::{LidarParams, LidarSim};

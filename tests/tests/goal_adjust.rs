@@ -37,8 +37,8 @@ mod common;
 
 use agent_fw::agent::AgentConfig;
 use agent_fw::executor::goal_adjust::alternative_goal;
-use agent_fw::gridplan::{GridPlanner, OPEN_LIST_CAPACITY, Path, PlanError};
-use agent_fw::map::{GRID_DIM, OccupancyGrid};
+use agent_fw::nav::gridplan::{GridPlanner, OPEN_LIST_CAPACITY, Path, PlanError};
+use agent_fw::perception::map::{GRID_DIM, OccupancyGrid};
 use agent_fw::types::Pose;
 use common::{agent, assert_mission_consistent, events_with, node_enu, run, setup_of};
 use hil_sim::sensors::lidar::{LidarParams, LidarSim};

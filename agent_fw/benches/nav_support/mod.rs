@@ -3,7 +3,7 @@
 //! the start/goal areas kept clear.
 #![allow(dead_code)]
 
-use agent_fw::map::{CellState, GRID_DIM, OccupancyGrid};
+use agent_fw::perception::map::{CellState, GRID_DIM, OccupancyGrid};
 
 pub type Grid = OccupancyGrid<GRID_DIM, GRID_DIM>;
 

@@ -8,9 +8,9 @@ use core::fmt;
 use shared_msgs::session::SessionConfig;
 use shared_msgs::{AgentId, GeoPoint, NodeId, VehicleClass};
 
-use crate::estimator::EstimatorConfig;
 use crate::executor::ExecutorConfig;
-use crate::nav::NavStackConfig;
+use crate::nav::navigator::NavStackConfig;
+use crate::perception::estimator::EstimatorConfig;
 use crate::types::Pose;
 
 /// Default control period: one MPPI update per model step (`MppiConfig::model_dt` 0.05 s).

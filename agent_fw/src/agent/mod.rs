@@ -57,13 +57,13 @@ use shared_msgs::{
 pub use config::{AgentConfig, ConfigError};
 pub use io::{Actuation, PersistRecord, SensorInputs};
 
-use crate::estimator::{Estimator, EstimatorHealth, Phase};
 use crate::executor::persist::{PERSIST_CAPACITY, PersistError};
 use crate::executor::{MAX_PENDING_RESULTS, MacroRunner, PersistedState, Reject};
-use crate::gps::GpsReceiver;
-use crate::map::GRID_DIM;
-use crate::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
-use crate::nav::NavStack;
+use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
+use crate::nav::navigator::NavStack;
+use crate::perception::estimator::{Estimator, EstimatorHealth, Phase};
+use crate::perception::gps::GpsReceiver;
+use crate::perception::map::GRID_DIM;
 use crate::types::{MotorCommand, Pose};
 
 /// Reliable window of the agent's link session (messages in flight each way).

@@ -21,7 +21,7 @@
 //! y = 0.0
 //! yaw = 0.0
 //!
-//! [limits]                     # optional overrides of nav::VehicleLimits
+//! [limits]                     # optional overrides of nav::limits::VehicleLimits
 //! max_v = 2.0
 //! [executor]                   # goal_radius_m, goal_offset_m, sense_distance_m, max_pose_jump_m
 //! [sense]                      # detour_ratio

@@ -23,8 +23,8 @@ use super::link::{HostLink, LinkError};
 use super::sensors::SensorSpec;
 use super::simproto::{SimEvent, SimProtoError, SimSensorClient, SimTick};
 use crate::agent::{Agent, AgentError, LIGHT_MPPI_SAMPLES, PersistRecord, SensorInputs};
-use crate::map::GRID_DIM;
-use crate::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
+use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
+use crate::perception::map::GRID_DIM;
 use crate::types::MotorCommand;
 
 /// Main loop period when the wall clock drives it (`--sensors none`).

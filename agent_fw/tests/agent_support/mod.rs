@@ -139,7 +139,8 @@ impl Vehicle {
         self.omega = cmd.omega.clamp(-1.5, 1.5);
         self.pose.x += self.v * self.pose.yaw.cos() * dt_s;
         self.pose.y += self.v * self.pose.yaw.sin() * dt_s;
-        self.pose.yaw = agent_fw::estimator::wrap_angle(self.pose.yaw + self.omega * dt_s);
+        self.pose.yaw =
+            agent_fw::perception::estimator::wrap_angle(self.pose.yaw + self.omega * dt_s);
         self.driven_m += self.v.abs() * dt_s;
     }
 }

@@ -5,8 +5,8 @@
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;
 
-use agent_fw::gridplan::PlannerConfig;
-use agent_fw::map::{
+use agent_fw::nav::gridplan::PlannerConfig;
+use agent_fw::perception::map::{
     COST_FREE, COST_HALO_MAX, COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN, CellState, CostConfig,
     CostMap, GRID_RESOLUTION_M, OccupancyGrid,
 };
@@ -17,7 +17,7 @@ pub fn free_grid<const W: usize, const H: usize>() -> Box<OccupancyGrid<W, H>> {
     let mut g = Box::new(OccupancyGrid::<W, H>::new((0.0, 0.0)));
     for cy in 0..H {
         for cx in 0..W {
-            g.set_log_odds(cx, cy, agent_fw::map::LOG_ODDS_SET_FREE);
+            g.set_log_odds(cx, cy, agent_fw::perception::map::LOG_ODDS_SET_FREE);
         }
     }
     g
@@ -31,8 +31,8 @@ pub fn set_cell<const W: usize, const H: usize>(
     state: CellState,
 ) {
     let lo = match state {
-        CellState::Occupied => agent_fw::map::LOG_ODDS_SET_OCCUPIED,
-        CellState::Free => agent_fw::map::LOG_ODDS_SET_FREE,
+        CellState::Occupied => agent_fw::perception::map::LOG_ODDS_SET_OCCUPIED,
+        CellState::Free => agent_fw::perception::map::LOG_ODDS_SET_FREE,
         CellState::Unknown => 0,
     };
     assert!(g.set_log_odds(cx, cy, lo));

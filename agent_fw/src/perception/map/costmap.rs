@@ -255,7 +255,7 @@ fn is_boundary<const W: usize, const H: usize>(rows: &[[i8; W]; H], x: usize, y:
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::map::CellState;
+    use crate::perception::map::CellState;
 
     #[test]
     fn inflation_rings() {

@@ -6,8 +6,8 @@
 //! are, the vehicle stops.
 
 use super::{Envelope, clampf, rotate};
-use crate::gridplan::Waypoint;
-use crate::map::{COST_LETHAL, COST_UNKNOWN, CostMap};
+use crate::nav::gridplan::Waypoint;
+use crate::perception::map::{COST_LETHAL, COST_UNKNOWN, CostMap};
 use crate::types::{MotorCommand, Pose};
 
 /// Length of a trial manoeuvre, steps of the model dt.

@@ -131,6 +131,6 @@ impl GpsFix {
     pub fn heading_enu(&self) -> Option<f32> {
         self.course_rad
             .filter(|c| c.is_finite())
-            .map(|c| crate::estimator::wrap_angle(core::f32::consts::FRAC_PI_2 - c))
+            .map(|c| crate::perception::estimator::wrap_angle(core::f32::consts::FRAC_PI_2 - c))
     }
 }

@@ -4,14 +4,14 @@
 //! distance, or when no plan exists. A pure function of the grid and the inputs.
 //!
 //! The plan cost is the grid planner's own metric (8-connected octile length weighted by
-//! the cell factors; see [`crate::gridplan`]). In open free space at an angle between the
+//! the cell factors; see [`crate::nav::gridplan`]). In open free space at an angle between the
 //! axes and the diagonals octile length exceeds Euclidean by up to 8.2 %, and unknown
 //! cells add `unknown_cost` (5 % by default), so an unobstructed edge scores at most
 //! ≈ 1.14 — below the 1.2 threshold. If the probe lies outside the grid window the cost
 //! is the plan to the window's edge plus the straight remainder (unknown: optimistic).
 
-use crate::gridplan::{GridPlanner, Path, PlannerConfig, Waypoint};
-use crate::map::OccupancyGrid;
+use crate::nav::gridplan::{GridPlanner, Path, PlannerConfig, Waypoint};
+use crate::perception::map::OccupancyGrid;
 
 /// Sense-test configuration (both numbers from the paper).
 #[derive(Clone, Copy, Debug, PartialEq)]

@@ -11,7 +11,7 @@ use super::config::EstimatorConfig;
 use super::ekf::{Cov, Ekf, IBG, IV, IX, IY, IYAW, Motion, N, ProcessNoise, State, Update};
 use super::health::{HealthInputs, assess};
 use super::wrap_angle;
-use crate::gps::GpsFix;
+use crate::perception::gps::GpsFix;
 use crate::types::{ImuSample, OdomSample, Pose};
 
 /// Initialisation phase.

@@ -26,9 +26,9 @@ use core::cmp::Ordering;
 
 pub use noise::{NORMAL_TABLE_BITS, NORMAL_TABLE_SIZE, NormalSource};
 
-use crate::gridplan::Waypoint;
-use crate::map::{COST_HALO_MAX, COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN, CostMap};
-use crate::nav::VehicleLimits;
+use crate::nav::gridplan::Waypoint;
+use crate::nav::limits::VehicleLimits;
+use crate::perception::map::{COST_HALO_MAX, COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN, CostMap};
 use crate::types::{MotorCommand, Pose};
 
 /// Default number of sampled sequences.
@@ -439,7 +439,7 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         goal: Waypoint,
     ) -> f32 {
         let (ox, oy) = costmap.origin_world();
-        let inv_res = crate::map::GRID_INV_RESOLUTION;
+        let inv_res = crate::perception::map::GRID_INV_RESOLUTION;
         let (sv, sw) = (
             finite_or(self.cfg.v_std, 0.0).abs(),
             finite_or(self.cfg.omega_std, 0.0).abs(),

@@ -15,41 +15,16 @@
 
 use shared_msgs::Enu;
 
-use crate::gridplan::{GridPlanner, OPEN_LIST_CAPACITY, Path, PlanResult, PlannerConfig, Waypoint};
-use crate::map::raycast::line_clear;
-use crate::map::{COST_INSCRIBED, COST_LETHAL, CostMap, GRID_DIM, OccupancyGrid};
-use crate::mppi::{MPPI_HORIZON, MPPI_SAMPLES, Mppi, MppiConfig, MppiOutput, project};
+use crate::nav::gridplan::{
+    GridPlanner, OPEN_LIST_CAPACITY, Path, PlanResult, PlannerConfig, Waypoint,
+};
+use crate::nav::limits::VehicleLimits;
+use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES, Mppi, MppiConfig, MppiOutput, project};
+use crate::nav::sense::{SenseConfig, SenseOutcome, sense_edge};
+use crate::perception::map::raycast::line_clear;
+use crate::perception::map::{COST_INSCRIBED, COST_LETHAL, CostMap, GRID_DIM, OccupancyGrid};
 use crate::primitives::Primitives;
-use crate::sense::{SenseConfig, SenseOutcome, sense_edge};
 use crate::types::{MotorCommand, NavFailure, NavStatus, Pose};
-
-/// Vehicle motion limits (the onboard configuration fills them per vehicle).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct VehicleLimits {
-    /// Top forward speed, m/s.
-    pub max_v: f32,
-    /// Top yaw rate, rad/s.
-    pub max_omega: f32,
-    /// Linear acceleration limit, m/s².
-    pub max_accel: f32,
-    /// Yaw acceleration limit, rad/s².
-    pub max_alpha: f32,
-    /// Distance between the left and right tracks, m (for `MotorCommand::to_sides`).
-    pub track_width: f32,
-}
-
-impl Default for VehicleLimits {
-    /// A Husky-class skid-steer vehicle.
-    fn default() -> Self {
-        VehicleLimits {
-            max_v: 1.0,
-            max_omega: 1.5,
-            max_accel: 1.0,
-            max_alpha: 3.0,
-            track_width: 0.55,
-        }
-    }
-}
 
 /// Navigator monitors and re-planning.
 #[derive(Clone, Copy, Debug, PartialEq)]

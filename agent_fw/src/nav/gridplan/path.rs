@@ -3,8 +3,8 @@
 //! only where the line of sight from the previous waypoint breaks (string pulling).
 
 use super::{GridPlanner, MAX_SEGMENT_CELLS, Path, step_cell};
-use crate::map::raycast::line_clear;
-use crate::map::{COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN};
+use crate::perception::map::raycast::line_clear;
+use crate::perception::map::{COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN};
 
 /// Fills `path` from `start` to `end`; returns true if it had to stop early (full).
 pub(super) fn simplify<const W: usize, const H: usize, const O: usize>(

@@ -22,7 +22,7 @@ mod path;
 
 use heapless::binary_heap::{BinaryHeap, Min};
 
-use crate::map::{
+use crate::perception::map::{
     COST_FREE, COST_HALO_MAX, COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN, CostConfig, CostMap,
     GRID_RESOLUTION_M, OccupancyGrid,
 };
