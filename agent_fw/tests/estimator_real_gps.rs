@@ -1,10 +1,8 @@
-//! The whole GPS path on real data: a capture replayed through the HAL's GPS
-//! source, framed and parsed by `GpsReceiver`, fused by the `Estimator`. The
+//! The whole GPS path on real data: a capture replayed in UART-sized reads,
+//! framed and parsed by `GpsReceiver`, fused by the `Estimator`. The
 //! receiver stood still, so the estimator must take its position but must not
 //! invent a heading from the receiver's wander or drift.
 
-use agent_fw::hal::GpsSource;
-use agent_fw::hal::mock::SliceGps;
 use agent_fw::perception::estimator::{Estimator, EstimatorConfig, EstimatorHealth, Phase};
 use agent_fw::perception::gps::GpsReceiver;
 use agent_fw::types::OdomSample;
@@ -30,12 +28,10 @@ fn replay(name: &str, expected_fixes: u32, wheels: bool) {
     // Datum about 100 m south-west of the receiver.
     let frame = LocalFrame::new(GeoPoint::from_degrees(44.0682, -121.3154));
     let mut est = Estimator::new(EstimatorConfig::default(), frame);
-    let mut gps = SliceGps::new(&bytes, READ_CHUNK);
     let mut rx = GpsReceiver::new();
-    let mut buf = [0u8; 64];
     let mut now = 0u64;
     let mut fixes = Vec::new();
-    while gps.remaining() > 0 {
+    for read in bytes.chunks(READ_CHUNK) {
         now += READ_PERIOD_MS;
         if wheels && now.is_multiple_of(20) {
             est.on_odom(&OdomSample {
@@ -44,8 +40,7 @@ fn replay(name: &str, expected_fixes: u32, wheels: bool) {
                 omega: 0.0,
             });
         }
-        let n = gps.read_available(&mut buf).unwrap_or(0);
-        if let Some(fix) = rx.push_bytes(now, &buf[..n]) {
+        if let Some(fix) = rx.push_bytes(now, read) {
             est.on_gps(&fix);
             fixes.push(fix);
         }
