@@ -117,6 +117,24 @@ fn a_sense_toward_its_own_node_and_bad_positions_are_invalid() {
 }
 
 #[test]
+fn a_sense_on_an_edge_shorter_than_the_sense_distance_probes_its_far_node() {
+    // The edge from A is 10 m long, so the base sends its far node as `toward`: the
+    // probe stops there, never 20 m out (10 m past the end of the edge).
+    let w = line_world();
+    let mut sim = Sim::new(&w, 0, 3.0);
+    let far_node = Enu::new(6.0, 8.0);
+    let path = vec![w.path_node(0, None, &[(9, far_node)])];
+    let a = action(30, MacroKind::Sense, path, Some(9), 0);
+    sim.accept(&w, &a).expect("valid command");
+    let r = sim.run_until_result(100, |_| {}).expect("a result");
+    assert_eq!(r.observations.len(), 1);
+    assert_eq!(r.observations[0].edge, EdgeId(9));
+    let senses = sim.prims.senses();
+    assert_eq!(senses.len(), 1);
+    assert!(senses[0].distance(&far_node) < 0.05, "{:?}", senses[0]);
+}
+
+#[test]
 fn a_fresh_agent_places_itself_by_pose_within_the_goal_radius() {
     let w = line_world();
     let frame = w.frame;

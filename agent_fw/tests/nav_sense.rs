@@ -3,10 +3,13 @@
 
 mod nav_common;
 
+use agent_fw::executor::ExecutorConfig;
 use agent_fw::nav::gridplan::{GridPlanner, PlannerConfig};
-use agent_fw::nav::sense::{SenseConfig, probe_along, sense_edge};
+use agent_fw::nav::sense::{SenseConfig, sense_edge};
 use agent_fw::perception::map::{CellState, OccupancyGrid};
+use agent_fw::primitives::probe_point;
 use nav_common::{free_grid, geometric_planner, set_cell};
+use shared_msgs::Enu;
 
 /// All occupied except the corridor rows `rows` between columns `x0..=x1`.
 fn corridor_grid(rows: std::ops::RangeInclusive<usize>) -> Box<OccupancyGrid<200, 200>> {
@@ -30,11 +33,13 @@ fn open_corridor_is_traversable_with_default_config() {
     let g = corridor_grid(96..=103);
     let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(PlannerConfig::default()));
     let from = g.cell_to_world(50, 100);
-    let probe = probe_along(
-        from,
-        (from.0 + 100.0, from.1),
-        SenseConfig::default().distance_m,
-    );
+    let probe = probe_point(
+        Enu::new(from.0, from.1),
+        Enu::new(from.0 + 100.0, from.1),
+        ExecutorConfig::default().sense_distance_m,
+    )
+    .map(|p| (p.e, p.n))
+    .expect("the edge has a direction");
     let out = sense_edge(&mut p, &g, from, probe, &SenseConfig::default());
     assert!(out.traversable, "{out:?}");
     assert!((out.euclid - 20.0).abs() < 1e-4);
@@ -159,12 +164,18 @@ fn probe_outside_the_window_counts_the_straight_remainder() {
 }
 
 #[test]
-fn probe_along_places_the_point() {
-    let p = probe_along((1.0, 1.0), (7.0, 9.0), 5.0);
-    assert!((p.0 - 4.0).abs() < 1e-5 && (p.1 - 5.0).abs() < 1e-5);
+fn probe_point_places_the_point() {
+    let p = probe_point(Enu::new(1.0, 1.0), Enu::new(7.0, 9.0), 5.0).expect("direction");
+    assert!((p.e - 4.0).abs() < 1e-5 && (p.n - 5.0).abs() < 1e-5);
     // Never past the point given: a short edge is probed at its far end.
-    let p = probe_along((1.0, 1.0), (4.0, 5.0), 20.0);
-    assert!((p.0 - 4.0).abs() < 1e-5 && (p.1 - 5.0).abs() < 1e-5);
-    assert_eq!(probe_along((1.0, 1.0), (1.0, 1.0), 10.0), (1.0, 1.0));
-    assert_eq!(probe_along((1.0, 1.0), (f32::NAN, 1.0), 10.0), (1.0, 1.0));
+    let p = probe_point(Enu::new(1.0, 1.0), Enu::new(4.0, 5.0), 20.0).expect("direction");
+    assert!((p.e - 4.0).abs() < 1e-5 && (p.n - 5.0).abs() < 1e-5);
+    assert_eq!(
+        probe_point(Enu::new(1.0, 1.0), Enu::new(1.0, 1.0), 10.0),
+        None
+    );
+    assert_eq!(
+        probe_point(Enu::new(1.0, 1.0), Enu::new(f32::NAN, 1.0), 10.0),
+        None
+    );
 }

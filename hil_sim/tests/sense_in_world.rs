@@ -4,11 +4,12 @@
 //! from LIDAR, as a real robot would.
 
 use agent_fw::nav::navigator::{NavStack, NavStackConfig};
-use agent_fw::nav::sense::probe_along;
+use agent_fw::primitives::probe_point;
 use agent_fw::types::Pose;
 use hil_sim::scenario::Scenario;
 use hil_sim::sensors::lidar::{LidarParams, LidarSim};
 use hil_sim::setup::{Setup, edge_by_name};
+use shared_msgs::Enu;
 use std::path::Path;
 
 type Stack = NavStack<200, 200, 64, 16>;
@@ -55,11 +56,12 @@ fn sense_near(
             stack.grid_mut().insert_scan(&pose, &scan);
         }
     }
-    let probe = probe_along(
-        (node.0 as f32, node.1 as f32),
-        (q.0 as f32, q.1 as f32),
+    let probe = probe_point(
+        Enu::new(node.0 as f32, node.1 as f32),
+        Enu::new(q.0 as f32, q.1 as f32),
         20.0,
-    );
+    )
+    .map_or((node.0 as f32, node.1 as f32), |p| (p.e, p.n));
     let out = stack.sense_at((pose.x, pose.y), probe);
     (out.traversable, out.plan_cost, out.euclid)
 }

@@ -24,8 +24,8 @@ pub struct AgentConfig {
     /// This agent's link address (never [`AgentId::BASE`]).
     pub agent: AgentId,
     pub vehicle: VehicleClass,
-    /// Vehicle limits, navigator, MPPI, planner and sense tuning. `sense.distance_m` is
-    /// overwritten by `executor.sense_distance_m` (one number, one place).
+    /// Vehicle limits, navigator, MPPI, planner and sense tuning (the sense distance is
+    /// `executor.sense_distance_m`: the executor places the probe).
     pub nav: NavStackConfig,
     /// Goal radius (3 m), δ (0.5 m), sense distance (20 m).
     pub executor: ExecutorConfig,

@@ -196,7 +196,6 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
         cfg.validate().map_err(AgentError::Config)?;
         cfg.session.local = cfg.agent;
         cfg.session.peer = AgentId::BASE;
-        cfg.nav.sense.distance_m = cfg.executor.sense_distance_m;
         // A slow vehicle (the heavy one cruises at 0.25 m/s) must still be able to learn
         // its heading from motion after a reboot: scale the estimator's speed gates to it.
         let top = cfg.nav.limits.max_v;

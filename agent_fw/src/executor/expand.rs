@@ -3,8 +3,8 @@
 //! A `MacroAction` arrives from the link and is untrusted. [`Plan::expand`] checks its
 //! structure (never panicking: every defect is a [`Reject`]) and converts it into a
 //! compact [`Plan`] in the local ENU frame: per path node, the navigation goal and the
-//! sense probes (the point `sense_distance_m` from the node toward each listed
-//! unknown edge). [`Plan::next`] then names the next primitive for a [`Cursor`]:
+//! sense probes ([`crate::primitives::probe_point`]: `sense_distance_m` from the node
+//! toward each listed unknown edge, never past its `toward` point). [`Plan::next`] then names the next primitive for a [`Cursor`]:
 //! for each path node after the first, Navigate(node) then Sense(edge) for each
 //! listed edge; the first node (where the agent already stands) only senses.
 
@@ -14,13 +14,12 @@ use shared_msgs::limits::{MAX_PATH_NODES, MAX_SENSE_PER_NODE};
 use shared_msgs::{CommandId, EdgeId, Enu, Epoch, GeoPoint, MacroAction, MacroKind, NodeId};
 
 use super::{ExecutorConfig, Reject};
+use crate::primitives::probe_point;
 
 /// Largest |latitude| in 1e-7 degree.
 const LAT_E7_MAX: i32 = 900_000_000;
 /// Largest |longitude| in 1e-7 degree.
 const LON_E7_MAX: i32 = 1_800_000_000;
-/// A toward point closer than this to its node gives no probe direction, metres.
-const MIN_PROBE_BASE_M: f32 = 0.01;
 
 /// One sense primitive: the edge and the probe point in ENU.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -71,19 +70,6 @@ fn position_in_range(p: GeoPoint) -> bool {
 
 fn finite(p: Enu) -> bool {
     p.e.is_finite() && p.n.is_finite()
-}
-
-/// The point `distance_m` from `node` in the direction of `toward` (beyond `toward`
-/// if the edge's first vertex is nearer than that); `None` when there is no direction.
-pub fn probe_point(node: Enu, toward: Enu, distance_m: f32) -> Option<Enu> {
-    let (de, dn) = (toward.e - node.e, toward.n - node.n);
-    let len = libm::hypotf(de, dn);
-    if !len.is_finite() || len < MIN_PROBE_BASE_M {
-        return None;
-    }
-    let s = distance_m / len;
-    let p = Enu::new(node.e + de * s, node.n + dn * s);
-    finite(p).then_some(p)
 }
 
 fn to_local(frame: &LocalFrame, p: GeoPoint, node: NodeId) -> Result<Enu, Reject> {
@@ -188,32 +174,5 @@ impl Plan {
 
     pub fn node(&self, index: usize) -> Option<&PlanNode> {
         self.nodes.get(index)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn probe_is_sense_distance_along_the_edge_direction() {
-        let p = probe_point(Enu::new(10.0, 10.0), Enu::new(13.0, 14.0), 20.0);
-        let p = p.expect("direction exists");
-        assert!(
-            (p.e - 22.0).abs() < 1e-4 && (p.n - 26.0).abs() < 1e-4,
-            "{p:?}"
-        );
-    }
-
-    #[test]
-    fn probe_without_direction_is_none() {
-        assert_eq!(
-            probe_point(Enu::new(1.0, 1.0), Enu::new(1.0, 1.0), 20.0),
-            None
-        );
-        assert_eq!(
-            probe_point(Enu::new(0.0, 0.0), Enu::new(f32::NAN, 1.0), 20.0),
-            None
-        );
     }
 }

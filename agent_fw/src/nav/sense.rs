@@ -1,5 +1,6 @@
 //! The sense primitive's test (paper III-E, DESIGN.md level 3): plan on the local grid
-//! from the agent to the probe point (the point `distance_m` along the unknown edge);
+//! from the agent to the probe point (the executor's sense distance along the unknown
+//! edge, never past the edge's `toward` point: [`crate::primitives::probe_point`]);
 //! the edge is untraversable when the plan cost exceeds `detour_ratio` × the Euclidean
 //! distance, or when no plan exists. A pure function of the grid and the inputs.
 //!
@@ -13,12 +14,10 @@
 use crate::nav::gridplan::{GridPlanner, Path, PlannerConfig, Waypoint};
 use crate::perception::map::OccupancyGrid;
 
-/// Sense-test configuration (both numbers from the paper).
+/// Sense-test configuration. The probe's distance along the edge is the executor's
+/// (`ExecutorConfig::sense_distance_m`): the test itself only sees the probe point.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SenseConfig {
-    /// How far along the unknown edge the probe point is, metres (the executor uses it
-    /// to place the probe; see [`probe_along`]).
-    pub distance_m: f32,
     /// Untraversable when plan cost > this × Euclidean distance.
     pub detour_ratio: f32,
     /// Extra cost factor of a cell the LIDAR has not seen, in the sense plan only.
@@ -31,7 +30,6 @@ pub struct SenseConfig {
 impl Default for SenseConfig {
     fn default() -> Self {
         SenseConfig {
-            distance_m: 20.0,
             detour_ratio: 1.2,
             unknown_cost: 0.5,
         }
@@ -54,19 +52,6 @@ impl SenseOutcome {
         plan_cost: None,
         euclid: f32::NAN,
     };
-}
-
-/// The point `distance_m` from `node` toward `toward` (the probe of edge `node → toward`),
-/// but never past `toward` (the base sends the point 20 m along the edge, or the far
-/// node of a shorter edge); `node` itself if the two coincide or an input is not finite.
-pub fn probe_along(node: Waypoint, toward: Waypoint, distance_m: f32) -> Waypoint {
-    let (dx, dy) = (toward.0 - node.0, toward.1 - node.1);
-    let len = libm::hypotf(dx, dy);
-    if !(len.is_finite() && len > 1e-6 && distance_m.is_finite()) {
-        return node;
-    }
-    let k = distance_m.clamp(0.0, len) / len;
-    (node.0 + k * dx, node.1 + k * dy)
 }
 
 /// Runs the sense test from `from` to `probe` on `grid` (the planner's scratch is reused;
