@@ -2,9 +2,7 @@
 //! estimator, open LIDAR scans into the grid, the grid planner and MPPI driving a
 //! fake vehicle that integrates the motor commands, the runner folding the result.
 
-mod agent_support;
-
-use agent_support::*;
+use crate::support::agent::*;
 use shared_msgs::{CommandId, Epoch, MacroAction, MacroKind, Message, NodeId, Outcome};
 
 fn goto(command: u32, to: (f32, f32)) -> MacroAction {

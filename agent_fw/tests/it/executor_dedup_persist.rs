@@ -2,13 +2,11 @@
 //! trip, re-reporting a pending result after restore without re-running its command,
 //! and a reboot in the middle of a macro-action.
 
-mod executor_support;
-
+use crate::support::executor::{Sim, World, action};
 use agent_fw::executor::persist::{PERSIST_CAPACITY, PERSIST_RECENT_COMMANDS, PersistError};
 use agent_fw::executor::{
     ExecutorConfig, MAX_PENDING_RESULTS, MacroRunner, PersistedState, Reject,
 };
-use executor_support::{Sim, World, action};
 use proptest::prelude::*;
 use shared_msgs::limits::MAX_OBSERVATIONS;
 use shared_msgs::{

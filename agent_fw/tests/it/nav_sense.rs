@@ -1,14 +1,12 @@
 //! The sense test on hand-built grids (issue 4): open corridor → traversable, wall →
 //! untraversable, a detour of exactly 1.19× → traversable and 1.21× → untraversable.
 
-mod nav_common;
-
+use crate::support::nav::{free_grid, geometric_planner, set_cell};
 use agent_fw::executor::ExecutorConfig;
 use agent_fw::nav::gridplan::{GridPlanner, PlannerConfig};
 use agent_fw::nav::sense::{SenseConfig, sense_edge};
 use agent_fw::perception::map::{CellState, OccupancyGrid};
 use agent_fw::primitives::probe_point;
-use nav_common::{free_grid, geometric_planner, set_cell};
 use shared_msgs::Enu;
 
 /// All occupied except the corridor rows `rows` between columns `x0..=x1`.

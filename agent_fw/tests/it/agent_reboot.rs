@@ -3,9 +3,7 @@
 //! result, the base's `Welcome.result_accepted` clears it, and a re-sent command
 //! is not executed again.
 
-mod agent_support;
-
-use agent_support::*;
+use crate::support::agent::*;
 use shared_msgs::{CommandId, Message, NodeId, Outcome, PrimitiveKind};
 
 /// Runs a Wait whose result never reaches the base, then reboots.

@@ -1,6 +1,5 @@
 //! Shared fixtures for the navigation tests: hand-built grids, a unicycle simulator and
 //! an independent Dijkstra reference for the planner's cost model.
-#![allow(dead_code)]
 
 use std::cmp::Reverse;
 use std::collections::BinaryHeap;

@@ -1,9 +1,7 @@
 //! Interrupt semantics (paper III-G, Fig. 7; DESIGN.md "Interrupts"): the paper's
 //! three cases, ignored interrupts, and a property test over random interrupt times.
 
-mod executor_support;
-
-use executor_support::{Event, Sim, World, action};
+use crate::support::executor::{Event, Sim, World, action};
 use proptest::prelude::*;
 use shared_msgs::{
     CommandId, EdgeId, Enu, Epoch, Interrupt, MacroKind, NodeId, Outcome, PrimitiveKind,

@@ -3,13 +3,11 @@
 //! commands have no effect, `NoPath` when the goal is walled off, `Timeout` when the
 //! attempt is too long; sense through the trait; garbage poses never panic.
 
-mod nav_common;
-
+use crate::support::nav::{integrate, set_cell};
 use agent_fw::nav::navigator::{NavConfig, NavStack, NavStackConfig};
 use agent_fw::perception::map::{CellState, GRID_RESOLUTION_M};
 use agent_fw::primitives::Primitives;
 use agent_fw::types::{LidarScan, NavFailure, NavStatus, Pose};
-use nav_common::{integrate, set_cell};
 use proptest::prelude::*;
 use shared_msgs::Enu;
 

@@ -2,7 +2,6 @@
 //! macro-actions through the real `LocalFrame`) and a scripted `Primitives` mock that
 //! drives a fake pose toward the goal at a speed, fails navigation on programmed
 //! goals and answers senses per probe point, logging every call.
-#![allow(dead_code)]
 
 use agent_fw::executor::{ExecutorConfig, MacroRunner, RunnerOutput};
 use agent_fw::primitives::Primitives;

@@ -2,15 +2,13 @@
 //! and around an obstacle without touching an inflated cell; escape mode when boxed in;
 //! determinism; garbage inputs.
 
-mod nav_common;
-
+use crate::support::nav::{free_grid, integrate, set_cell};
 use agent_fw::nav::gridplan::{GridPlanner, Path, PlannerConfig};
 use agent_fw::nav::limits::VehicleLimits;
 use agent_fw::nav::mppi::{Mppi, MppiConfig};
 use agent_fw::nav::navigator::carrot;
 use agent_fw::perception::map::{COST_INSCRIBED, COST_LETHAL, CellState, CostMap, OccupancyGrid};
 use agent_fw::types::{MotorCommand, Pose};
-use nav_common::{free_grid, integrate, set_cell};
 use proptest::prelude::*;
 
 /// Test batch: big enough to behave like the default, small enough for debug builds.

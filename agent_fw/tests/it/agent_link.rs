@@ -2,9 +2,7 @@
 //! handshake, Wait → result and its acknowledgement, telemetry, schema refusal,
 //! duplicate commands, interrupts, malformed commands, link loss and re-Hello.
 
-mod agent_support;
-
-use agent_support::*;
+use crate::support::agent::*;
 use shared_msgs::schema::SCHEMA_HASH;
 use shared_msgs::session::LinkState;
 use shared_msgs::{

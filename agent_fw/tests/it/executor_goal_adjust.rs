@@ -2,10 +2,8 @@
 //! an alternative goal; when the original and all four alternatives fail the
 //! macro-action fails after exactly five attempts, naming the reason and the edge.
 
-mod executor_support;
-
+use crate::support::executor::{Sim, World, action};
 use agent_fw::types::NavFailure;
-use executor_support::{Sim, World, action};
 use shared_msgs::{EdgeId, Enu, FailureReason, MacroKind, NodeId, Outcome};
 
 /// A(0,0) → B(30,0) via edge 1 → C(60,0) via edge 2.

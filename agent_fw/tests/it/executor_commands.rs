@@ -3,11 +3,9 @@
 //! Resume / Abort, link loss, a blocked path edge found by sensing, and a full
 //! observation buffer.
 
-mod executor_support;
-
+use crate::support::executor::{Event, MockPrims, Sim, World, action};
 use agent_fw::executor::{ExecutorConfig, MacroRunner, Reject};
 use agent_fw::types::{MotorCommand, Pose};
-use executor_support::{Event, MockPrims, Sim, World, action};
 use proptest::prelude::*;
 use shared_msgs::limits::{MAX_OBSERVATIONS, MAX_PATH_NODES, MAX_SENSE_PER_NODE};
 use shared_msgs::{
@@ -431,7 +429,7 @@ fn arb_geo() -> impl Strategy<Value = GeoPoint> {
         (any::<i32>(), any::<i32>()).prop_map(|(lat_e7, lon_e7)| GeoPoint { lat_e7, lon_e7 }),
         // Near the datum, so some commands are valid.
         (-3_000i32..3_000, -3_000i32..3_000).prop_map(|(a, b)| {
-            let d = executor_support::datum();
+            let d = crate::support::executor::datum();
             GeoPoint {
                 lat_e7: d.lat_e7 + a,
                 lon_e7: d.lon_e7 + b,

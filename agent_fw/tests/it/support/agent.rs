@@ -2,7 +2,6 @@
 //! MPPI batch, fast in debug builds), a scripted base station built from a second
 //! `shared_msgs` session, and a fake vehicle that integrates the agent's motor
 //! commands and produces consistent IMU, odometry, NMEA GPS and LIDAR data.
-#![allow(dead_code)]
 
 use agent_fw::agent::{Actuation, Agent, AgentConfig, SensorInputs};
 use agent_fw::types::{ImuSample, LidarScan, MotorCommand, OdomSample, Pose};

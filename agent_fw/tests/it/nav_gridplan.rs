@@ -1,11 +1,9 @@
 //! Grid planner: optimal costs on known geometry, agreement with an independent Dijkstra,
 //! goal-region and out-of-grid semantics, failure modes.
 
-mod nav_common;
-
+use crate::support::nav::{free_grid, geometric_planner, reference_cost, set_cell};
 use agent_fw::nav::gridplan::{GridPlanner, MAX_SEGMENT_CELLS, Path, PlanError, PlannerConfig};
 use agent_fw::perception::map::{CellState, OccupancyGrid};
-use nav_common::{free_grid, geometric_planner, reference_cost, set_cell};
 use proptest::prelude::*;
 
 type Planner = GridPlanner<200, 200>;
