@@ -61,7 +61,7 @@ use crate::executor::persist::{PERSIST_CAPACITY, PersistError};
 use crate::executor::{MAX_PENDING_RESULTS, MacroRunner, PersistedState, Reject};
 use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
 use crate::nav::navigator::NavStack;
-use crate::perception::estimator::{Estimator, EstimatorHealth, Phase};
+use crate::perception::estimator::{Estimator, EstimatorHealth, EstimatorPhase};
 use crate::perception::gps::GpsReceiver;
 use crate::perception::map::GRID_DIM;
 use crate::types::{MotorCommand, Pose};
@@ -385,7 +385,7 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
             });
         }
         if let Some(scan) = inputs.scan
-            && self.estimator.phase() != Phase::Uninitialised
+            && self.estimator.phase() != EstimatorPhase::Uninitialised
         {
             let pose = self.estimator.pose();
             let grid = self.nav.grid_mut();

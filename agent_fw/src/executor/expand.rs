@@ -1,12 +1,13 @@
 //! Macro-action → primitive sequence.
 //!
-//! A `MacroAction` arrives from the link and is untrusted. [`Plan::expand`] checks its
-//! structure (never panicking: every defect is a [`Reject`]) and converts it into a
-//! compact [`Plan`] in the local ENU frame: per path node, the navigation goal and the
-//! sense probes ([`crate::primitives::probe_point`]: `sense_distance_m` from the node
-//! toward each listed unknown edge, never past its `toward` point). [`Plan::next`] then names the next primitive for a [`Cursor`]:
-//! for each path node after the first, Navigate(node) then Sense(edge) for each
-//! listed edge; the first node (where the agent already stands) only senses.
+//! A `MacroAction` arrives from the link and is untrusted. [`Expansion::expand`]
+//! checks its structure (never panicking: every defect is a [`Reject`]) and converts
+//! it into a compact [`Expansion`] in the local ENU frame: per path node, the
+//! navigation goal and the sense probes ([`crate::primitives::probe_point`]:
+//! `sense_distance_m` from the node toward each listed unknown edge, never past its
+//! `toward` point). [`Expansion::next`] then names the next primitive for a
+//! [`Cursor`]: for each path node after the first, Navigate(node) then Sense(edge)
+//! for each listed edge; the first node (where the agent already stands) only senses.
 
 use heapless::Vec;
 use shared_msgs::geo::LocalFrame;
@@ -30,7 +31,7 @@ pub struct SenseProbe {
 
 /// One path node, ready to drive to.
 #[derive(Clone, Debug, PartialEq)]
-pub struct PlanNode {
+pub struct ExpansionNode {
     pub node: NodeId,
     /// The edge from the previous path node (`PathNode::via`).
     pub via: Option<EdgeId>,
@@ -39,13 +40,13 @@ pub struct PlanNode {
     pub senses: Vec<SenseProbe, MAX_SENSE_PER_NODE>,
 }
 
-/// A validated macro-action in the local frame.
+/// A macro-action expanded for the runner: validated, in the local frame.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Plan {
+pub struct Expansion {
     pub command: CommandId,
     pub epoch: Epoch,
     pub kind: MacroKind,
-    pub nodes: Vec<PlanNode, MAX_PATH_NODES>,
+    pub nodes: Vec<ExpansionNode, MAX_PATH_NODES>,
     pub wait_ms: u32,
 }
 
@@ -84,14 +85,14 @@ fn to_local(frame: &LocalFrame, p: GeoPoint, node: NodeId) -> Result<Enu, Reject
     }
 }
 
-impl Plan {
+impl Expansion {
     /// Checks the command's structure and converts it (the start-node check needs the
     /// runner's state and is done by [`super::MacroRunner::accept`]).
     pub fn expand(
         action: &MacroAction,
         frame: &LocalFrame,
         cfg: &ExecutorConfig,
-    ) -> Result<Plan, Reject> {
+    ) -> Result<Expansion, Reject> {
         match action.kind {
             MacroKind::Wait if action.path.len() > 1 => return Err(Reject::WaitWithPath),
             MacroKind::GoToGoal | MacroKind::Sense if action.path.is_empty() => {
@@ -109,7 +110,7 @@ impl Plan {
                 return Err(Reject::SenseTargetNotListed { edge: target });
             }
         }
-        let mut nodes: Vec<PlanNode, MAX_PATH_NODES> = Vec::new();
+        let mut nodes: Vec<ExpansionNode, MAX_PATH_NODES> = Vec::new();
         for (i, pn) in action.path.iter().enumerate() {
             let goal = to_local(frame, pn.pos, pn.node)?;
             let mut senses: Vec<SenseProbe, MAX_SENSE_PER_NODE> = Vec::new();
@@ -130,14 +131,14 @@ impl Plan {
                     });
                 }
             }
-            let _ = nodes.push(PlanNode {
+            let _ = nodes.push(ExpansionNode {
                 node: pn.node,
                 via: if i == 0 { None } else { pn.via },
                 goal,
                 senses,
             });
         }
-        Ok(Plan {
+        Ok(Expansion {
             command: action.command,
             epoch: action.epoch,
             kind: action.kind,
@@ -172,7 +173,7 @@ impl Plan {
             .and_then(|n| n.via)
     }
 
-    pub fn node(&self, index: usize) -> Option<&PlanNode> {
+    pub fn node(&self, index: usize) -> Option<&ExpansionNode> {
         self.nodes.get(index)
     }
 }

@@ -34,7 +34,7 @@ use shared_msgs::{
     MacroKind, MacroResult, NodeId, Observation, Outcome, PrimitiveKind,
 };
 
-use super::expand::{Cursor, Next, Plan};
+use super::expand::{Cursor, Expansion, Next};
 use super::goal_adjust::GoalAttempts;
 use super::persist::{PERSIST_RECENT_COMMANDS, PersistedState};
 use super::result::ResultFolder;
@@ -58,7 +58,7 @@ pub struct RunnerOutput {
 }
 
 #[derive(Clone, Copy, Debug, PartialEq)]
-enum Phase {
+enum RunnerPhase {
     Navigating,
     /// At a node, between primitives.
     Boundary,
@@ -75,9 +75,9 @@ enum Tick {
 
 #[derive(Clone, Debug)]
 struct Active {
-    plan: Plan,
+    plan: Expansion,
     cursor: Cursor,
-    phase: Phase,
+    phase: RunnerPhase,
     attempts: GoalAttempts,
     /// The agent reached `cursor.node` by navigation: the senses there directly follow.
     arrival: bool,
@@ -106,17 +106,17 @@ impl Active {
     /// Whether an interrupt would end the macro-action at once.
     fn at_safe_point(&self) -> bool {
         match self.phase {
-            Phase::Navigating => false,
-            Phase::Waiting { .. } => true,
-            Phase::Boundary => !(self.arrival && matches!(self.next(), Next::Sense(_))),
+            RunnerPhase::Navigating => false,
+            RunnerPhase::Waiting { .. } => true,
+            RunnerPhase::Boundary => !(self.arrival && matches!(self.next(), Next::Sense(_))),
         }
     }
 
     fn kind(&self) -> PrimitiveKind {
         match self.phase {
-            Phase::Navigating => PrimitiveKind::Navigate,
-            Phase::Waiting { .. } => PrimitiveKind::Wait,
-            Phase::Boundary => PrimitiveKind::Hold,
+            RunnerPhase::Navigating => PrimitiveKind::Navigate,
+            RunnerPhase::Waiting { .. } => PrimitiveKind::Wait,
+            RunnerPhase::Boundary => PrimitiveKind::Hold,
         }
     }
 
@@ -142,7 +142,7 @@ impl Active {
     ) -> Tick {
         for _ in 0..MAX_TRANSITIONS_PER_STEP {
             match self.phase {
-                Phase::Waiting { until_ms } => {
+                RunnerPhase::Waiting { until_ms } => {
                     return if self.interrupted {
                         Tick::End(Outcome::Interrupted, None)
                     } else if now_ms >= until_ms {
@@ -151,7 +151,7 @@ impl Active {
                         Tick::Emit(MotorCommand::STOP, PrimitiveKind::Wait)
                     };
                 }
-                Phase::Navigating => {
+                RunnerPhase::Navigating => {
                     let Some(target) = self.plan.node(self.cursor.node) else {
                         return Tick::End(Outcome::Succeeded, None);
                     };
@@ -161,7 +161,7 @@ impl Active {
                             *node = Some(target.node);
                             *dirty = true;
                             self.arrival = true;
-                            self.phase = Phase::Boundary;
+                            self.phase = RunnerPhase::Boundary;
                         }
                         NavStatus::Failed(f) => {
                             let retry = if self.attempts.fail(f) {
@@ -185,7 +185,7 @@ impl Active {
                         }
                     }
                 }
-                Phase::Boundary => {
+                RunnerPhase::Boundary => {
                     let next = self.next();
                     let is_sense = matches!(next, Next::Sense(_));
                     if self.path_blocked && !is_sense {
@@ -226,7 +226,7 @@ impl Active {
                                 sense: 0,
                             };
                             self.attempts = GoalAttempts::new();
-                            self.phase = Phase::Navigating;
+                            self.phase = RunnerPhase::Navigating;
                             prims.nav_start(now_ms, pose, goal, cfg.goal_radius_m);
                             Tick::Emit(MotorCommand::STOP, PrimitiveKind::Navigate)
                         }
@@ -527,7 +527,7 @@ impl MacroRunner {
         if let Some(a) = self.active.as_mut() {
             a.folder.tick(now_ms, pose, self.cfg.max_pose_jump_m);
             let tick = if self.abort_requested {
-                if a.phase == Phase::Navigating {
+                if a.phase == RunnerPhase::Navigating {
                     prims.nav_cancel();
                 }
                 Tick::End(
@@ -599,7 +599,12 @@ impl MacroRunner {
             .saturating_sub(usize::from(self.active.is_some()))
     }
 
-    fn check(&self, action: &MacroAction, frame: &LocalFrame, pose: &Pose) -> Result<Plan, Reject> {
+    fn check(
+        &self,
+        action: &MacroAction,
+        frame: &LocalFrame,
+        pose: &Pose,
+    ) -> Result<Expansion, Reject> {
         if let Some(a) = self.active.as_ref()
             && !a.at_safe_point()
         {
@@ -607,7 +612,7 @@ impl MacroRunner {
                 active: a.plan.command,
             });
         }
-        let plan = Plan::expand(action, frame, &self.cfg)?;
+        let plan = Expansion::expand(action, frame, &self.cfg)?;
         if let Some(first) = plan.nodes.first() {
             let here = self.node == Some(first.node);
             if !here && !self.near(pose, first.goal) {
@@ -622,7 +627,7 @@ impl MacroRunner {
         libm::hypotf(pose.x - goal.e, pose.y - goal.n) <= self.cfg.goal_radius_m
     }
 
-    fn start(&mut self, now_ms: u64, plan: Plan, pose: &Pose) {
+    fn start(&mut self, now_ms: u64, plan: Expansion, pose: &Pose) {
         let mut reach_start = false;
         if let Some(first) = plan.nodes.first() {
             self.node = Some(first.node);
@@ -632,11 +637,11 @@ impl MacroRunner {
         let plan_is_driven = plan.kind != MacroKind::Wait;
         let phase = if plan.kind == MacroKind::Wait {
             folder.set_holding(true);
-            Phase::Waiting {
+            RunnerPhase::Waiting {
                 until_ms: now_ms.saturating_add(u64::from(plan.wait_ms)),
             }
         } else {
-            Phase::Boundary
+            RunnerPhase::Boundary
         };
         self.last_command = Some(plan.command);
         self.active = Some(Active {

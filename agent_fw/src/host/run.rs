@@ -62,9 +62,9 @@ pub struct RunOptions {
     pub gps: Option<SerialGps>,
 }
 
-/// Why the loop ended abnormally.
+/// Why the onboard program's loop ended abnormally.
 #[derive(Debug, thiserror::Error)]
-pub enum RunError {
+pub enum HostError {
     #[error("NV store {path}: {source}")]
     Nv {
         path: PathBuf,
@@ -95,7 +95,7 @@ pub enum StopReason {
 }
 
 /// Runs until a signal or a simulator shutdown.
-pub fn run(opts: RunOptions) -> Result<StopReason, RunError> {
+pub fn run(opts: RunOptions) -> Result<StopReason, HostError> {
     match opts.config.mppi_batch {
         MppiBatch::Flight => run_with::<GRID_DIM, GRID_DIM, MPPI_SAMPLES, MPPI_HORIZON>(opts),
         MppiBatch::Light => run_with::<GRID_DIM, GRID_DIM, LIGHT_MPPI_SAMPLES, MPPI_HORIZON>(opts),
@@ -127,9 +127,9 @@ struct Loop<const GW: usize, const GH: usize, const K: usize, const T: usize> {
 
 fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
     opts: RunOptions,
-) -> Result<StopReason, RunError> {
+) -> Result<StopReason, HostError> {
     let nv_path = opts.config.nv_path.clone();
-    let mut nv = FileStore::open(&nv_path).map_err(|source| RunError::Nv {
+    let mut nv = FileStore::open(&nv_path).map_err(|source| HostError::Nv {
         path: nv_path.clone(),
         source,
     })?;
@@ -137,7 +137,7 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
     let mut clock = match &opts.sensors {
         SensorSpec::Sim { addr } => Clock::Sim {
             client: Box::new(SimSensorClient::connect(addr, agent_id).map_err(|source| {
-                RunError::Sim {
+                HostError::Sim {
                     addr: addr.clone(),
                     source,
                 }
@@ -149,7 +149,7 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
             gps: opts.gps,
         },
     };
-    let entropy = shared_msgs::session::entropy::os().map_err(RunError::Entropy)?;
+    let entropy = shared_msgs::session::entropy::os().map_err(HostError::Entropy)?;
     let agent = Box::new(Agent::<GW, GH, K, T>::new(
         opts.config.agent,
         opts.key,
@@ -191,7 +191,7 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
                 Ok(None) => None,
                 Err(source) => {
                     lp.shutdown(now_ms);
-                    return Err(RunError::Sim {
+                    return Err(HostError::Sim {
                         addr: addr.clone(),
                         source,
                     });
@@ -225,7 +225,7 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
                 && let Err(source) = client.send_motor(now_ms, motor)
             {
                 lp.shutdown(now_ms);
-                return Err(RunError::Sim {
+                return Err(HostError::Sim {
                     addr: addr.clone(),
                     source,
                 });
@@ -245,7 +245,7 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
 }
 
 impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, GH, K, T> {
-    fn service_link(&mut self, now_ms: u64) -> Result<(), RunError> {
+    fn service_link(&mut self, now_ms: u64) -> Result<(), HostError> {
         for _ in 0..MAX_READS_PER_TICK {
             let n = self.link.read(&mut self.rx)?;
             if n == 0 {
@@ -276,7 +276,7 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, 
         act.motor
     }
 
-    fn transmit(&mut self, now_ms: u64) -> Result<(), RunError> {
+    fn transmit(&mut self, now_ms: u64) -> Result<(), HostError> {
         let mut frame = [0u8; MAX_WIRE_FRAME];
         // Bounded: a session produces at most a window of frames plus control frames.
         for _ in 0..64 {
@@ -297,7 +297,7 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, 
     }
 
     /// Health file, wrong key, handshake refusals, link state changes.
-    fn watch(&mut self) -> Result<(), RunError> {
+    fn watch(&mut self) -> Result<(), HostError> {
         if self.agent.is_healthy() && !self.health_written {
             self.health_written = true;
             tracing::info!("the base answered the Hello: handshake complete");
@@ -354,8 +354,8 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, 
     }
 }
 
-fn write_health_file(path: &Path, agent: u8) -> Result<(), RunError> {
-    std::fs::write(path, format!("agent {agent} healthy\n")).map_err(|source| RunError::Health {
+fn write_health_file(path: &Path, agent: u8) -> Result<(), HostError> {
+    std::fs::write(path, format!("agent {agent} healthy\n")).map_err(|source| HostError::Health {
         path: path.to_path_buf(),
         source,
     })

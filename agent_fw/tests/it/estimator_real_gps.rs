@@ -3,7 +3,9 @@
 //! receiver stood still, so the estimator must take its position but must not
 //! invent a heading from the receiver's wander or drift.
 
-use agent_fw::perception::estimator::{Estimator, EstimatorConfig, EstimatorHealth, Phase};
+use agent_fw::perception::estimator::{
+    Estimator, EstimatorConfig, EstimatorHealth, EstimatorPhase,
+};
 use agent_fw::perception::gps::GpsReceiver;
 use agent_fw::types::OdomSample;
 use shared_msgs::geo::{GeoPoint, LocalFrame};
@@ -47,7 +49,7 @@ fn replay(name: &str, expected_fixes: u32, wheels: bool) {
     }
     assert_eq!(fixes.len() as u32, expected_fixes, "{name}");
     assert_eq!(est.stats().gps_accepted, expected_fixes, "{name}");
-    assert_eq!(est.phase(), Phase::AwaitingHeading, "{name}");
+    assert_eq!(est.phase(), EstimatorPhase::AwaitingHeading, "{name}");
     assert_eq!(est.health(now), EstimatorHealth::Degraded, "{name}");
     let last = fixes.last().map(|f| f.enu(&frame)).unwrap_or_default();
     let p = est.pose();

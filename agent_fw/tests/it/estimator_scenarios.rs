@@ -5,7 +5,7 @@
 //! dropout → Degraded → Ok, bias estimation, Lost before initialisation.
 
 use agent_fw::perception::estimator::{
-    Estimator, EstimatorConfig, EstimatorHealth, Phase, wrap_angle,
+    Estimator, EstimatorConfig, EstimatorHealth, EstimatorPhase, wrap_angle,
 };
 use agent_fw::perception::gps::{FixMode, FixQuality, GpsFix};
 use agent_fw::types::{ImuSample, OdomSample, Pose};
@@ -225,12 +225,12 @@ fn estimator_initialises_from_gps_and_motion() {
         let mut est = estimator();
         sim.run_until(&mut est, 1_000);
         // Standing still: position known, heading not.
-        assert_eq!(est.phase(), Phase::AwaitingHeading);
+        assert_eq!(est.phase(), EstimatorPhase::AwaitingHeading);
         assert_eq!(est.health(sim.t_ms), EstimatorHealth::Degraded);
         let mut tracking_at = None;
         while sim.t_ms < 25_000 {
             sim.tick(&mut est);
-            if tracking_at.is_none() && est.phase() == Phase::Tracking {
+            if tracking_at.is_none() && est.phase() == EstimatorPhase::Tracking {
                 tracking_at = Some(sim.t_ms);
                 // The first heading (course, or chord + half the turn, from 3 m of noisy
                 // fixes) is within 3σ of what the filter claims, and not wild.
@@ -351,7 +351,7 @@ fn estimator_is_lost_before_any_fix() {
         });
     }
     assert_eq!(est.health(1_000), EstimatorHealth::Lost);
-    assert_eq!(est.phase(), Phase::Uninitialised);
+    assert_eq!(est.phase(), EstimatorPhase::Uninitialised);
     // An unusable fix (no satellites' worth of quality) does not initialise it.
     let bad = GpsFix {
         t_ms: 1_000,
@@ -422,7 +422,7 @@ fn estimator_tracks_without_imu_from_odometry_or_gps_alone() {
         let mut est = estimator();
         sim.run_until(&mut est, 40_000);
         let s = est.stats();
-        assert_eq!(est.phase(), Phase::Tracking, "odom {odom}");
+        assert_eq!(est.phase(), EstimatorPhase::Tracking, "odom {odom}");
         assert!(
             sim.position_error(&est) < tol,
             "odom {odom}: {} m",
@@ -465,7 +465,7 @@ fn estimator_tracks_a_reversing_vehicle() {
         sim.gps_course = gps_course;
         let mut est = estimator();
         sim.run_until(&mut est, 30_000);
-        assert_eq!(est.phase(), Phase::Tracking);
+        assert_eq!(est.phase(), EstimatorPhase::Tracking);
         let (pe, he) = (sim.position_error(&est), sim.heading_error(&est));
         assert!(pe < 1.0, "course {gps_course}: {pe} m");
         assert!(he < 5f32.to_radians(), "course {gps_course}: {he} rad");

@@ -14,9 +14,9 @@ use super::wrap_angle;
 use crate::perception::gps::GpsFix;
 use crate::types::{ImuSample, OdomSample, Pose};
 
-/// Initialisation phase.
+/// The estimator's initialisation phase.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub enum Phase {
+pub enum EstimatorPhase {
     /// No position yet.
     Uninitialised,
     /// Position from GPS; heading still unknown, waiting for motion.
@@ -89,7 +89,7 @@ pub struct Estimator {
     cfg: EstimatorConfig,
     frame: LocalFrame,
     ekf: Ekf,
-    phase: Phase,
+    phase: EstimatorPhase,
     anchor: Option<Anchor>,
     t_ms: Option<u64>,
     last_imu: Option<ImuSample>,
@@ -116,7 +116,7 @@ impl Estimator {
             cfg,
             frame,
             ekf: Ekf::new(State::zeros(), p),
-            phase: Phase::Uninitialised,
+            phase: EstimatorPhase::Uninitialised,
             anchor: None,
             t_ms: None,
             last_imu: None,
@@ -134,7 +134,7 @@ impl Estimator {
     pub fn frame(&self) -> &LocalFrame {
         &self.frame
     }
-    pub fn phase(&self) -> Phase {
+    pub fn phase(&self) -> EstimatorPhase {
         self.phase
     }
     pub fn stats(&self) -> &EstimatorStats {
@@ -153,7 +153,7 @@ impl Estimator {
         }
         self.ekf.set_position(pose.x, pose.y, sq(sigma_xy_m));
         self.ekf.set_yaw(pose.yaw, sq(sigma_yaw_rad));
-        self.phase = Phase::Tracking;
+        self.phase = EstimatorPhase::Tracking;
         self.anchor = None;
         self.t_ms = Some(self.t_ms.map_or(t_ms, |t| t.max(t_ms)));
         self.last_confirmed_ms = Some(t_ms);
@@ -215,8 +215,8 @@ impl Estimator {
         assess(
             &self.cfg,
             &HealthInputs {
-                has_position: self.phase != Phase::Uninitialised,
-                has_heading: self.phase == Phase::Tracking,
+                has_position: self.phase != EstimatorPhase::Uninitialised,
+                has_heading: self.phase == EstimatorPhase::Tracking,
                 since_fix_ms: since,
                 sigma_xy_m: self.position_sigma_m(),
                 sigma_yaw_rad: self.yaw_sigma_rad(),
@@ -270,7 +270,7 @@ impl Estimator {
             omega,
             biased,
             accel: accel.filter(|_| self.cfg.use_accel),
-            move_position: self.phase == Phase::Tracking,
+            move_position: self.phase == EstimatorPhase::Tracking,
         };
         if !self.ekf.predict(&m, &q) {
             self.stats.numeric_faults += 1;
@@ -410,8 +410,10 @@ impl Estimator {
         }
         let var = self.gps_variance(fix);
         match self.phase {
-            Phase::Uninitialised | Phase::AwaitingHeading => self.initialise(fix, e, n, var),
-            Phase::Tracking => self.correct(fix, e, n, var),
+            EstimatorPhase::Uninitialised | EstimatorPhase::AwaitingHeading => {
+                self.initialise(fix, e, n, var)
+            }
+            EstimatorPhase::Tracking => self.correct(fix, e, n, var),
         }
     }
 
@@ -473,8 +475,8 @@ impl Estimator {
         let elapsed_s = fix.t_ms.saturating_sub(anchor.t_ms) as f32 / 1000.0;
         self.ekf.set_position(e, n, var);
         self.confirm(fix);
-        if self.phase == Phase::Uninitialised {
-            self.phase = Phase::AwaitingHeading;
+        if self.phase == EstimatorPhase::Uninitialised {
+            self.phase = EstimatorPhase::AwaitingHeading;
         }
         let heading = if let Some(c) = course {
             let sigma = self.course_sigma(fix.speed_mps.unwrap_or(0.0));
@@ -504,7 +506,7 @@ impl Estimator {
         };
         if let Some((yaw, yaw_var)) = heading {
             self.ekf.set_yaw(yaw, yaw_var);
-            self.phase = Phase::Tracking;
+            self.phase = EstimatorPhase::Tracking;
             self.anchor = None;
         }
     }

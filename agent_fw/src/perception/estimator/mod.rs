@@ -12,7 +12,7 @@ pub mod fusion;
 pub mod health;
 
 pub use config::EstimatorConfig;
-pub use fusion::{Estimator, EstimatorStats, Phase};
+pub use fusion::{Estimator, EstimatorPhase, EstimatorStats};
 pub use shared_msgs::msg::EstimatorHealth;
 
 /// Wraps an angle to (-π, π]; non-finite input gives 0.
