@@ -1,4 +1,4 @@
-//! Executor step cost, excluding the primitives (issue 4 target: ≤ 50 µs per step).
+//! Executor step cost, excluding the primitives (target: ≤ 50 µs per step).
 //!
 //! Primitives are trivial stand-ins here, so the figures are the runner's own work:
 //! a step while driving, a whole Fig. 7 macro-action (accept + every step, with a

@@ -1,4 +1,4 @@
-//! Grid plan on the default 200 × 200 grid (issue 4 target ≤ 2 ms): a 40 m plan through
+//! Grid plan on the default 200 × 200 grid (target ≤ 2 ms): a 40 m plan through
 //! ~80 obstacles, search only (cost layer unchanged) and with the cost layer rebuilt
 //! (the grid changed since the last plan, the usual case while driving).
 

@@ -1,4 +1,4 @@
-//! One sense evaluation (issue 4 target ≤ 1 ms): plan 20 m along an edge on the
+//! One sense evaluation (target ≤ 1 ms): plan 20 m along an edge on the
 //! benchmark world and compare with 1.2 × the straight distance; with the cost layer
 //! current and with it rebuilt first.
 

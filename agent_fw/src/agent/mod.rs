@@ -1,4 +1,4 @@
-//! The whole onboard agent as one sans-IO state machine (issue 4, "Executor").
+//! The whole onboard agent as one sans-IO state machine.
 //!
 //! [`Agent`] composes the link [`Session`] to the base, the level-2 [`MacroRunner`],
 //! the GPS receiver and [`Estimator`], and the [`NavStack`] (occupancy grid, grid

@@ -1,5 +1,5 @@
 //! What the executor keeps in the non-volatile store so a reboot neither repeats
-//! a command nor loses a result (issue 4, "Reboot").
+//! a command nor loses a result.
 //!
 //! Record layout in a fixed buffer of [`PERSIST_CAPACITY`] bytes:
 //! `[PERSIST_VERSION] ‖ postcard(PersistedState) ‖ CRC-32C (LE)` over everything

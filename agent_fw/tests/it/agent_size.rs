@@ -1,4 +1,4 @@
-//! Static RAM of the whole agent (issue 4 asks for `size_of` with the grid size):
+//! Static RAM of the whole agent (`size_of`, with the grid size):
 //! printed with `--nocapture`, bounded here so a change that balloons it fails.
 
 use agent_fw::agent::{AgentSession, FlightAgent, LightAgent};

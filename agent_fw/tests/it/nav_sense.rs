@@ -1,4 +1,4 @@
-//! The sense test on hand-built grids (issue 4): open corridor → traversable, wall →
+//! The sense test on hand-built grids: open corridor → traversable, wall →
 //! untraversable, a detour of exactly 1.19× → traversable and 1.21× → untraversable.
 
 use crate::support::nav::{free_grid, geometric_planner, set_cell};
