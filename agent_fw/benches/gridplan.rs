@@ -1,4 +1,4 @@
-//! Grid plan on the default 200 × 200 grid (issue 4 target ≤ 2 ms): a 40 m plan through
+//! Grid plan on the default 200 × 200 grid (target ≤ 2 ms): a 40 m plan through
 //! ~80 obstacles, search only (cost layer unchanged) and with the cost layer rebuilt
 //! (the grid changed since the last plan, the usual case while driving).
 
@@ -6,8 +6,8 @@ mod nav_support;
 
 use std::hint::black_box;
 
-use agent_fw::gridplan::{GridPlanner, Path, PlannerConfig};
-use agent_fw::map::GRID_DIM;
+use agent_fw::nav::gridplan::{GridPlanner, Path, PlannerConfig};
+use agent_fw::perception::map::GRID_DIM;
 use criterion::{Criterion, criterion_group, criterion_main};
 use nav_support::{GOAL, START, world};
 

@@ -1,4 +1,4 @@
-//! One MPPI control update on the benchmark world (issue 4 target: 2000 × 56 in ≤ 20 ms
+//! One MPPI control update on the benchmark world (target: 2000 × 56 in ≤ 20 ms
 //! on one core), swept over the batch size K = 500 … 8000 at T = 56 to find the largest
 //! batch that fits 20 ms. Also a whole navigation tick and a scan insertion.
 
@@ -6,10 +6,11 @@ mod nav_support;
 
 use std::hint::black_box;
 
-use agent_fw::gridplan::{GridPlanner, Path, PlannerConfig};
-use agent_fw::map::GRID_DIM;
-use agent_fw::mppi::{MPPI_HORIZON, Mppi, MppiConfig};
-use agent_fw::nav::{DefaultNavStack, NavConfig, NavStack, NavStackConfig, VehicleLimits, carrot};
+use agent_fw::nav::gridplan::{GridPlanner, Path, PlannerConfig};
+use agent_fw::nav::limits::VehicleLimits;
+use agent_fw::nav::mppi::{MPPI_HORIZON, Mppi, MppiConfig};
+use agent_fw::nav::navigator::{DefaultNavStack, NavConfig, NavStack, NavStackConfig, carrot};
+use agent_fw::perception::map::GRID_DIM;
 use agent_fw::primitives::Primitives;
 use agent_fw::types::{LidarScan, MAX_BEAMS, MotorCommand, NavStatus, Pose};
 use criterion::{Criterion, criterion_group, criterion_main};

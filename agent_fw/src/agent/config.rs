@@ -8,9 +8,9 @@ use core::fmt;
 use shared_msgs::session::SessionConfig;
 use shared_msgs::{AgentId, GeoPoint, NodeId, VehicleClass};
 
-use crate::estimator::EstimatorConfig;
 use crate::executor::ExecutorConfig;
-use crate::nav::NavStackConfig;
+use crate::nav::navigator::NavStackConfig;
+use crate::perception::estimator::EstimatorConfig;
 use crate::types::Pose;
 
 /// Default control period: one MPPI update per model step (`MppiConfig::model_dt` 0.05 s).
@@ -24,8 +24,8 @@ pub struct AgentConfig {
     /// This agent's link address (never [`AgentId::BASE`]).
     pub agent: AgentId,
     pub vehicle: VehicleClass,
-    /// Vehicle limits, navigator, MPPI, planner and sense tuning. `sense.distance_m` is
-    /// overwritten by `executor.sense_distance_m` (one number, one place).
+    /// Vehicle limits, navigator, MPPI, planner and sense tuning (the sense distance is
+    /// `executor.sense_distance_m`: the executor places the probe).
     pub nav: NavStackConfig,
     /// Goal radius (3 m), δ (0.5 m), sense distance (20 m).
     pub executor: ExecutorConfig,

@@ -1,4 +1,4 @@
-//! The whole onboard agent as one sans-IO state machine (issue 4, "Executor").
+//! The whole onboard agent as one sans-IO state machine.
 //!
 //! [`Agent`] composes the link [`Session`] to the base, the level-2 [`MacroRunner`],
 //! the GPS receiver and [`Estimator`], and the [`NavStack`] (occupancy grid, grid
@@ -57,13 +57,13 @@ use shared_msgs::{
 pub use config::{AgentConfig, ConfigError};
 pub use io::{Actuation, PersistRecord, SensorInputs};
 
-use crate::estimator::{Estimator, EstimatorHealth, Phase};
 use crate::executor::persist::{PERSIST_CAPACITY, PersistError};
 use crate::executor::{MAX_PENDING_RESULTS, MacroRunner, PersistedState, Reject};
-use crate::gps::GpsReceiver;
-use crate::map::GRID_DIM;
-use crate::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
-use crate::nav::NavStack;
+use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
+use crate::nav::navigator::NavStack;
+use crate::perception::estimator::{Estimator, EstimatorHealth, EstimatorPhase};
+use crate::perception::gps::GpsReceiver;
+use crate::perception::map::GRID_DIM;
 use crate::types::{MotorCommand, Pose};
 
 /// Reliable window of the agent's link session (messages in flight each way).
@@ -196,7 +196,6 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
         cfg.validate().map_err(AgentError::Config)?;
         cfg.session.local = cfg.agent;
         cfg.session.peer = AgentId::BASE;
-        cfg.nav.sense.distance_m = cfg.executor.sense_distance_m;
         // A slow vehicle (the heavy one cruises at 0.25 m/s) must still be able to learn
         // its heading from motion after a reboot: scale the estimator's speed gates to it.
         let top = cfg.nav.limits.max_v;
@@ -386,7 +385,7 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
             });
         }
         if let Some(scan) = inputs.scan
-            && self.estimator.phase() != Phase::Uninitialised
+            && self.estimator.phase() != EstimatorPhase::Uninitialised
         {
             let pose = self.estimator.pose();
             let grid = self.nav.grid_mut();

@@ -1,12 +1,13 @@
 //! Macro-action → primitive sequence.
 //!
-//! A `MacroAction` arrives from the link and is untrusted. [`Plan::expand`] checks its
-//! structure (never panicking: every defect is a [`Reject`]) and converts it into a
-//! compact [`Plan`] in the local ENU frame: per path node, the navigation goal and the
-//! sense probes (the point `sense_distance_m` from the node toward each listed
-//! unknown edge). [`Plan::next`] then names the next primitive for a [`Cursor`]:
-//! for each path node after the first, Navigate(node) then Sense(edge) for each
-//! listed edge; the first node (where the agent already stands) only senses.
+//! A `MacroAction` arrives from the link and is untrusted. [`Expansion::expand`]
+//! checks its structure (never panicking: every defect is a [`Reject`]) and converts
+//! it into a compact [`Expansion`] in the local ENU frame: per path node, the
+//! navigation goal and the sense probes ([`crate::primitives::probe_point`]:
+//! `sense_distance_m` from the node toward each listed unknown edge, never past its
+//! `toward` point). [`Expansion::next`] then names the next primitive for a
+//! [`Cursor`]: for each path node after the first, Navigate(node) then Sense(edge)
+//! for each listed edge; the first node (where the agent already stands) only senses.
 
 use heapless::Vec;
 use shared_msgs::geo::LocalFrame;
@@ -14,13 +15,12 @@ use shared_msgs::limits::{MAX_PATH_NODES, MAX_SENSE_PER_NODE};
 use shared_msgs::{CommandId, EdgeId, Enu, Epoch, GeoPoint, MacroAction, MacroKind, NodeId};
 
 use super::{ExecutorConfig, Reject};
+use crate::primitives::probe_point;
 
 /// Largest |latitude| in 1e-7 degree.
 const LAT_E7_MAX: i32 = 900_000_000;
 /// Largest |longitude| in 1e-7 degree.
 const LON_E7_MAX: i32 = 1_800_000_000;
-/// A toward point closer than this to its node gives no probe direction, metres.
-const MIN_PROBE_BASE_M: f32 = 0.01;
 
 /// One sense primitive: the edge and the probe point in ENU.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,7 +31,7 @@ pub struct SenseProbe {
 
 /// One path node, ready to drive to.
 #[derive(Clone, Debug, PartialEq)]
-pub struct PlanNode {
+pub struct ExpansionNode {
     pub node: NodeId,
     /// The edge from the previous path node (`PathNode::via`).
     pub via: Option<EdgeId>,
@@ -40,13 +40,13 @@ pub struct PlanNode {
     pub senses: Vec<SenseProbe, MAX_SENSE_PER_NODE>,
 }
 
-/// A validated macro-action in the local frame.
+/// A macro-action expanded for the runner: validated, in the local frame.
 #[derive(Clone, Debug, PartialEq)]
-pub struct Plan {
+pub struct Expansion {
     pub command: CommandId,
     pub epoch: Epoch,
     pub kind: MacroKind,
-    pub nodes: Vec<PlanNode, MAX_PATH_NODES>,
+    pub nodes: Vec<ExpansionNode, MAX_PATH_NODES>,
     pub wait_ms: u32,
 }
 
@@ -73,19 +73,6 @@ fn finite(p: Enu) -> bool {
     p.e.is_finite() && p.n.is_finite()
 }
 
-/// The point `distance_m` from `node` in the direction of `toward` (beyond `toward`
-/// if the edge's first vertex is nearer than that); `None` when there is no direction.
-pub fn probe_point(node: Enu, toward: Enu, distance_m: f32) -> Option<Enu> {
-    let (de, dn) = (toward.e - node.e, toward.n - node.n);
-    let len = libm::hypotf(de, dn);
-    if !len.is_finite() || len < MIN_PROBE_BASE_M {
-        return None;
-    }
-    let s = distance_m / len;
-    let p = Enu::new(node.e + de * s, node.n + dn * s);
-    finite(p).then_some(p)
-}
-
 fn to_local(frame: &LocalFrame, p: GeoPoint, node: NodeId) -> Result<Enu, Reject> {
     if !position_in_range(p) {
         return Err(Reject::BadPosition { node });
@@ -98,14 +85,14 @@ fn to_local(frame: &LocalFrame, p: GeoPoint, node: NodeId) -> Result<Enu, Reject
     }
 }
 
-impl Plan {
+impl Expansion {
     /// Checks the command's structure and converts it (the start-node check needs the
     /// runner's state and is done by [`super::MacroRunner::accept`]).
     pub fn expand(
         action: &MacroAction,
         frame: &LocalFrame,
         cfg: &ExecutorConfig,
-    ) -> Result<Plan, Reject> {
+    ) -> Result<Expansion, Reject> {
         match action.kind {
             MacroKind::Wait if action.path.len() > 1 => return Err(Reject::WaitWithPath),
             MacroKind::GoToGoal | MacroKind::Sense if action.path.is_empty() => {
@@ -123,7 +110,7 @@ impl Plan {
                 return Err(Reject::SenseTargetNotListed { edge: target });
             }
         }
-        let mut nodes: Vec<PlanNode, MAX_PATH_NODES> = Vec::new();
+        let mut nodes: Vec<ExpansionNode, MAX_PATH_NODES> = Vec::new();
         for (i, pn) in action.path.iter().enumerate() {
             let goal = to_local(frame, pn.pos, pn.node)?;
             let mut senses: Vec<SenseProbe, MAX_SENSE_PER_NODE> = Vec::new();
@@ -144,14 +131,14 @@ impl Plan {
                     });
                 }
             }
-            let _ = nodes.push(PlanNode {
+            let _ = nodes.push(ExpansionNode {
                 node: pn.node,
                 via: if i == 0 { None } else { pn.via },
                 goal,
                 senses,
             });
         }
-        Ok(Plan {
+        Ok(Expansion {
             command: action.command,
             epoch: action.epoch,
             kind: action.kind,
@@ -186,34 +173,7 @@ impl Plan {
             .and_then(|n| n.via)
     }
 
-    pub fn node(&self, index: usize) -> Option<&PlanNode> {
+    pub fn node(&self, index: usize) -> Option<&ExpansionNode> {
         self.nodes.get(index)
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn probe_is_sense_distance_along_the_edge_direction() {
-        let p = probe_point(Enu::new(10.0, 10.0), Enu::new(13.0, 14.0), 20.0);
-        let p = p.expect("direction exists");
-        assert!(
-            (p.e - 22.0).abs() < 1e-4 && (p.n - 26.0).abs() < 1e-4,
-            "{p:?}"
-        );
-    }
-
-    #[test]
-    fn probe_without_direction_is_none() {
-        assert_eq!(
-            probe_point(Enu::new(1.0, 1.0), Enu::new(1.0, 1.0), 20.0),
-            None
-        );
-        assert_eq!(
-            probe_point(Enu::new(0.0, 0.0), Enu::new(f32::NAN, 1.0), 20.0),
-            None
-        );
     }
 }
