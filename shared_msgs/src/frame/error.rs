@@ -5,6 +5,8 @@ use core::fmt;
 
 use crate::msg::MessageTag;
 
+use super::version::WIRE_VERSION;
+
 /// Why [`super::encode`] refused a message. Nothing is ever truncated.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum EncodeError {
@@ -105,8 +107,7 @@ impl fmt::Display for DecodeError {
             }
             DecodeError::Version { got } => write!(
                 f,
-                "protocol version {got}, this build speaks {}",
-                super::header::WIRE_VERSION
+                "protocol version {got}, this build speaks {WIRE_VERSION}"
             ),
             DecodeError::Flags { flags } => write!(f, "reserved header flags set: {flags:#04x}"),
             DecodeError::UnknownTag(t) => write!(f, "unknown message tag {t:#06x}"),

@@ -24,6 +24,7 @@ use crate::ids::AgentId;
 use crate::msg::{MessageTag, TrafficClass};
 
 use super::error::DecodeError;
+use super::version::WIRE_VERSION;
 
 /// Bytes of the encoded header.
 pub const HEADER_LEN: usize = 31;
@@ -32,10 +33,6 @@ pub const NONCE_LEN: usize = 12;
 
 const FLAG_TELEMETRY: u8 = 0x01;
 const FLAGS_RESERVED: u8 = !FLAG_TELEMETRY;
-
-/// The protocol version byte this build speaks.
-pub const WIRE_VERSION: u8 = crate::PROTOCOL_VERSION as u8;
-const _: () = assert!(crate::PROTOCOL_VERSION <= u8::MAX as u16);
 
 /// The authenticated, cleartext header of one frame.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]

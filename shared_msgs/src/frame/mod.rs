@@ -4,6 +4,7 @@
 //! (handshake frames: cleartext payload, HMAC-SHA256 tag)
 //! followed by a 0x00 delimiter, at most [`crate::limits::MAX_WIRE_FRAME`] bytes.
 //! - [`header`]: the fixed 31-byte little-endian header and the nonce;
+//! - [`version`]: the protocol version byte ([`WIRE_VERSION`]);
 //! - [`codec`]: [`encode`] / [`decode`] of one frame;
 //! - [`accumulator`]: byte stream → frames, resync at the next 0x00;
 //! - [`replay`]: the 64-frame sliding replay window;
@@ -20,6 +21,7 @@ pub mod error;
 pub mod header;
 pub mod key;
 pub mod replay;
+pub mod version;
 
 pub use accumulator::{FrameAccumulator, LinkAccumulator};
 pub use auth::{FrameAuth, TAG_LEN};
@@ -28,9 +30,10 @@ pub use codec::{
     decode_payload, encode, encode_payload, encode_raw, parse,
 };
 pub use error::{DecodeError, EncodeError, RejectCounts, RejectReason};
-pub use header::{HEADER_LEN, Header, NONCE_LEN, WIRE_VERSION};
+pub use header::{HEADER_LEN, Header, NONCE_LEN};
 pub use key::{
     AeadKey, HANDSHAKE_NONCE_LEN, KEY_HEX_LEN, KEY_LEN, KeyError, LinkKey, MacKey, Role,
     SessionKeys, SessionSecrets,
 };
 pub use replay::ReplayWindow;
+pub use version::WIRE_VERSION;

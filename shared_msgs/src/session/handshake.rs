@@ -34,7 +34,7 @@ use crate::frame::{HANDSHAKE_NONCE_LEN, LinkKey, MacKey, Role, SessionKeys};
 use crate::ids::AgentId;
 use crate::msg::{HandshakeInit, HandshakeRequest, HandshakeResponse, Message};
 
-use super::SessionConfig;
+use super::config::SessionConfig;
 
 /// A handshake nonce.
 pub type Nonce = [u8; HANDSHAKE_NONCE_LEN];
