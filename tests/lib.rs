@@ -1,1 +1,1 @@
-//! Whole-system tests live in `tests/tests/`; this crate holds no code of its own.
+//! Whole-system tests live in `tests/tests/it/` (one test binary); this crate holds no code of its own.

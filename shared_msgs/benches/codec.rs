@@ -2,7 +2,9 @@
 //! (6-node path, 2 sense targets) and a Telemetry; prints the on-wire sizes,
 //! the per-frame overhead, and `size_of` of the codec's key structs once.
 
-#[path = "../tests/common/mod.rs"]
+// The integration tests' kit, of which this bench uses the samples and frame helpers only.
+#[allow(dead_code)]
+#[path = "../tests/it/support/common.rs"]
 mod common;
 
 use std::hint::black_box;

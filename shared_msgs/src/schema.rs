@@ -2,7 +2,7 @@
 //! handshake check that refuses a peer of another protocol version or schema.
 //!
 //! [`SCHEMA`] describes every message type's fields in wire order, by hand.
-//! `tests/codec_schema.rs` regenerates the same text from the types themselves
+//! `tests/it/codec_schema.rs` regenerates the same text from the types themselves
 //! (through their serde `Deserialize` impls) and fails on any difference, so a
 //! change to `msg.rs` cannot ship without a new [`SCHEMA_HASH`].
 

@@ -2,11 +2,9 @@
 //! reason named: bit flips, truncations, splices, wrong key, downgraded
 //! version, tampered header with a repaired CRC, arbitrary bytes.
 
-mod common;
-
 use std::sync::OnceLock;
 
-use common::*;
+use crate::support::common::*;
 use proptest::prelude::*;
 use shared_msgs::frame::{
     self, AeadKey, CRC_LEN, DecodeError, HEADER_LEN, Header, MAX_ENCODED, RejectCounts,

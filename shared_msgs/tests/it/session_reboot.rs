@@ -10,10 +10,8 @@
 //!   incarnation;
 //! - no stall: everything completes.
 
-mod session_support;
-
+use crate::support::session::*;
 use proptest::prelude::*;
-use session_support::*;
 use shared_msgs::fault::FaultConfig;
 use shared_msgs::linksim::Side;
 

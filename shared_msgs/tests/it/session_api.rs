@@ -1,9 +1,7 @@
 //! The session's API contract, driven by hand (no simulator): priorities,
 //! window limits, latest-value telemetry, attacks and reboots.
 
-mod session_support;
-
-use session_support::*;
+use crate::support::session::*;
 use shared_msgs::frame::{self, AeadKey, FrameAuth, Header, RejectReason, WIRE_VERSION};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::session::{Event, LinkState, SendError, Session};

@@ -1,11 +1,9 @@
 //! The byte-stream side: the frame accumulator (resync after garbage,
 //! overflow, arbitrary chunking) and the replay window against a model.
 
-mod common;
-
 use std::collections::BTreeSet;
 
-use common::*;
+use crate::support::common::*;
 use proptest::prelude::*;
 use shared_msgs::frame::{self, FrameAccumulator, LinkAccumulator, ReplayWindow};
 use shared_msgs::limits::MAX_WIRE_FRAME;

@@ -1,6 +1,5 @@
 //! Shared fixtures for the session tests: keys, realistic messages, and a
 //! transfer application for the link simulator that records every delivery.
-#![allow(dead_code)]
 
 use heapless::Vec as HVec;
 use shared_msgs::fault::FaultConfig;

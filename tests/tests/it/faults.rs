@@ -11,9 +11,7 @@
 //! The scenario files are `examples/scenarios/*.toml`; each test also checks
 //! from the event log that its fault struck while a macro-action was running.
 
-mod common;
-
-use common::{agent, assert_mission_consistent, belief_of, run, scenario, setup_of};
+use crate::support::{agent, assert_mission_consistent, belief_of, run, scenario, setup_of};
 use hil_sim::lockstep::RunReport;
 use hil_sim::scenario::FaultKind;
 use hil_sim::setup::{Setup, edge_by_name};

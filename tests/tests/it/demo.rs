@@ -13,12 +13,10 @@
 //! Runs are shared between the tests of this file through [`cached`], so each
 //! (seed, weather, planner) is simulated once.
 
-mod common;
-
 use std::collections::HashMap;
 use std::sync::{Arc, Mutex, OnceLock};
 
-use common::{
+use crate::support::{
     agent, assert_mission_consistent, belief_of, events_with, first_visit, node_enu, run,
     setup_with, wait_near,
 };

@@ -1,9 +1,8 @@
 //! Shared test kit for `shared_msgs` integration tests and benches: proptest
 //! strategies for every message, a typical sample of each, and frame helpers.
 //!
-//! Use from a test file in `shared_msgs/tests/` with `mod common;`
-//! (from elsewhere: `#[path = ".../shared_msgs/tests/common/mod.rs"] mod common;`).
-#![allow(dead_code)]
+//! The test modules of `tests/it/` use it as `crate::support::common`; a bench
+//! includes it with `#[path = "../tests/it/support/common.rs"] mod common;`.
 
 use heapless::Vec as HVec;
 use proptest::prelude::*;

@@ -2,10 +2,8 @@
 //! session, and garbage on the line never costs a legitimate frame that
 //! follows a delimiter.
 
-mod session_support;
-
+use crate::support::session::*;
 use proptest::prelude::*;
-use session_support::*;
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::session::Event;
 

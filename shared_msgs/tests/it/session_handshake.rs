@@ -2,11 +2,9 @@
 //! session even when a device forgets everything, recorded traffic that never
 //! completes a handshake, replayed handshake messages that change nothing.
 
-mod session_support;
-
 use std::collections::HashSet;
 
-use session_support::*;
+use crate::support::session::*;
 use shared_msgs::frame::{self, RejectReason};
 use shared_msgs::session::{Event, Session, SessionConfig};
 use shared_msgs::{Control, ControlKind, Message, MessageTag};

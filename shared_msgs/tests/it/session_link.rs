@@ -2,10 +2,8 @@
 //! delivery under loss, duplication, reordering, corruption, outages and the
 //! 57600-baud limit; telemetry never blocks reliable traffic; link states.
 
-mod session_support;
-
+use crate::support::session::*;
 use proptest::prelude::*;
-use session_support::*;
 use shared_msgs::fault::{FaultConfig, GilbertElliott};
 use shared_msgs::frame::RejectReason;
 use shared_msgs::session::LinkState;

@@ -1,9 +1,7 @@
 //! Round trips: every message type through encode → decode, by proptest and by
 //! sample; oversize messages refused at encode time with the size they need.
 
-mod common;
-
-use common::*;
+use crate::support::common::*;
 use proptest::prelude::*;
 use shared_msgs::frame::{self, EncodeError, FRAME_OVERHEAD, MAX_PAYLOAD};
 use shared_msgs::limits::{MAX_PATH_NODES, MAX_WIRE_FRAME};

@@ -33,14 +33,14 @@
 //! with estimator error the estimate could in principle be inside the original
 //! region while the truth is not — half 1 shows the planner never plans there.
 
-mod common;
-
+use crate::support::{
+    self, agent, assert_mission_consistent, events_with, node_enu, run, setup_of,
+};
 use agent_fw::agent::AgentConfig;
 use agent_fw::executor::goal_adjust::alternative_goal;
 use agent_fw::gridplan::{GridPlanner, OPEN_LIST_CAPACITY, Path, PlanError};
 use agent_fw::map::{GRID_DIM, OccupancyGrid};
 use agent_fw::types::Pose;
-use common::{agent, assert_mission_consistent, events_with, node_enu, run, setup_of};
 use hil_sim::sensors::lidar::{LidarParams, LidarSim};
 use hil_sim::setup::Setup;
 use shared_msgs::{AgentId, Enu, NodeId, VehicleClass};
@@ -61,7 +61,7 @@ type Grid = OccupancyGrid<GRID_DIM, GRID_DIM>;
 type Planner = GridPlanner<GRID_DIM, GRID_DIM, OPEN_LIST_CAPACITY>;
 
 fn bush_setup() -> Setup {
-    setup_of(common::scenario(SCENARIO))
+    setup_of(support::scenario(SCENARIO))
 }
 
 /// The firmware's configuration (planner inflation, goal radius, offset).
@@ -109,7 +109,7 @@ fn dist(a: (f32, f32), b: (f32, f32)) -> f32 {
 /// Half 1: the original goal region is unusable, the first alternative's is not.
 #[test]
 fn only_an_alternative_goal_is_reachable_on_the_bush_map() {
-    common::with_big_stack(|| {
+    support::with_big_stack(|| {
         let setup = bush_setup();
         let cfg = firmware_config(&setup);
         let radius = cfg.executor.goal_radius_m;
@@ -129,7 +129,7 @@ fn only_an_alternative_goal_is_reachable_on_the_bush_map() {
         let n = (base.e, base.n);
 
         // Sanity: without the bush the original region is reachable from `start`.
-        let mut plain = common::scenario(SCENARIO);
+        let mut plain = support::scenario(SCENARIO);
         plain.obstacles.clear();
         let open_grid = survey(&setup_of(plain), node);
         // A planner of its own: the cost layer caches on (grid revision, origin),
@@ -187,7 +187,7 @@ fn bush_mission_completes_through_goal_adjustment() {
     // Control: the same seed without the bush arrives sooner; the failed first
     // attempt (and the walk round the bush it takes to find the region enclosed)
     // costs time.
-    let mut plain = common::scenario(SCENARIO);
+    let mut plain = support::scenario(SCENARIO);
     plain.obstacles.clear();
     let plain_setup = setup_of(plain);
     let c = run(&plain_setup, "baseline");

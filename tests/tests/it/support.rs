@@ -2,9 +2,6 @@
 //! repository, running them in lockstep, and the checks every mission result
 //! must pass (complete, every robot in its goal region, routes that are walks
 //! on the graph, a finite makespan).
-//!
-//! Each test binary uses a different subset, hence the `dead_code` allowance.
-#![allow(dead_code)]
 
 use std::path::{Path, PathBuf};
 

@@ -1,0 +1,8 @@
+//! The whole-system tests, one test binary: the Fig. 1 demo, faults on the
+//! timeline and goal adjustment, on the helpers in [`support`].
+
+mod support;
+
+mod demo;
+mod faults;
+mod goal_adjust;
