@@ -3,7 +3,7 @@
 //! several seeds (GPS/IMU/LIDAR noise, radio loss and planner rollouts all
 //! change with the seed; the weather — shortcut N1–N2 blocked — does not).
 //!
-//! Expected behaviour (issue 6, paper Fig. 1 / Table I): in the collaborative
+//! Expected behaviour (paper Fig. 1 / Table I): in the collaborative
 //! run the scout (jackal) diverts to N2 and senses the shortcut while the heavy
 //! vehicle (husky) waits at its start, then both go to their goals; in the
 //! baseline the husky drives to N1, finds the shortcut blocked and backtracks;

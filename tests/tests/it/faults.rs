@@ -1,4 +1,4 @@
-//! Faults on the timeline (issue 6): a 30 s link outage of the husky, a 50 m
+//! Faults on the timeline: a 30 s link outage of the husky, a 50 m
 //! GPS glitch on the scout, a reboot of either robot mid-macro-action
 //! (executor restored from its NV store), a husky motor stall and a scout GPS
 //! dropout — all on the Fig. 1 mission with the shortcut blocked, collaborative

@@ -1,4 +1,4 @@
-//! Goal adjustment in the world (paper III-F, issue 6): the node-in-a-bush
+//! Goal adjustment in the world (paper III-F): the node-in-a-bush
 //! scenario `examples/scenarios/bush.toml` — a bush of radius 2.55 m centred
 //! on the scout's goal GJ — succeeds only through an alternative goal.
 //!
