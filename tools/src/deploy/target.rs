@@ -100,7 +100,7 @@ pub enum TargetError {
     #[error(transparent)]
     File(#[from] FileError),
     #[error(transparent)]
-    Key(#[from] keys::KeyFileError),
+    Key(#[from] keys::SigningKeyError),
     #[error(
         "{given} is not the key this target trusts ({trusted}): images for it must be signed with its own key"
     )]

@@ -13,8 +13,10 @@ use std::path::{Path, PathBuf};
 use ed25519_dalek::{SigningKey, VerifyingKey};
 use shared_msgs::files::{self, FileError, MAX_KEY_FILE};
 
+/// Why an image-signing key file (the Ed25519 private key or its public half)
+/// could not be read or written. Link keys are `shared_msgs::keyfile`'s.
 #[derive(Debug, thiserror::Error)]
-pub enum KeyFileError {
+pub enum SigningKeyError {
     /// Unreadable, too large, or (private keys) too open; names the file.
     #[error("cannot use key file {0}")]
     File(#[from] FileError),
@@ -46,18 +48,18 @@ fn describe_malformed(text: &str) -> String {
 }
 
 /// Why a key file did not decode; never includes its contents.
-fn malformed(path: &Path, bytes: &[u8]) -> KeyFileError {
+fn malformed(path: &Path, bytes: &[u8]) -> SigningKeyError {
     let found = match std::str::from_utf8(bytes) {
         Ok(text) => describe_malformed(text.trim()),
         Err(_) => format!("{} bytes that are not UTF-8 text", bytes.len()),
     };
-    KeyFileError::Format {
+    SigningKeyError::Format {
         path: path.into(),
         found,
     }
 }
 
-fn decode_32(path: &Path, bytes: &[u8]) -> Result<[u8; 32], KeyFileError> {
+fn decode_32(path: &Path, bytes: &[u8]) -> Result<[u8; 32], SigningKeyError> {
     let text = std::str::from_utf8(bytes).map_err(|_| malformed(path, bytes))?;
     let mut out = [0u8; 32];
     hex::decode_to_slice(text.trim(), &mut out).map_err(|_| malformed(path, bytes))?;
@@ -65,23 +67,23 @@ fn decode_32(path: &Path, bytes: &[u8]) -> Result<[u8; 32], KeyFileError> {
 }
 
 /// Reads a private signing key; refused if its group or others may access it.
-pub fn read_signing_key(path: &Path) -> Result<SigningKey, KeyFileError> {
+pub fn read_signing_key(path: &Path) -> Result<SigningKey, SigningKeyError> {
     let bytes = files::read_secret_capped(path, MAX_KEY_FILE)?;
     Ok(SigningKey::from_bytes(&decode_32(path, &bytes)?))
 }
 
 /// Reads a public key (may be world-readable).
-pub fn read_public_key(path: &Path) -> Result<VerifyingKey, KeyFileError> {
+pub fn read_public_key(path: &Path) -> Result<VerifyingKey, SigningKeyError> {
     let bytes = files::read_capped(path, MAX_KEY_FILE)?;
     VerifyingKey::from_bytes(&decode_32(path, &bytes)?)
-        .map_err(|_| KeyFileError::NotAPoint { path: path.into() })
+        .map_err(|_| SigningKeyError::NotAPoint { path: path.into() })
 }
 
 /// Creates `path` with `mode` (never an existing file) holding `text`; a file
 /// left half-written by a failure is removed.
-fn write_new(path: &Path, text: &str, mode: u32) -> Result<(), KeyFileError> {
+fn write_new(path: &Path, text: &str, mode: u32) -> Result<(), SigningKeyError> {
     use std::os::unix::fs::OpenOptionsExt;
-    let err = |source| KeyFileError::Write {
+    let err = |source| SigningKeyError::Write {
         path: path.into(),
         source,
     };
@@ -100,16 +102,16 @@ fn write_new(path: &Path, text: &str, mode: u32) -> Result<(), KeyFileError> {
 }
 
 /// Creates a new key pair: `private` (mode 0600) and `public` (0644).
-pub fn keygen(private: &Path, public: &Path) -> Result<VerifyingKey, KeyFileError> {
+pub fn keygen(private: &Path, public: &Path) -> Result<VerifyingKey, SigningKeyError> {
     for p in [private, public] {
         if p.exists() {
-            return Err(KeyFileError::Exists { path: p.into() });
+            return Err(SigningKeyError::Exists { path: p.into() });
         }
     }
     let mut seed = [0u8; 32];
     fs::File::open("/dev/urandom")
         .and_then(|mut f| f.read_exact(&mut seed))
-        .map_err(KeyFileError::Random)?;
+        .map_err(SigningKeyError::Random)?;
     let sk = SigningKey::from_bytes(&seed);
     write_new(private, &format!("{}\n", hex::encode(sk.to_bytes())), 0o600)?;
     let public_text = format!("{}\n", hex::encode(sk.verifying_key().to_bytes()));
@@ -160,7 +162,7 @@ mod tests {
         assert_eq!(read_signing_key(&sk).unwrap().verifying_key(), made);
         assert!(matches!(
             keygen(&sk, &dir.path().join("other.pub")),
-            Err(KeyFileError::Exists { .. })
+            Err(SigningKeyError::Exists { .. })
         ));
     }
 }
