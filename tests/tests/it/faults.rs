@@ -1,4 +1,4 @@
-//! Faults on the timeline (issue 6): a 30 s link outage of the husky, a 50 m
+//! Faults on the timeline: a 30 s link outage of the husky, a 50 m
 //! GPS glitch on the scout, a reboot of either robot mid-macro-action
 //! (executor restored from its NV store), a husky motor stall and a scout GPS
 //! dropout — all on the Fig. 1 mission with the shortcut blocked, collaborative
@@ -11,9 +11,7 @@
 //! The scenario files are `examples/scenarios/*.toml`; each test also checks
 //! from the event log that its fault struck while a macro-action was running.
 
-mod common;
-
-use common::{agent, assert_mission_consistent, belief_of, run, scenario, setup_of};
+use crate::support::{agent, assert_mission_consistent, belief_of, run, scenario, setup_of};
 use hil_sim::lockstep::RunReport;
 use hil_sim::scenario::FaultKind;
 use hil_sim::setup::{Setup, edge_by_name};
