@@ -120,6 +120,23 @@ impl VehicleClass {
     pub fn from_name(name: &str) -> Option<Self> {
         Self::ALL.into_iter().find(|c| c.name() == name)
     }
+
+    /// Serde `deserialize_with` for a file field holding a class name; an
+    /// unknown name is an error that names it and the known ones.
+    pub fn deserialize_name<'de, D: serde::Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
+        struct Name;
+        impl serde::de::Visitor<'_> for Name {
+            type Value = VehicleClass;
+            fn expecting(&self, f: &mut core::fmt::Formatter<'_>) -> core::fmt::Result {
+                f.write_str("scout, heavy or other")
+            }
+            fn visit_str<E: serde::de::Error>(self, s: &str) -> Result<VehicleClass, E> {
+                VehicleClass::from_name(s)
+                    .ok_or_else(|| E::invalid_value(serde::de::Unexpected::Str(s), &self))
+            }
+        }
+        d.deserialize_str(Name)
+    }
 }
 
 /// What the agent was doing and where it is, so the base can resume after a

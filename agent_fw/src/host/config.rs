@@ -254,7 +254,8 @@ struct LinkToml {
 #[serde(deny_unknown_fields)]
 struct FileToml {
     agent: i64,
-    vehicle: VehicleToml,
+    #[serde(deserialize_with = "VehicleClass::deserialize_name")]
+    vehicle: VehicleClass,
     key_file: PathBuf,
     nv_path: PathBuf,
     start_node: i64,
@@ -276,14 +277,6 @@ struct FileToml {
     mppi: MppiToml,
     #[serde(default)]
     link: LinkToml,
-}
-
-#[derive(Deserialize, Clone, Copy)]
-#[serde(rename_all = "lowercase")]
-enum VehicleToml {
-    Scout,
-    Heavy,
-    Other,
 }
 
 fn set<T>(dst: &mut T, v: Option<T>) {
@@ -373,11 +366,7 @@ pub fn parse(text: &str, path: &Path, base: &Path) -> Result<HostConfig, ConfigF
     let c = Checker { path };
     let lat = c.real("datum.lat", f.datum.lat, r::DATUM_LAT)?;
     let lon = c.real("datum.lon", f.datum.lon, r::DATUM_LON)?;
-    let vehicle = match f.vehicle {
-        VehicleToml::Scout => VehicleClass::Scout,
-        VehicleToml::Heavy => VehicleClass::Heavy,
-        VehicleToml::Other => VehicleClass::Other,
-    };
+    let vehicle = f.vehicle;
     let mut a = AgentConfig::new(
         AgentId(c.int("agent", f.agent, r::AGENT)?),
         vehicle,

@@ -43,14 +43,6 @@ fn other_class() -> VehicleClass {
     VehicleClass::Other
 }
 
-/// A vehicle class as a mission file names it (`scout`, `heavy`, `other`).
-fn vehicle_class<'de, D: serde::Deserializer<'de>>(d: D) -> Result<VehicleClass, D::Error> {
-    let name = String::deserialize(d)?;
-    VehicleClass::from_name(&name).ok_or_else(|| {
-        serde::de::Error::invalid_value(serde::de::Unexpected::Str(&name), &"scout, heavy or other")
-    })
-}
-
 /// A mission plus what the file says beyond [`Mission`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct LoadedMission {
@@ -87,7 +79,10 @@ struct AgentToml {
     speed_mps: Spanned<f64>,
     start: Spanned<String>,
     goal: Spanned<String>,
-    #[serde(default = "other_class", deserialize_with = "vehicle_class")]
+    #[serde(
+        default = "other_class",
+        deserialize_with = "VehicleClass::deserialize_name"
+    )]
     vehicle: VehicleClass,
 }
 
