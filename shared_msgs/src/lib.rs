@@ -6,8 +6,8 @@
 //! - [`msg`]: every message exchanged between an agent and the base.
 //! - [`frame`]: the authenticated wire codec (COBS, CRC-32C, ChaCha20-Poly1305).
 //! - [`schema`]: the schema hash and the Hello version check.
-//! - [`nvstore`]: the persisted boot counter that makes session ids (nonces) unique.
-//! - [`session`]: the sans-IO link session (selective repeat, telemetry, heartbeats).
+//! - [`nvstore`]: the persisted boot counter (a hint in the handshake) and small blobs.
+//! - [`session`]: the sans-IO link session (handshake, selective repeat, telemetry, heartbeats).
 //! - [`fault`]: a seeded one-way faulty radio channel (loss, outages, 57600 baud…).
 //! - `files` (std): bounded file reads with a size cap per kind of file.
 //! - `keyfile` (std): the one link key file loader (hex or raw, owner-only, no key in errors).

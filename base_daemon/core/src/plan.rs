@@ -54,8 +54,8 @@ pub struct Plan {
 
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum PlanError {
-    #[error("unknown planner `{0}` (known: {known})", known = crate::planner::KNOWN)]
-    UnknownPlanner(String),
+    #[error("unknown planner `{name}` (known: {known})")]
+    UnknownPlanner { name: String, known: &'static str },
     #[error("planner `{planner}` cannot handle this problem: {why}")]
     Unsupported { planner: &'static str, why: String },
 }

@@ -134,7 +134,9 @@ fn collab_plays_the_optimal_policy_on_a_toy() {
 fn errors_name_the_problem() {
     let m = random_mission(12, 1, 0.5, 1);
     let err = evaluate(&m, &["collab", "greedy"], 1, 1, None, |_| {}).unwrap_err();
-    assert!(matches!(err, EvalError::Plan(PlanError::UnknownPlanner(ref n)) if n == "greedy"));
+    assert!(
+        matches!(err, EvalError::Plan(PlanError::UnknownPlanner { ref name, .. }) if name == "greedy")
+    );
     assert!(
         err.to_string()
             .contains("collab, baseline, clairvoyant, exact"),

@@ -10,7 +10,8 @@ use shared_msgs::frame::LinkKey;
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::session::{Event, Session, SessionConfig};
 use shared_msgs::{
-    AgentId, CommandId, MacroResult, Message, NodeId, Outcome, PROTOCOL_VERSION, VehicleClass,
+    AgentId, CommandId, Enu, EstimatorHealth, MacroResult, Message, NodeId, Outcome,
+    PROTOCOL_VERSION, PrimitiveKind, Telemetry, VehicleClass,
 };
 
 use crate::support::exec::Weather;
@@ -90,6 +91,20 @@ fn inputs_wait_while_a_plan_is_out_and_reach_the_coordinator_after_the_answer() 
         0,
         "held, not delivered"
     );
+    // Telemetry is not held: the console sees it at once.
+    let t = Telemetry {
+        pos: Enu::new(3.0, 4.0),
+        heading: 0.5,
+        speed_mps: 1.0,
+        primitive: PrimitiveKind::Navigate,
+        command: None,
+        path_index: 1,
+        health: EstimatorHealth::Ok,
+    };
+    station.handle_input(5, HUSKY, Input::Telemetry(t));
+    let view = station.view(5);
+    assert!(view.planning);
+    assert_eq!(view.team.agents[1].telemetry, Some(t));
     assert_eq!(
         station.poll_timeout(),
         None,

@@ -7,7 +7,9 @@
 use std::sync::Arc;
 
 use shared_msgs::schema::HandshakeError;
-use shared_msgs::{AgentId, CommandId, EdgeId, Epoch, MacroKind, Message, NodeId, PrimitiveKind};
+use shared_msgs::{
+    AgentId, CommandId, EdgeId, Epoch, MacroKind, Message, NodeId, PrimitiveKind, Telemetry,
+};
 
 use super::record::{FinishReason, Record};
 use super::summary::MissionSummary;
@@ -188,6 +190,8 @@ pub struct AgentStatus {
     /// Latest telemetry: the primitive and the path index being driven to.
     pub primitive: Option<PrimitiveKind>,
     pub path_index: Option<u8>,
+    /// Latest telemetry whole: pose (ENU m), heading, speed, estimator health.
+    pub telemetry: Option<Telemetry>,
     pub finished: Option<FinishReason>,
 }
 

@@ -330,6 +330,7 @@ impl Coordinator {
                         .map(|o| (o.command, o.kind, o.path.len())),
                     primitive: l.telemetry.map(|t| t.primitive),
                     path_index: l.telemetry.map(|t| t.path_index),
+                    telemetry: l.telemetry,
                     finished: a.finished,
                 })
                 .collect(),

@@ -27,6 +27,9 @@ pub fn by_name(name: &str, settings: &PlannerSettings) -> Result<Box<dyn TeamPla
             planner: "clairvoyant",
             why: "it needs the true weather: build it with Clairvoyant::new(weather) (eval does so per trial)".into(),
         }),
-        other => Err(PlanError::UnknownPlanner(other.to_string())),
+        other => Err(PlanError::UnknownPlanner {
+            name: other.to_string(),
+            known: KNOWN,
+        }),
     }
 }
