@@ -48,8 +48,6 @@ pub type SimFirmware = Agent<GRID_DIM, GRID_DIM, SIM_MPPI_SAMPLES, MPPI_HORIZON>
 /// may lie further out by the estimator's error (GPS noise is correlated over tens of
 /// seconds). A final true position within the region plus this margin counts as arrived.
 pub const GOAL_TRUTH_TOLERANCE_M: f64 = 1.0;
-/// Base-side reliable window per link.
-pub const BASE_WINDOW: usize = 8;
 
 /// Knobs of one run.
 #[derive(Clone, Debug, PartialEq)]
@@ -313,7 +311,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
         ..CoordinatorConfig::default()
     };
     let coord = Coordinator::new(m.clone(), team_planner.name(), ccfg, 0);
-    let mut links: Vec<BaseLink<BASE_WINDOW>> = Vec::new();
+    let mut links: Vec<BaseLink> = Vec::new();
 
     let faults = &setup.scenario.faults;
     let mut robots = Vec::new();

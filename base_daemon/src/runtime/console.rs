@@ -51,11 +51,9 @@ pub fn status_lines(s: &TeamStatus) -> String {
             }
             (None, Some((cmd, kind, len))) => {
                 let _ = write!(out, " {kind:?} #{cmd}");
-                if let Some(i) = a.path_index {
-                    let _ = write!(out, " node {}/{}", i, len.saturating_sub(1));
-                }
-                if let Some(p) = a.primitive {
-                    let _ = write!(out, " ({p:?})");
+                if let Some(t) = a.telemetry {
+                    let _ = write!(out, " node {}/{}", t.path_index, len.saturating_sub(1));
+                    let _ = write!(out, " ({:?})", t.primitive);
                 }
             }
             (None, None) => {

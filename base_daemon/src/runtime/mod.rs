@@ -134,14 +134,6 @@ pub enum RunError {
     Runtime(std::io::Error),
 }
 
-/// Wall-clock milliseconds since the Unix epoch.
-pub fn wall_ms() -> u64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map(|d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
-        .unwrap_or(0)
-}
-
 /// The station's clock: monotonic, on the Unix-epoch scale.
 #[derive(Clone, Copy, Debug)]
 pub struct Clock {
@@ -152,7 +144,10 @@ pub struct Clock {
 impl Clock {
     pub fn start() -> Self {
         Clock {
-            start_wall_ms: wall_ms(),
+            start_wall_ms: SystemTime::now()
+                .duration_since(UNIX_EPOCH)
+                .map(|d| u64::try_from(d.as_millis()).unwrap_or(u64::MAX))
+                .unwrap_or(0),
             start: Instant::now(),
         }
     }

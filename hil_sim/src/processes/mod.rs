@@ -30,7 +30,6 @@ use std::time::{Duration, Instant};
 
 use base_core::coordinator::{Coordinator, CoordinatorConfig, MissionOutcome, MissionSummary};
 use base_core::journal::Journal;
-use base_core::planner;
 use shared_msgs::geo::LocalFrame;
 
 use crate::demo::DemoReport;
@@ -416,10 +415,9 @@ fn journal_summary(
         return Ok(None);
     }
     let m = &setup.loaded.mission;
-    let p = planner::by_name(planner_name, &m.planner).map_err(|e| jerr(e.to_string()))?;
     let c = Coordinator::open(
         m.clone(),
-        p.name(),
+        planner_name,
         CoordinatorConfig::default(),
         &records,
         0,

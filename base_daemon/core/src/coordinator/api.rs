@@ -7,9 +7,7 @@
 use std::sync::Arc;
 
 use shared_msgs::schema::HandshakeError;
-use shared_msgs::{
-    AgentId, CommandId, EdgeId, Epoch, MacroKind, Message, NodeId, PrimitiveKind, Telemetry,
-};
+use shared_msgs::{AgentId, CommandId, EdgeId, Epoch, MacroKind, Message, NodeId, Telemetry};
 
 use super::record::{FinishReason, Record};
 use super::summary::MissionSummary;
@@ -187,10 +185,8 @@ pub struct AgentStatus {
     pub node_name: String,
     /// The outstanding command: id, kind, path length.
     pub command: Option<(CommandId, MacroKind, usize)>,
-    /// Latest telemetry: the primitive and the path index being driven to.
-    pub primitive: Option<PrimitiveKind>,
-    pub path_index: Option<u8>,
-    /// Latest telemetry whole: pose (ENU m), heading, speed, estimator health.
+    /// Latest telemetry: pose (ENU m), heading, speed, the primitive, the
+    /// path index being driven to, estimator health.
     pub telemetry: Option<Telemetry>,
     pub finished: Option<FinishReason>,
 }

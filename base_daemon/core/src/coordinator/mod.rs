@@ -328,8 +328,6 @@ impl Coordinator {
                         .current
                         .as_ref()
                         .map(|o| (o.command, o.kind, o.path.len())),
-                    primitive: l.telemetry.map(|t| t.primitive),
-                    path_index: l.telemetry.map(|t| t.path_index),
                     telemetry: l.telemetry,
                     finished: a.finished,
                 })

@@ -72,21 +72,23 @@ pub enum LinkNote {
 #[derive(Clone, Debug)]
 struct RejectWatch {
     reason: RejectReason,
+    note: fn(u32) -> LinkNote,
     seen: u32,
     last_note_ms: Option<u64>,
 }
 
 impl RejectWatch {
-    fn new(reason: RejectReason) -> Self {
+    fn new(reason: RejectReason, note: fn(u32) -> LinkNote) -> Self {
         RejectWatch {
             reason,
+            note,
             seen: 0,
             last_note_ms: None,
         }
     }
 
-    /// The new total if the counter grew and no report was given recently.
-    fn check(&mut self, now: u64, stats: &SessionStats) -> Option<u32> {
+    /// The report, if the counter grew and none was given recently.
+    fn check(&mut self, now: u64, stats: &SessionStats) -> Option<LinkNote> {
         let count = stats.rejects.get(self.reason);
         if count <= self.seen {
             return None;
@@ -98,7 +100,7 @@ impl RejectWatch {
         if due {
             self.last_note_ms = Some(now);
         }
-        due.then_some(count)
+        due.then(|| (self.note)(count))
     }
 }
 
@@ -111,7 +113,7 @@ pub enum LinkEvent {
 }
 
 /// One agent's link. See the module documentation.
-pub struct BaseLink<const W: usize> {
+pub struct BaseLink<const W: usize = { super::WINDOW }> {
     agent: AgentId,
     session: Session<W>,
     backlog: VecDeque<Message>,
@@ -133,9 +135,13 @@ impl<const W: usize> BaseLink<W> {
             session: Session::new(config, key, entropy, now),
             backlog: VecDeque::new(),
             watches: [
-                RejectWatch::new(RejectReason::Auth),
-                RejectWatch::new(RejectReason::Misaddressed),
-                RejectWatch::new(RejectReason::StaleSession),
+                RejectWatch::new(RejectReason::Auth, |total| LinkNote::AuthFailures { total }),
+                RejectWatch::new(RejectReason::Misaddressed, |total| LinkNote::Misaddressed {
+                    total,
+                }),
+                RejectWatch::new(RejectReason::StaleSession, |total| LinkNote::StaleSession {
+                    total,
+                }),
             ],
             notes: VecDeque::new(),
         }
@@ -198,19 +204,17 @@ impl<const W: usize> BaseLink<W> {
     /// The next frame to put on the transport: what the window has room for
     /// moves from the backlog into the session first, in order.
     pub fn poll_transmit(&mut self, now: u64, buf: &mut [u8]) -> Option<(usize, FrameKind)> {
-        while let Some(m) = self.backlog.front() {
+        while self.session.can_send() {
+            let Some(m) = self.backlog.pop_front() else {
+                break;
+            };
             let tag = m.tag();
-            match self.session.send(now, m.clone()) {
-                Ok(()) => {}
-                Err(SendError::Full) => break,
-                Err(e) => {
-                    self.notes.push_back(LinkNote::Dropped {
-                        tag,
-                        why: DropReason::Refused(e),
-                    });
-                }
+            if let Err(e) = self.session.send(now, m) {
+                self.notes.push_back(LinkNote::Dropped {
+                    tag,
+                    why: DropReason::Refused(e),
+                });
             }
-            self.backlog.pop_front();
         }
         self.session.poll_transmit_kind(now, buf)
     }
@@ -235,17 +239,10 @@ impl<const W: usize> BaseLink<W> {
             return Some(mapped);
         }
         let stats = self.session.stats();
-        let [auth, misaddressed, stale] = &mut self.watches;
-        if let Some(total) = auth.check(now, &stats) {
-            return Some(LinkEvent::Note(LinkNote::AuthFailures { total }));
-        }
-        if let Some(total) = misaddressed.check(now, &stats) {
-            return Some(LinkEvent::Note(LinkNote::Misaddressed { total }));
-        }
-        if let Some(total) = stale.check(now, &stats) {
-            return Some(LinkEvent::Note(LinkNote::StaleSession { total }));
-        }
-        None
+        self.watches
+            .iter_mut()
+            .find_map(|w| w.check(now, &stats))
+            .map(LinkEvent::Note)
     }
 }
 

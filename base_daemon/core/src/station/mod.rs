@@ -205,17 +205,14 @@ impl<const W: usize> Station<W> {
     /// An input from `agent` (what its link's session events map to; drivers
     /// whose agents are scripted call this directly).
     pub fn handle_input(&mut self, now: u64, agent: AgentId, input: Input) {
-        if let Input::Hello(h) = &input {
-            self.out.push_back(Queued::Out(Output::Received {
-                agent,
-                message: Message::Hello(h.clone()),
-            }));
-        }
-        if let Input::Result(r) = &input {
-            self.out.push_back(Queued::Out(Output::Received {
-                agent,
-                message: Message::MacroResult(r.clone()),
-            }));
+        let received = match &input {
+            Input::Hello(h) => Some(Message::Hello(h.clone())),
+            Input::Result(r) => Some(Message::MacroResult(r.clone())),
+            Input::Telemetry(_) | Input::State(_) => None,
+        };
+        if let Some(message) = received {
+            self.out
+                .push_back(Queued::Out(Output::Received { agent, message }));
         }
         if self.coord.is_planning() && !matches!(input, Input::Telemetry(_)) {
             self.held.push_back((agent, input));
