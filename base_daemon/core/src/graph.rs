@@ -76,6 +76,22 @@ impl Graph {
     pub fn incident(&self, n: NodeId) -> &[EdgeId] {
         &self.adjacency[n.0 as usize]
     }
+    /// A node's name, or its id if it is not in the graph (for messages
+    /// about input that may be wrong).
+    pub fn node_label(&self, n: NodeId) -> String {
+        self.nodes
+            .get(n.0 as usize)
+            .map_or_else(|| n.to_string(), |x| x.name.clone())
+    }
+
+    /// `A-B` by the names of an edge's ends, or its id if it is not in the graph.
+    pub fn edge_label(&self, e: EdgeId) -> String {
+        self.edges.get(e.0 as usize).map_or_else(
+            || e.to_string(),
+            |x| format!("{}-{}", self.node_label(x.a), self.node_label(x.b)),
+        )
+    }
+
     pub fn node_by_name(&self, name: &str) -> Option<NodeId> {
         self.nodes
             .iter()

@@ -12,6 +12,7 @@
 //! - [`eval`]: offline evaluation of planners over sampled weathers.
 //! - [`coordinator`]: the mission owner (rounds, interrupts, replans, durable records).
 //! - [`station`]: the sans-IO base station: every link session and the coordinator.
+//! - [`monitor`]: what the operator looks at (the console's and the recordings' model).
 //! - [`journal`]: the append-only record file the coordinator's records go to.
 pub mod belief;
 pub mod coordinator;
@@ -19,6 +20,7 @@ pub mod eval;
 pub mod graph;
 pub mod journal;
 pub mod load;
+pub mod monitor;
 pub mod paths;
 pub mod plan;
 pub mod planner;

@@ -248,6 +248,11 @@ impl<const W: usize> Session<W> {
         self.link.state()
     }
 
+    /// When the last authenticated frame arrived (the caller's `now`).
+    pub fn last_heard(&self) -> Option<u64> {
+        self.link.last_heard()
+    }
+
     pub fn rtt(&self) -> &RttEstimator {
         &self.rtt
     }

@@ -103,6 +103,8 @@ pub struct LinkView {
     /// Reliable messages not yet acknowledged.
     pub pending: usize,
     pub stats: shared_msgs::session::SessionStats,
+    /// When the last authenticated frame arrived.
+    pub last_heard_ms: Option<u64>,
 }
 
 /// The team and its links, read-only, for the operator's console.
@@ -168,6 +170,7 @@ impl<const W: usize> Station<W> {
                     established: l.session().is_established(),
                     pending: l.pending(),
                     stats: l.session().stats(),
+                    last_heard_ms: l.session().last_heard(),
                 })
                 .collect(),
         }
