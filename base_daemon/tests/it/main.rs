@@ -11,6 +11,7 @@ mod load_ctp;
 mod load_geojson;
 mod load_mission;
 mod load_validate;
+mod monitor;
 mod planner_baseline;
 mod planner_eval;
 mod planner_exact;
