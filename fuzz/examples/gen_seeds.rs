@@ -369,6 +369,13 @@ fn main() {
                 command: OperatorCommand::Stop,
                 now_ms: 9100,
             },
+            Record::Operator {
+                command: OperatorCommand::Observe {
+                    edge: EdgeId(1),
+                    traversable: false,
+                },
+                now_ms: 9150,
+            },
             Record::PlannerFailed {
                 message: "no path".into(),
                 now_ms: 9200,
@@ -456,6 +463,14 @@ fn main() {
         "operator",
         "words",
         b"stop\nHOLD\n  resume \ncontinue\nabort\nstatus\nhelp\n?\nstopp\n\n",
+    );
+    // operator: reports, good and bad, in the graph of `operator_graph`.
+    out.put(
+        "operator",
+        "reports",
+        b"report A B blocked\nREPORT b-a OPEN\nreport e3 open\nreport E1 A blocked\n\
+report North-Gate-Depot blocked\nreport north-gate depot open\nreport B C open\n\
+report A Q blocked\nreport A B\nreport e9 open\nreport\nreport A B C blocked\n",
     );
 
     // geojson: a few CTP instances, written back as GeoJSON graphs.

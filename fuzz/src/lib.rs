@@ -982,30 +982,93 @@ pub fn journal(data: &[u8]) {
 
 // -------------------------------------------------------------------- operator
 
+/// The graph `report` lines of the `operator` target name edges in: a node
+/// name with a `-` in it, a node named like an edge index, parallel edges.
+/// Nodes: 0 A, 1 B, 2 C, 3 North-Gate, 4 Depot, 5 e1. Edges: 0 A-B, 1 and 2
+/// B-C, 3 A-North-Gate, 4 North-Gate-Depot, 5 e1-A.
+pub fn operator_graph() -> &'static base_core::graph::Graph {
+    use base_core::graph::{Edge, Graph, Node};
+    static GRAPH: OnceLock<Graph> = OnceLock::new();
+    GRAPH.get_or_init(|| {
+        let datum = shared_msgs::GeoPoint::from_degrees(42.0, -71.0);
+        let names = ["A", "B", "C", "North-Gate", "Depot", "e1"];
+        let nodes = names
+            .iter()
+            .enumerate()
+            .map(|(i, n)| Node {
+                name: (*n).to_string(),
+                geo: datum,
+                enu: (i as f64 * 10.0, 0.0),
+            })
+            .collect();
+        let edges = [(0, 1), (1, 2), (1, 2), (0, 3), (3, 4), (5, 0)]
+            .iter()
+            .map(|&(a, b): &(u16, u16)| Edge {
+                a: shared_msgs::NodeId(a),
+                b: shared_msgs::NodeId(b),
+                length_m: 10.0,
+                p_blocked: 0.5,
+                polyline: vec![(f64::from(a) * 10.0, 0.0), (f64::from(b) * 10.0, 0.0)],
+            })
+            .collect();
+        Graph::new(datum, nodes, edges)
+    })
+}
+
 /// `base_daemon::runtime::parse_operator` on every line of the input: the
-/// answer ignores surrounding whitespace and ASCII case, and only the
-/// documented words are commands.
+/// answer ignores surrounding whitespace and ASCII case, only the documented
+/// words are commands, and a `report` names an edge of the graph with the
+/// state its last word says (the same report as `report e<N> STATE`).
 pub fn operator(data: &[u8]) {
+    use base_core::coordinator::OperatorCommand;
     use base_daemon::runtime::{OperatorInput, parse_operator};
     const WORDS: &[&str] = &[
         "stop", "hold", "resume", "continue", "abort", "status", "help", "?",
     ];
+    let graph = operator_graph();
     let text = String::from_utf8_lossy(data);
     for line in text.split('\n').chain(std::iter::once(text.as_ref())) {
-        let got = parse_operator(line);
+        let got = parse_operator(line, graph);
         let word = line.trim().to_ascii_lowercase();
-        assert_eq!(
-            got.is_ok(),
-            WORDS.contains(&word.as_str()),
-            "{line:?} → {got:?}"
-        );
-        assert_eq!(parse_operator(&line.to_ascii_uppercase()), got);
-        assert_eq!(parse_operator(&format!(" \t{line}\r\n ")), got);
-        if let Ok(OperatorInput::Command(_)) = got {
-            assert!(matches!(
-                word.as_str(),
-                "stop" | "hold" | "resume" | "continue" | "abort"
-            ));
+        let mut words = line.split_whitespace();
+        let report = words
+            .next()
+            .is_some_and(|w| w.eq_ignore_ascii_case("report"));
+        if !report {
+            assert_eq!(
+                got.is_ok(),
+                WORDS.contains(&word.as_str()),
+                "{line:?} → {got:?}"
+            );
+        }
+        // Errors may quote the line as typed: only the answer must not change.
+        let upper = parse_operator(&line.to_ascii_uppercase(), graph);
+        assert_eq!(upper.as_ref().ok(), got.as_ref().ok(), "{line:?}");
+        assert_eq!(upper.is_ok(), got.is_ok(), "{line:?}");
+        assert_eq!(parse_operator(&format!(" \t{line}\r\n "), graph), got);
+        match got {
+            Ok(OperatorInput::Command(OperatorCommand::Observe { edge, traversable })) => {
+                assert!(report, "{line:?}");
+                assert!(usize::from(edge.0) < graph.edges.len(), "{line:?}");
+                let state = if traversable { "open" } else { "blocked" };
+                assert!(
+                    words.last().is_some_and(|w| w.eq_ignore_ascii_case(state)),
+                    "{line:?}"
+                );
+                assert_eq!(
+                    parse_operator(&format!("report e{edge} {state}"), graph),
+                    got,
+                    "{line:?}"
+                );
+            }
+            Ok(OperatorInput::Command(_)) => {
+                assert!(matches!(
+                    word.as_str(),
+                    "stop" | "hold" | "resume" | "continue" | "abort"
+                ));
+            }
+            Ok(_) => assert!(!report, "{line:?}"),
+            Err(e) => assert!(!report || e.starts_with("report: "), "{line:?}: {e}"),
         }
     }
 }

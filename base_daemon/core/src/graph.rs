@@ -76,6 +76,22 @@ impl Graph {
     pub fn incident(&self, n: NodeId) -> &[EdgeId] {
         &self.adjacency[n.0 as usize]
     }
+    /// Every edge joining `u` and `v` (either way round), whatever is known
+    /// of it, in id order: more than one where the graph has parallel edges.
+    /// Empty if they are not adjacent or either is not in the graph.
+    pub fn edges_between(&self, u: NodeId, v: NodeId) -> Vec<EdgeId> {
+        self.adjacency
+            .get(u.0 as usize)
+            .into_iter()
+            .flatten()
+            .copied()
+            .filter(|e| {
+                self.edges
+                    .get(e.0 as usize)
+                    .is_some_and(|x| (x.a == u && x.b == v) || (x.a == v && x.b == u))
+            })
+            .collect()
+    }
     pub fn node_by_name(&self, name: &str) -> Option<NodeId> {
         self.nodes
             .iter()

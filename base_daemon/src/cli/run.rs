@@ -29,12 +29,13 @@ Links: one --link per agent of the mission, AGENT=serial:DEVICE[@BAUD] (default 
 or AGENT=udp:BIND_ADDR:PORT[,PEER_ADDR:PORT] (without a peer, replies go to the source of
 the latest datagram). Keys: KEY_DIR/AGENT.key, 64 hex characters or 32 raw bytes (a pre-shared\n256-bit key), readable by its owner only (chmod 600).
 
-Journal: with --journal FILE every plan, command and accepted result is fsync'd before it
-is acted on; restarting with the same FILE resumes the mission (same belief, same command
-ids). A last record cut short by a crash is dropped (logged with its offset and size). A
-damaged record (checksum mismatch) stops the start with an error naming the file and the
-byte offset, and the file is left as it is; --journal-truncate-corrupt instead drops that
-record and everything after it (logged) and resumes from the records before it.
+Journal: with --journal FILE every plan, command, accepted result and operator command (a
+report only if it changed the belief) is fsync'd before it is acted on; restarting with the
+same FILE resumes the mission (same belief, same command ids). A last record cut short by a
+crash is dropped (logged with its offset and size). A damaged record (checksum mismatch)
+stops the start with an error naming the file and the byte offset, and the file is left as
+it is; --journal-truncate-corrupt instead drops that record and everything after it
+(logged) and resumes from the records before it.
 Logs: RUST_LOG (default info), on stderr.
 
 {OPERATOR_HELP}

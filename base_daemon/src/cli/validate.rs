@@ -1,7 +1,8 @@
 //! `base_daemon validate FILE`: load a mission (`.toml`) or a CTP benchmark
 //! (`.graph`), and print what an operator checks before a run — graph size,
-//! the unknown edges with their priors, and per agent whether a route over
-//! known-open edges exists (and how long it and the optimistic route are).
+//! the unknown edges with their priors (and the `e<N>` index an operator's
+//! `report` may name them by), and per agent whether a route over known-open
+//! edges exists (and how long it and the optimistic route are).
 //!
 //! Exit 0 when the file is valid, 1 with the loader's message (file, line or
 //! feature, what is wrong) when not. A goal unreachable even with every edge
@@ -52,7 +53,12 @@ pub fn summary(m: &Mission) -> (String, Vec<String>) {
     let mut out = String::new();
     let mut problems = Vec::new();
     let name = |n: shared_msgs::NodeId| g.nodes.get(n.0 as usize).map_or("?", |x| x.name.as_str());
-    let unknown: Vec<_> = g.edges.iter().filter(|e| e.is_uncertain()).collect();
+    let unknown: Vec<_> = g
+        .edges
+        .iter()
+        .enumerate()
+        .filter(|(_, e)| e.is_uncertain())
+        .collect();
 
     let _ = writeln!(out, "mission {}", m.name);
     let _ = writeln!(
@@ -64,10 +70,10 @@ pub fn summary(m: &Mission) -> (String, Vec<String>) {
     );
     if !unknown.is_empty() {
         let _ = writeln!(out, "unknown edges:");
-        for e in unknown.iter().take(MAX_LISTED_UNKNOWN) {
+        for (i, e) in unknown.iter().take(MAX_LISTED_UNKNOWN) {
             let _ = writeln!(
                 out,
-                "  {} -- {}  p_blocked {:.3}  {:.1} m",
+                "  {} -- {}  p_blocked {:.3}  {:.1} m  (e{i})",
                 name(e.a),
                 name(e.b),
                 e.p_blocked,

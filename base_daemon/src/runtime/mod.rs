@@ -21,8 +21,8 @@
 //! | --- | --- | --- |
 //! | received bytes, link tasks → station | [`EVENT_QUEUE`] | the link task waits (backpressure), then its transport's own bounded queue fills |
 //! | frames, station → one link task | [`link::LINK_TX_QUEUE`] | the frame is dropped; the session retransmits |
-//! | operator commands, stdin/socket → coordinator | [`operator::OPERATOR_QUEUE`] | `stop`/`resume` refused with `error: busy`; `abort` waits for room |
-//! | messages to one agent not yet acknowledged | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume` are refused as busy; at the second the station drops the message and reports it |
+//! | operator commands, stdin/socket → coordinator | [`operator::OPERATOR_QUEUE`] | `stop`/`resume`/`report` refused with `error: busy`; `abort` waits for room |
+//! | messages to one agent not yet acknowledged | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume`/`report` are refused as busy; at the second the station drops the message and reports it |
 //! | control-socket connections | [`operator::MAX_CONTROL_CONNECTIONS`] | the extra connection gets one error line and is closed |
 //! | one operator line | [`operator::MAX_OPERATOR_LINE`] bytes | answered with an error, discarded up to its newline |
 
@@ -303,8 +303,11 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
     // Operator input.
     let status_text = Arc::new(Mutex::new(String::new()));
     let (op_tx, mut op_rx) = mpsc::channel::<OperatorCommand>(operator::OPERATOR_QUEUE);
-    let gate =
-        operator::OperatorGate::new(op_tx, handles.iter().map(|h| h.pending.clone()).collect());
+    let gate = operator::OperatorGate::new(
+        op_tx,
+        handles.iter().map(|h| h.pending.clone()).collect(),
+        Arc::new(station.coordinator().mission().graph.clone()),
+    );
     if let Some(path) = &cfg.control {
         let listener = operator::bind_control(path)?;
         tracing::info!(socket = %path.display(), "control socket open");
@@ -368,13 +371,13 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 None => {
                     tracing::error!("every link task ended");
                     links_open = false;
-                    station.handle_operator(clock.now(), OperatorCommand::Abort);
+                    operate(&mut station, clock.now(), OperatorCommand::Abort);
                 }
             },
             cmd = op_rx.recv(), if operator_open => match cmd {
                 Some(c) => {
                     tracing::info!(command = ?c, "operator");
-                    station.handle_operator(clock.now(), c);
+                    operate(&mut station, clock.now(), c);
                 }
                 None => operator_open = false,
             },
@@ -395,7 +398,7 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                     Err(e) => {
                         // The planner panicked: the mission cannot go on without it.
                         tracing::error!(error = %e, "the planner failed");
-                        station.handle_operator(clock.now(), OperatorCommand::Abort);
+                        operate(&mut station, clock.now(), OperatorCommand::Abort);
                     }
                 }
             },
@@ -442,6 +445,14 @@ struct LinkHandle {
     tx: mpsc::Sender<link::ToLink>,
     /// Reliable messages not yet acknowledged (for the operator's busy gate).
     pending: Arc<AtomicUsize>,
+}
+
+/// Hands an operator command to the station; a refusal (a report naming an
+/// edge not in the graph, which the parser already refuses) is logged.
+fn operate(station: &mut Station, now: u64, command: OperatorCommand) {
+    if let Err(e) = station.handle_operator(now, command) {
+        tracing::error!("operator command refused: {e}");
+    }
 }
 
 /// Feeds received bytes to the station; tells a UDP link what was accepted.
@@ -600,5 +611,21 @@ fn log_event(coord: &Coordinator, ev: &MissionEvent) {
         ),
         MissionEvent::Stopped => tracing::warn!("mission stopped by the operator"),
         MissionEvent::Resumed => tracing::info!("mission resumed"),
+        MissionEvent::OperatorObserved { edge, traversable } => {
+            let g = &coord.mission().graph;
+            let node =
+                |n: shared_msgs::NodeId| g.nodes.get(n.0 as usize).map_or("?", |x| x.name.as_str());
+            let ends = g
+                .edges
+                .get(edge.0 as usize)
+                .map(|e| format!("{}-{}", node(e.a), node(e.b)))
+                .unwrap_or_default();
+            tracing::info!(
+                edge = %format!("e{edge}"),
+                ends = %ends,
+                state = if *traversable { "open" } else { "blocked" },
+                "operator report taken into the belief"
+            )
+        }
     }
 }

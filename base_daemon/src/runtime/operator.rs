@@ -2,9 +2,11 @@
 //! socket (`--control PATH`; e.g. `echo stop | socat - UNIX-CONNECT:PATH`).
 //!
 //! Commands: `stop` (every agent finishes its primitive and holds; no
-//! replanning), `resume`, `abort` (end the mission), `status` (print the
-//! status lines), `help`. The socket answers each line with `ok`, the status,
-//! the help or `error: ...`, then an empty line.
+//! replanning), `resume`, `abort` (end the mission), `report A B
+//! blocked|open` (the operator's observation of an edge, named by its two
+//! nodes or as `e<N>`), `status` (print the status lines), `help`. The socket
+//! answers each line with `ok`, the status, the help or `error: ...`, then an
+//! empty line.
 //!
 //! Everything here is bounded, because the socket is an input the daemon does
 //! not control: a line is at most [`MAX_OPERATOR_LINE`] bytes (a longer one is
@@ -12,8 +14,8 @@
 //! its newline, never buffered), at most [`MAX_CONTROL_CONNECTIONS`]
 //! connections are served at once (another is told so in one line and
 //! closed), and commands reach the coordinator through an [`OperatorGate`]
-//! that refuses `stop` and `resume` as busy rather than queue without limit
-//! (see its documentation for the policy).
+//! that refuses `stop`, `resume` and `report` as busy rather than queue
+//! without limit (see its documentation for the policy).
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicUsize, Ordering};
@@ -25,6 +27,8 @@ use tokio::net::UnixListener;
 use tokio::sync::{Semaphore, mpsc};
 
 use base_core::coordinator::OperatorCommand;
+use base_core::graph::Graph;
+use shared_msgs::{EdgeId, NodeId};
 
 /// Longest operator line accepted, in bytes (without its newline; a `\r`
 /// before the newline counts).
@@ -34,7 +38,7 @@ pub const MAX_CONTROL_CONNECTIONS: usize = 8;
 /// Operator commands queued toward the coordinator task.
 pub const OPERATOR_QUEUE: usize = 16;
 /// Messages queued toward one agent (not yet acknowledged) at or beyond which
-/// `stop` and `resume` are refused as busy.
+/// `stop`, `resume` and `report` are refused as busy.
 pub const LINK_SEND_QUEUE: usize = 32;
 /// Pause after a failed `accept` (e.g. out of file descriptors) before the next.
 pub const ACCEPT_RETRY: Duration = Duration::from_millis(100);
@@ -45,8 +49,18 @@ Operator commands (one per line, on stdin or the --control socket):
   stop     every agent finishes its current primitive and holds; no replanning
   resume   continue after a stop
   abort    end the mission now (agents stop; the summary is printed)
+  report A B blocked|open
+           the edge between nodes A and B (names as in the mission graph, either
+           order; also A-B, or e<N> for the edge of index N, which `validate`
+           prints beside each unknown edge) is blocked or open. The report
+           overrides what the team knows; if it is news, executing agents are
+           interrupted and the team replans
   status   print the status lines
   help     this text";
+
+/// How `report` is written (in its errors).
+const REPORT_USAGE: &str =
+    "report A B blocked|open, report A-B blocked|open or report e<N> blocked|open";
 
 /// One parsed line.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -56,8 +70,22 @@ pub enum OperatorInput {
     Help,
 }
 
-/// Parses one line (case-insensitive, surrounding whitespace ignored).
-pub fn parse_operator(line: &str) -> Result<OperatorInput, String> {
+/// Parses one line (case-insensitive, surrounding whitespace ignored). A
+/// `report` names its edge in `graph`: by two node names (exactly as in the
+/// graph, or in any ASCII case if that names one node), as `A B` or `A-B`,
+/// either order, or as `e<N>`, the edge with index N.
+pub fn parse_operator(line: &str, graph: &Graph) -> Result<OperatorInput, String> {
+    let mut words = line.split_whitespace();
+    if words
+        .next()
+        .is_some_and(|w| w.eq_ignore_ascii_case("report"))
+    {
+        return parse_report(&words.collect::<Vec<_>>(), graph)
+            .map(|(edge, traversable)| {
+                OperatorInput::Command(OperatorCommand::Observe { edge, traversable })
+            })
+            .map_err(|e| format!("report: {e}"));
+    }
     match line.trim().to_ascii_lowercase().as_str() {
         "stop" | "hold" => Ok(OperatorInput::Command(OperatorCommand::Stop)),
         "resume" | "continue" => Ok(OperatorInput::Command(OperatorCommand::Resume)),
@@ -65,7 +93,145 @@ pub fn parse_operator(line: &str) -> Result<OperatorInput, String> {
         "status" => Ok(OperatorInput::Status),
         "help" | "?" => Ok(OperatorInput::Help),
         other => Err(format!(
-            "unknown operator command `{other}` (stop, resume, abort, status, help)"
+            "unknown operator command `{other}` (stop, resume, abort, report, status, help)"
+        )),
+    }
+}
+
+/// The words after `report`: the edge, then its state.
+fn parse_report(words: &[&str], graph: &Graph) -> Result<(EdgeId, bool), String> {
+    let Some((state, edge_words)) = words.split_last() else {
+        return Err(format!("name an edge and its state: {REPORT_USAGE}"));
+    };
+    let traversable = if state.eq_ignore_ascii_case("blocked") {
+        false
+    } else if state.eq_ignore_ascii_case("open") {
+        true
+    } else {
+        return Err(format!(
+            "the line must end with the edge's state, `blocked` or `open`, not `{state}` ({REPORT_USAGE})"
+        ));
+    };
+    let edge = match edge_words {
+        [] => return Err(format!("name the edge before `{state}`: {REPORT_USAGE}")),
+        [one] => match edge_index(one) {
+            Some(n) => edge_by_index(graph, one, n)?,
+            None => {
+                let (a, b) = dashed_pair(graph, one)?;
+                edge_joining(graph, a, b)?
+            }
+        },
+        [a, b] => edge_joining(graph, resolve_node(graph, a)?, resolve_node(graph, b)?)?,
+        _ => {
+            return Err(format!(
+                "too many words: {REPORT_USAGE} (a node name with spaces in it: use e<N>)"
+            ));
+        }
+    };
+    Ok((edge, traversable))
+}
+
+/// `e<N>` / `E<N>` (ASCII digits only): `Some(N)`, saturated at `u32::MAX`.
+fn edge_index(word: &str) -> Option<u32> {
+    let digits = word.strip_prefix(['e', 'E'])?;
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    Some(digits.parse().unwrap_or(u32::MAX))
+}
+
+fn edge_by_index(graph: &Graph, word: &str, n: u32) -> Result<EdgeId, String> {
+    match u16::try_from(n) {
+        Ok(i) if usize::from(i) < graph.edges.len() => Ok(EdgeId(i)),
+        _ if graph.edges.is_empty() => {
+            Err(format!("no edge {word}: the mission graph has no edges"))
+        }
+        _ => Err(format!(
+            "no edge {word} in the mission graph (its edges are e0 to e{})",
+            graph.edges.len() - 1
+        )),
+    }
+}
+
+/// A node by its name in the graph: exact, or else the one node whose name
+/// matches in ASCII case.
+fn resolve_node(graph: &Graph, name: &str) -> Result<NodeId, String> {
+    if let Some(n) = graph.node_by_name(name) {
+        return Ok(n);
+    }
+    let mut matches = graph
+        .nodes
+        .iter()
+        .enumerate()
+        .filter(|(_, n)| n.name.eq_ignore_ascii_case(name));
+    match (matches.next(), matches.next()) {
+        (Some((i, _)), None) => Ok(NodeId(i as u16)),
+        (Some(_), Some(_)) => Err(format!(
+            "`{name}` names more than one node when case is ignored: type it exactly as in the mission graph"
+        )),
+        (None, _) => Err(format!("unknown node `{name}` (not in the mission graph)")),
+    }
+}
+
+/// `A-B`: the one way of splitting at a `-` into two node names (node names
+/// may hold `-` themselves).
+fn dashed_pair(graph: &Graph, word: &str) -> Result<(NodeId, NodeId), String> {
+    let splits: Vec<(&str, &str)> = word
+        .match_indices('-')
+        .map(|(i, _)| (&word[..i], &word[i + 1..]))
+        .filter(|(a, b)| !a.is_empty() && !b.is_empty())
+        .collect();
+    let pairs: Vec<(NodeId, NodeId)> = splits
+        .iter()
+        .filter_map(|(a, b)| Some((resolve_node(graph, a).ok()?, resolve_node(graph, b).ok()?)))
+        .collect();
+    match pairs.as_slice() {
+        [one] => Ok(*one),
+        [] if resolve_node(graph, word).is_ok() => Err(format!(
+            "`{word}` is one node: name both ends of the edge or its index ({REPORT_USAGE})"
+        )),
+        [] => match splits.as_slice() {
+            [(a, b)] => Err([a, b]
+                .iter()
+                .find_map(|n| resolve_node(graph, n).err())
+                .unwrap_or_else(|| format!("`{word}` is not two node names joined by `-`"))),
+            [] => Err(format!(
+                "unknown node `{word}`; name both ends of the edge or its index ({REPORT_USAGE})"
+            )),
+            _ => Err(format!(
+                "`{word}` is not two node names joined by `-` ({REPORT_USAGE})"
+            )),
+        },
+        _ => Err(format!(
+            "`{word}` splits into node names more than one way: separate them with a space"
+        )),
+    }
+}
+
+/// The one edge joining `a` and `b`.
+fn edge_joining(graph: &Graph, a: NodeId, b: NodeId) -> Result<EdgeId, String> {
+    let name = |n: NodeId| {
+        graph
+            .nodes
+            .get(n.0 as usize)
+            .map_or("?", |x| x.name.as_str())
+    };
+    match graph.edges_between(a, b).as_slice() {
+        [one] => Ok(*one),
+        [] => Err(format!(
+            "no edge between `{}` and `{}` in the mission graph",
+            name(a),
+            name(b)
+        )),
+        many => Err(format!(
+            "`{}` and `{}` are joined by {} edges ({}): report one by its index",
+            name(a),
+            name(b),
+            many.len(),
+            many.iter()
+                .map(|e| format!("e{e}"))
+                .collect::<Vec<_>>()
+                .join(", ")
         )),
     }
 }
@@ -173,20 +339,34 @@ pub enum SubmitError {
 ///   [`LINK_SEND_QUEUE`] or more messages not yet acknowledged by its agent
 ///   (each of these commands sends one message to every agent, so they would
 ///   otherwise pile up for an agent that is out of reach);
+/// - `report` (an edge blocked or open) is treated as `stop` and `resume`
+///   are: refused as busy on the same two conditions. It sends nothing
+///   itself, but news makes the coordinator interrupt every executing agent
+///   and send each a new command, so it too would pile up for an agent out of
+///   reach; it is information, not a safety command, and can be repeated
+///   once the link catches up (a report of what is already known is a no-op);
 /// - `abort` is never refused: it waits for room in the queue (it ends the
 ///   mission, so it is sent at most once that matters).
 #[derive(Clone)]
 pub struct OperatorGate {
     tx: mpsc::Sender<OperatorCommand>,
     link_pending: Arc<[Arc<AtomicUsize>]>,
+    /// The mission graph, which `report` lines name edges in.
+    graph: Arc<Graph>,
 }
 
 impl OperatorGate {
-    /// `link_pending`: each link's count of messages not yet acknowledged.
-    pub fn new(tx: mpsc::Sender<OperatorCommand>, link_pending: Vec<Arc<AtomicUsize>>) -> Self {
+    /// `link_pending`: each link's count of messages not yet acknowledged;
+    /// `graph`: the mission's, for `report` lines.
+    pub fn new(
+        tx: mpsc::Sender<OperatorCommand>,
+        link_pending: Vec<Arc<AtomicUsize>>,
+        graph: Arc<Graph>,
+    ) -> Self {
         OperatorGate {
             tx,
             link_pending: link_pending.into(),
+            graph,
         }
     }
 
@@ -219,7 +399,7 @@ impl OperatorGate {
             Line::TooLong => return Answer::Error(Line::too_long_message()),
             Line::Text(t) => t,
         };
-        match parse_operator(text) {
+        match parse_operator(text, &self.graph) {
             Ok(OperatorInput::Command(c)) => match self.submit(c).await {
                 Ok(()) => Answer::Ok,
                 Err(e) => Answer::Error(e.to_string()),

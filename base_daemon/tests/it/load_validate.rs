@@ -33,8 +33,25 @@ fn fig1_summary_lists_agents_routes_and_the_unknown_edge() {
         "{stdout}"
     );
     assert!(stdout.contains("  N1 -- N2  p_blocked 0.600"), "{stdout}");
-    // Route lengths as the library computes them, over known edges and over all.
+    // With the index an operator's `report e<N>` names it by.
     let m = load_mission(&fig1()).unwrap();
+    let n1_n2 = m
+        .graph
+        .edges_between(
+            m.graph.node_by_name("N1").unwrap(),
+            m.graph.node_by_name("N2").unwrap(),
+        )
+        .first()
+        .copied()
+        .unwrap();
+    let listed = format!(" m  (e{n1_n2})");
+    assert!(
+        stdout
+            .lines()
+            .any(|l| l.starts_with("  N1 -- N2") && l.ends_with(&listed)),
+        "{stdout}"
+    );
+    // Route lengths as the library computes them, over known edges and over all.
     let g = &m.graph;
     for a in &m.agents {
         let known = dijkstra(g, a.start, lengths_where(g, |e| !g.edge(e).is_uncertain()))

@@ -94,6 +94,10 @@ fn the_control_socket_stops_resumes_and_aborts() {
             .starts_with("error: unknown operator command")
     );
     assert!(c.ask("help").contains("resume"));
+    // The husky's known-open H1-H2 (edge 5) reported blocked, by node names.
+    assert_eq!(c.ask("report H1-H2 blocked"), "ok\n");
+    let bad = c.ask("report H1 H9 blocked");
+    assert!(bad.starts_with("error: report: unknown node `H9`"), "{bad}");
     assert_eq!(c.ask("resume"), "ok\n");
     wait_for("a running status", Duration::from_secs(10), || {
         !c.ask("status").contains("STOPPED")
@@ -106,6 +110,27 @@ fn the_control_socket_stops_resumes_and_aborts() {
         f.log().contains("mission stopped by the operator"),
         "{}",
         f.log()
+    );
+    assert!(
+        f.log().contains("operator report taken into the belief"),
+        "{}",
+        f.log()
+    );
+    // Journaled through the operator path, and in the belief a resume rebuilds.
+    let (_, records) = base_core::journal::Journal::open(&f.journal).unwrap();
+    let reported = OperatorCommand::Observe {
+        edge: shared_msgs::EdgeId(5),
+        traversable: false,
+    };
+    assert!(
+        records
+            .iter()
+            .any(|r| matches!(r, base_core::coordinator::Record::Operator { command, .. } if *command == reported)),
+        "{records:?}"
+    );
+    assert_eq!(
+        f.journal_belief().state(shared_msgs::EdgeId(5)),
+        base_core::belief::EdgeState::Blocked
     );
 }
 
@@ -406,22 +431,122 @@ fn link_specs_parse_and_bad_ones_are_named() {
     }
 }
 
+/// Nodes: 0 A, 1 B, 2 C, 3 North-Gate, 4 Depot, 5 pad, 6 PAD. Edges: 0 A-B,
+/// 1 and 2 B-C (parallel), 3 A-North-Gate, 4 North-Gate-Depot, 5 pad-A.
+fn report_graph() -> base_core::graph::Graph {
+    crate::support::graph(
+        &[
+            ("A", 0.0, 0.0),
+            ("B", 10.0, 0.0),
+            ("C", 20.0, 0.0),
+            ("North-Gate", 0.0, 10.0),
+            ("Depot", 0.0, 20.0),
+            ("pad", -10.0, 0.0),
+            ("PAD", -20.0, 0.0),
+        ],
+        &[
+            (0, 1, 0.0),
+            (1, 2, 0.5),
+            (1, 2, 0.5),
+            (0, 3, 0.0),
+            (3, 4, 0.3),
+            (5, 0, 0.0),
+        ],
+    )
+}
+
 #[test]
 fn operator_lines_parse() {
+    let g = report_graph();
     assert_eq!(
-        parse_operator(" STOP \n"),
+        parse_operator(" STOP \n", &g),
         Ok(OperatorInput::Command(OperatorCommand::Stop))
     );
     assert_eq!(
-        parse_operator("resume"),
+        parse_operator("resume", &g),
         Ok(OperatorInput::Command(OperatorCommand::Resume))
     );
     assert_eq!(
-        parse_operator("abort"),
+        parse_operator("abort", &g),
         Ok(OperatorInput::Command(OperatorCommand::Abort))
     );
-    assert_eq!(parse_operator("status"), Ok(OperatorInput::Status));
-    assert!(parse_operator("explode").unwrap_err().contains("explode"));
+    assert_eq!(parse_operator("status", &g), Ok(OperatorInput::Status));
+    assert!(
+        parse_operator("explode", &g)
+            .unwrap_err()
+            .contains("explode")
+    );
+    assert!(parse_operator("stop now", &g).is_err());
+}
+
+#[test]
+fn report_lines_name_an_edge_by_its_nodes_or_its_index() {
+    let g = report_graph();
+    let observe = |edge: u16, traversable: bool| {
+        Ok(OperatorInput::Command(OperatorCommand::Observe {
+            edge: shared_msgs::EdgeId(edge),
+            traversable,
+        }))
+    };
+    for (line, want) in [
+        ("report A B blocked", observe(0, false)),
+        ("report B A open", observe(0, true)),
+        ("  Report  A-B  Blocked \r", observe(0, false)),
+        ("REPORT a-b BLOCKED", observe(0, false)),
+        ("report e3 open", observe(3, true)),
+        ("report E03 blocked", observe(3, false)),
+        ("report e1 open", observe(1, true)),
+        // A name with a `-` in it: the one split into two node names.
+        ("report North-Gate-Depot blocked", observe(4, false)),
+        ("report Depot-North-Gate open", observe(4, true)),
+        ("report north-gate depot blocked", observe(4, false)),
+        // An exact name first, then the one name equal ignoring case.
+        ("report pad A blocked", observe(5, false)),
+        ("report A-pad open", observe(5, true)),
+    ] {
+        assert_eq!(parse_operator(line, &g), want, "{line:?}");
+    }
+    for (line, needles) in [
+        ("report", &["report A B blocked|open", "e<N>"][..]),
+        ("report blocked", &["name the edge"][..]),
+        ("report A B", &["`B`", "blocked", "open"][..]),
+        ("report A B closed", &["`closed`", "blocked", "open"][..]),
+        ("report A Q blocked", &["unknown node `Q`"][..]),
+        ("report Q-A blocked", &["unknown node `Q`"][..]),
+        ("report A-Q blocked", &["unknown node `Q`"][..]),
+        ("report North open", &["unknown node `North`"][..]),
+        ("report Depot open", &["`Depot` is one node"][..]),
+        ("report North-Gate open", &["`North-Gate` is one node"][..]),
+        (
+            "report A Depot blocked",
+            &["no edge between `A` and `Depot`"][..],
+        ),
+        ("report A A blocked", &["no edge between `A` and `A`"][..]),
+        ("report B C open", &["2 edges", "e1, e2", "index"][..]),
+        ("report C-B open", &["e1, e2"][..]),
+        ("report e6 open", &["no edge e6", "e0 to e5"][..]),
+        ("report e99999999999999999999 open", &["no edge e9999"][..]),
+        ("report e+3 open", &["unknown node `e+3`"][..]),
+        ("report A B C blocked", &["too many words"][..]),
+        (
+            "report PAD A blocked",
+            &["no edge between `PAD` and `A`"][..],
+        ),
+        (
+            "report Pad A blocked",
+            &["`Pad` names more than one node"][..],
+        ),
+    ] {
+        let e = parse_operator(line, &g).unwrap_err();
+        assert!(e.starts_with("report: "), "{line:?}: {e}");
+        for n in needles {
+            assert!(e.contains(n), "{line:?}: `{n}` missing from {e}");
+        }
+    }
+    // A graph without edges says so.
+    let empty = base_core::graph::Graph::default();
+    let e = parse_operator("report e0 open", &empty).unwrap_err();
+    assert!(e.contains("no edges"), "{e}");
 }
 
 #[test]
@@ -435,6 +560,8 @@ fn run_help_documents_the_operator_commands() {
         "stop",
         "resume",
         "abort",
+        "report A B blocked|open",
+        "e<N>",
         "--control",
         "--journal",
         "--journal-truncate-corrupt",
@@ -502,7 +629,7 @@ fn the_line_reader_caps_lines_at_every_chunk_size() {
 fn the_gate_refuses_stop_and_resume_when_the_queue_is_full_but_waits_for_abort() {
     block_on(async {
         let (tx, mut rx) = tokio::sync::mpsc::channel(1);
-        let gate = OperatorGate::new(tx, Vec::new());
+        let gate = OperatorGate::new(tx, Vec::new(), std::sync::Arc::new(report_graph()));
         gate.submit(OperatorCommand::Stop).await.unwrap();
         let busy = gate.submit(OperatorCommand::Resume).await.unwrap_err();
         assert_eq!(busy, SubmitError::QueueFull);
@@ -530,7 +657,7 @@ fn the_gate_refuses_stop_and_resume_while_a_link_is_backed_up() {
     block_on(async {
         let (tx, mut rx) = tokio::sync::mpsc::channel(4);
         let links = vec![Arc::new(AtomicUsize::new(0)), Arc::new(AtomicUsize::new(0))];
-        let gate = OperatorGate::new(tx, links.clone());
+        let gate = OperatorGate::new(tx, links.clone(), Arc::new(report_graph()));
         links[1].store(LINK_SEND_QUEUE, Ordering::Relaxed);
         assert_eq!(
             gate.submit(OperatorCommand::Stop).await,
@@ -538,6 +665,18 @@ fn the_gate_refuses_stop_and_resume_while_a_link_is_backed_up() {
                 link: 2,
                 queued: LINK_SEND_QUEUE
             })
+        );
+        let report = OperatorCommand::Observe {
+            edge: shared_msgs::EdgeId(0),
+            traversable: false,
+        };
+        assert_eq!(
+            gate.submit(report).await,
+            Err(SubmitError::LinkBacklog {
+                link: 2,
+                queued: LINK_SEND_QUEUE
+            }),
+            "a report is refused as stop and resume are"
         );
         gate.submit(OperatorCommand::Abort).await.unwrap();
         links[1].store(LINK_SEND_QUEUE - 1, Ordering::Relaxed);

@@ -133,7 +133,9 @@ fn an_operator_stop_overtakes_a_plan_in_flight() {
             _ => None,
         })
         .unwrap();
-    station.handle_operator(1, base_core::coordinator::OperatorCommand::Stop);
+    station
+        .handle_operator(1, base_core::coordinator::OperatorCommand::Stop)
+        .unwrap();
     let outcome = job.run(&mut Baseline);
     station.handle_plan(2, job.ticket, outcome).unwrap();
     let after: Vec<Output> = std::iter::from_fn(|| station.poll_output()).collect();

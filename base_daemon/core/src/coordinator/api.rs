@@ -111,6 +111,11 @@ pub enum MissionEvent {
     },
     Stopped,
     Resumed,
+    /// The operator reported an edge blocked or open, and that changed the belief.
+    OperatorObserved {
+        edge: EdgeId,
+        traversable: bool,
+    },
 }
 
 /// What the caller must do, in order.
@@ -153,6 +158,8 @@ pub enum CoordError {
     },
     #[error("{0} was not asked for (or was already answered)")]
     UnexpectedPlan(PlanTicket),
+    #[error("edge e{0} is not in the mission graph, which has {1} edges (e0 is the first)")]
+    UnknownEdge(EdgeId, usize),
 }
 
 /// Why a journal cannot be resumed.

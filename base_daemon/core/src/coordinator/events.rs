@@ -12,6 +12,7 @@ use super::{
     Action, CoordError, Coordinator, FinishReason, LinkStatus, MissionEvent, OperatorCommand,
     Phase, Record, ResultDisposition,
 };
+use crate::belief::EdgeState;
 
 impl Coordinator {
     /// A Hello from `agent`'s link. Answers with a Welcome, folds in the
@@ -140,10 +141,30 @@ impl Coordinator {
         Ok(())
     }
 
-    /// An operator command.
-    pub fn handle_operator(&mut self, now_ms: u64, command: OperatorCommand) {
+    /// An operator command. A stop, resume or abort that changes nothing (a
+    /// second stop, a resume while running) is ignored, as is every command
+    /// once the mission is over. A report ([`OperatorCommand::Observe`])
+    /// overrides the belief: it is committed (and announced as
+    /// [`MissionEvent::OperatorObserved`]) only if it changes what the team
+    /// knows, which makes the epoch dirty, so executing agents are interrupted
+    /// and the team replanned as for an agent's news; a report of what is
+    /// already known is a no-op. A report naming an edge not in the graph is
+    /// refused ([`CoordError::UnknownEdge`]) and changes nothing.
+    pub fn handle_operator(
+        &mut self,
+        now_ms: u64,
+        command: OperatorCommand,
+    ) -> Result<(), CoordError> {
+        if let OperatorCommand::Observe { edge, .. } = command
+            && (edge.0 as usize) >= self.mission.graph.edges.len()
+        {
+            return Err(CoordError::UnknownEdge(
+                edge,
+                self.mission.graph.edges.len(),
+            ));
+        }
         if self.state.phase == Phase::Complete {
-            return;
+            return Ok(());
         }
         match command {
             OperatorCommand::Stop if !self.state.stopped => {
@@ -162,9 +183,25 @@ impl Coordinator {
                 self.commit(Record::Operator { command, now_ms });
                 self.broadcast_control(ControlKind::Abort);
             }
+            OperatorCommand::Observe { edge, traversable } => {
+                let new = if traversable {
+                    EdgeState::Open
+                } else {
+                    EdgeState::Blocked
+                };
+                if self.state.belief.edges.get(edge.0 as usize) != Some(&new) {
+                    self.commit(Record::Operator { command, now_ms });
+                    self.out
+                        .push_back(Action::MissionStatus(MissionEvent::OperatorObserved {
+                            edge,
+                            traversable,
+                        }));
+                }
+            }
             _ => {}
         }
         self.step(now_ms);
+        Ok(())
     }
 
     /// Time has passed: lost agents become absent, then abandoned.

@@ -17,6 +17,9 @@
 //! "goal unreachable" failure (or a planner's `Idle { goal_unreachable }`)
 //! finishes that agent while the rest carry on. Operator `Stop` holds the
 //! replan (results are still taken), `Resume` releases it, `Abort` ends.
+//! An operator's report of an edge (`Observe`) overrides the belief; when it
+//! is news it starts a round as an agent's result does (interrupts, then a
+//! replan), otherwise it changes nothing and is not journaled.
 //!
 //! Link loss: an agent whose link is lost keeps its last known node; after
 //! [`CoordinatorConfig::link_timeout_ms`] it is *absent*: the round stops

@@ -6,7 +6,7 @@
 //! planner is never re-run on replay: commands come back with their ids.
 
 use serde::{Deserialize, Serialize};
-use shared_msgs::{AgentId, Epoch, FailureReason, MacroAction, MacroResult, NodeId};
+use shared_msgs::{AgentId, EdgeId, Epoch, FailureReason, MacroAction, MacroResult, NodeId};
 
 /// Why an agent takes no further part in the mission.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -47,6 +47,11 @@ pub enum OperatorCommand {
     Resume,
     /// End the mission now.
     Abort,
+    /// The operator reports an edge blocked (`traversable: false`) or open.
+    /// It overrides the belief; if that changes it, the team is interrupted
+    /// and replanned as for an agent's news. (Appended last: the variants
+    /// before it keep their postcard tags, so older journals still decode.)
+    Observe { edge: EdgeId, traversable: bool },
 }
 
 /// One journal record. Times are the caller's `now_ms`.
@@ -90,6 +95,8 @@ pub enum Record {
         reason: FinishReason,
         now_ms: u64,
     },
+    /// An operator command that changed something (a stop, a resume, an
+    /// abort, or a report that changed the belief).
     Operator {
         command: OperatorCommand,
         now_ms: u64,

@@ -203,6 +203,15 @@ impl MissionState {
                 OperatorCommand::Stop => self.stopped = true,
                 OperatorCommand::Resume => self.stopped = false,
                 OperatorCommand::Abort => self.aborted = true,
+                OperatorCommand::Observe { edge, traversable } => {
+                    // An edge not in the graph (only a damaged journal can
+                    // hold one: the coordinator refuses it live) changes nothing.
+                    if (edge.0 as usize) < self.belief.edges.len()
+                        && self.belief.observe(*edge, *traversable)
+                    {
+                        self.dirty = true;
+                    }
+                }
             },
             Record::PlannerFailed { message, .. } => {
                 self.planner_failed = Some(message.clone());

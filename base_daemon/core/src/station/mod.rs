@@ -221,10 +221,16 @@ impl<const W: usize> Station<W> {
         self.deliver(now, agent, input);
     }
 
-    /// An operator command (taken at once, even while a plan is out).
-    pub fn handle_operator(&mut self, now: u64, command: OperatorCommand) {
-        self.coord.handle_operator(now, command);
+    /// An operator command (taken at once, even while a plan is out). A
+    /// report naming an edge not in the graph is refused and changes nothing.
+    pub fn handle_operator(
+        &mut self,
+        now: u64,
+        command: OperatorCommand,
+    ) -> Result<(), StationError> {
+        let r = self.coord.handle_operator(now, command);
         self.pull();
+        Ok(r?)
     }
 
     /// The answer to an [`Output::Plan`]; then the inputs held meanwhile.

@@ -9,7 +9,7 @@
 use base_core::coordinator::{CoordError, Coordinator, CoordinatorConfig, OperatorCommand, Record};
 use base_core::graph::{Graph, Mission};
 use base_core::plan::TeamPlanner;
-use base_core::station::{Input, Output, Station};
+use base_core::station::{Input, Output, Station, StationError};
 use shared_msgs::schema::SCHEMA_HASH;
 use shared_msgs::session::LinkState;
 use shared_msgs::{
@@ -323,10 +323,17 @@ impl Harness {
         })
     }
 
-    /// An operator command.
+    /// An operator command (panics if the station refuses it).
     pub fn operator(&mut self, command: OperatorCommand) {
-        self.station.handle_operator(self.now, command);
+        self.try_operator(command)
+            .expect("the station takes the operator command");
+    }
+
+    /// An operator command; the station's refusal, if any.
+    pub fn try_operator(&mut self, command: OperatorCommand) -> Result<(), StationError> {
+        let r = self.station.handle_operator(self.now, command);
         self.pump();
+        r
     }
 
     /// Runs until the mission completes (or `max_steps`); true if it completed.
