@@ -243,3 +243,37 @@ fn an_edge_settled_without_a_result_is_the_operators() {
     );
     assert!(v.by.is_none());
 }
+
+#[test]
+fn an_operator_report_is_shown_as_the_operators() {
+    let m = fig7_mission();
+    let mut monitor = Monitor::new(&m);
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(Baseline),
+        Weather::all_open(&m.graph),
+        sim_config(),
+    );
+    let e = (0..m.graph.edges.len())
+        .find(|i| h.coord().belief().state(shared_msgs::EdgeId(*i as u16)) == EdgeState::Unknown)
+        .unwrap();
+    let seen = h.actions.len();
+    h.now = 7_000;
+    h.operator(base_core::coordinator::OperatorCommand::Observe {
+        edge: shared_msgs::EdgeId(e as u16),
+        traversable: false,
+    });
+    for o in &h.actions[seen..] {
+        monitor.handle_output(h.now, o);
+    }
+    monitor.handle_view(h.now, h.station.view(h.now), h.coord().belief());
+    let snap = monitor.snapshot();
+    let v = &snap.edges[e];
+    assert_eq!((v.state, v.source), ("blocked", Source::Operator));
+    assert_eq!((v.by.as_deref(), v.t_ms), (Some("operator"), Some(7_000)));
+    assert!(
+        snap.log
+            .iter()
+            .any(|l| l.text.contains("operator reports edge") && l.level == Level::Warn)
+    );
+}

@@ -197,6 +197,14 @@ pub fn describe_event(
                 name(*agent)
             ),
         ),
+        MissionEvent::OperatorObserved { edge, traversable } => (
+            Warn,
+            format!(
+                "the operator reports edge {} {}",
+                g.edge_label(*edge),
+                if *traversable { "open" } else { "BLOCKED" }
+            ),
+        ),
         MissionEvent::Stopped => (Warn, "mission stopped by the operator".to_string()),
         MissionEvent::Resumed => (Info, "mission resumed".to_string()),
     }

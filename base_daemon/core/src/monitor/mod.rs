@@ -93,7 +93,7 @@ pub struct EdgeView {
     /// `unknown`, `open` or `blocked`.
     pub state: &'static str,
     pub source: Source,
-    /// The robot whose result settled it, and when.
+    /// The robot whose result settled it (`operator` for a report), and when.
     pub by: Option<String>,
     pub t_ms: Option<u64>,
 }
@@ -419,6 +419,15 @@ impl Monitor {
                     }
                 }
             }
+            Output::Mission(crate::coordinator::MissionEvent::OperatorObserved {
+                edge, ..
+            }) => {
+                if let Some(v) = self.edges.get_mut(edge.0 as usize) {
+                    v.source = Source::Operator;
+                    v.by = Some("operator".to_string());
+                    v.t_ms = Some(now);
+                }
+            }
             Output::Replanned { epoch, plan } => {
                 self.expected_makespan_s = plan.expected_makespan_s;
                 let rec = self.plan_record(now, epoch.0, plan);
@@ -499,7 +508,7 @@ impl Monitor {
                 changed = true;
                 e.state = state;
                 if e.source == Source::Prior {
-                    // Not settled by a result seen here: the operator's report.
+                    // Settled by nothing this monitor saw (it started late).
                     e.source = Source::Operator;
                     e.t_ms = Some(now);
                 }
