@@ -164,6 +164,13 @@ pub fn write_outputs(
         serde_json::to_string_pretty(&timing).map_err(std::io::Error::other)? + "\n",
     )?;
     let graph = setup.graph();
+    let goal_of = |id: &str| {
+        let m = &setup.loaded.mission;
+        m.agents
+            .iter()
+            .find(|a| a.id == id)
+            .map(|a| a.goal.0 as usize)
+    };
     let panels: Vec<svg::Panel> = report
         .runs
         .iter()
@@ -184,6 +191,7 @@ pub fn write_outputs(
                         .filter_map(|n| graph.node_by_name(n))
                         .map(|n| n.0 as usize)
                         .collect(),
+                    goal: goal_of(&a.id),
                     driven: a.trajectory.clone(),
                     waits: a.waits.clone(),
                 })
@@ -192,6 +200,6 @@ pub fn write_outputs(
         .collect();
     std::fs::write(
         out.join("demo.svg"),
-        svg::render(graph, &setup.blocked, &panels),
+        svg::render(graph, &setup.blocked, &setup.world, &panels),
     )
 }

@@ -75,6 +75,69 @@ pub enum LockstepError {
     Boot { agent: String, why: String },
 }
 
+/// One sample of a driven trajectory: when (simulated time) and where.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct TrackPoint {
+    /// Simulated seconds since the start of the run.
+    pub t_s: f64,
+    /// True position, ENU metres.
+    pub enu: (f64, f64),
+}
+
+impl TrackPoint {
+    /// The sample at simulated millisecond `now_ms`.
+    pub fn at(now_ms: u64, enu: (f64, f64)) -> TrackPoint {
+        TrackPoint {
+            t_s: now_ms as f64 / 1000.0,
+            enu,
+        }
+    }
+
+    /// The sample as the report keeps it: position rounded to the millimetre.
+    pub fn rounded(self) -> TrackPoint {
+        TrackPoint {
+            t_s: round3(self.t_s),
+            enu: (round3(self.enu.0), round3(self.enu.1)),
+        }
+    }
+}
+
+/// `report.json` keeps its `[x, y]` pairs: the times are for the plots (the
+/// samples are `TRACE_PERIOD_MS` apart, the last one at the end of the run).
+impl Serialize for TrackPoint {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        self.enu.serialize(s)
+    }
+}
+
+/// A robot's trajectory as it is recorded: the start, a sample every
+/// `TRACE_PERIOD_MS`, and the final pose (both runners share it).
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Track(Vec<TrackPoint>);
+
+impl Track {
+    pub(crate) fn new(start: (f64, f64)) -> Track {
+        Track(vec![TrackPoint::at(0, start)])
+    }
+
+    /// Records the position at tick `now_ms` if a sample is due.
+    pub(crate) fn tick(&mut self, now_ms: u64, enu: (f64, f64)) {
+        if now_ms.is_multiple_of(TRACE_PERIOD_MS) {
+            self.0.push(TrackPoint::at(now_ms, enu));
+        }
+    }
+
+    /// The report's copy: the samples and the final pose at `now_ms`, rounded.
+    pub(crate) fn report(&self, now_ms: u64, last: (f64, f64)) -> Vec<TrackPoint> {
+        self.0
+            .iter()
+            .copied()
+            .chain([TrackPoint::at(now_ms, last)])
+            .map(TrackPoint::rounded)
+            .collect()
+    }
+}
+
 /// One robot's part of the report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct AgentReport {
@@ -94,8 +157,8 @@ pub struct AgentReport {
     pub reached_goal_region: bool,
     /// Graph nodes visited, in order (names).
     pub route: Vec<String>,
-    /// Driven trajectory, ENU m, every `TRACE_PERIOD_MS`.
-    pub trajectory: Vec<(f64, f64)>,
+    /// Driven trajectory, every `TRACE_PERIOD_MS` and at the end of the run.
+    pub trajectory: Vec<TrackPoint>,
     /// Where it waited or held, and for how long (s).
     pub waits: Vec<((f64, f64), f64)>,
     pub commands: u32,
@@ -157,7 +220,7 @@ struct Robot {
     down: FaultyChannel,
     goal: (f64, f64),
     route: Vec<NodeId>,
-    trajectory: Vec<(f64, f64)>,
+    trajectory: Track,
     waits: Vec<((f64, f64), f64)>,
     wait_since: Option<u64>,
     rebooted: Vec<bool>,
@@ -356,7 +419,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             down: FaultyChannel::new(radio_config(setup, seed ^ (stream + 5), faults, &spec.id)),
             goal: m.graph.node(spec.goal).enu,
             route: vec![spec.start],
-            trajectory: vec![start],
+            trajectory: Track::new(start),
             waits: Vec::new(),
             wait_since: None,
             rebooted: vec![false; faults.len()],
@@ -441,9 +504,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             {
                 r.route.push(n);
             }
-            if now.is_multiple_of(TRACE_PERIOD_MS) {
-                r.trajectory.push((st.x, st.y));
-            }
+            r.trajectory.tick(now, (st.x, st.y));
             // Radio, agent → base.
             while let Some(n) = r.agent.poll_transmit(now, &mut buf) {
                 r.up.push(now, &buf[..n]);
@@ -516,7 +577,6 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             r.waits.push(((st.x, st.y), (now - since) as f64 / 1000.0));
         }
         let st = r.hw.vehicle.state;
-        r.trajectory.push((st.x, st.y));
         for c in [&r.up, &r.down] {
             let cs = c.stats();
             dropped += cs.dropped();
@@ -542,11 +602,7 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
                 .iter()
                 .map(|n| m.graph.node(*n).name.clone())
                 .collect(),
-            trajectory: r
-                .trajectory
-                .iter()
-                .map(|p| (round3(p.0), round3(p.1)))
-                .collect(),
+            trajectory: r.trajectory.report(now, (st.x, st.y)),
             waits: r
                 .waits
                 .iter()

@@ -56,7 +56,18 @@ pub struct SlowZone {
     pub speed_factor: f64,
 }
 
-/// The terrain raster.
+/// The barrier painted across a blocked edge's corridor: the capsule of
+/// `thickness_m` around the segment `a`–`b`.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Barrier {
+    /// Index of the blocked edge.
+    pub edge: usize,
+    pub a: (f64, f64),
+    pub b: (f64, f64),
+    pub thickness_m: f64,
+}
+
+/// The terrain raster, and the shapes it was painted from (for plots).
 #[derive(Clone, Debug)]
 pub struct World {
     pub origin: (f64, f64),
@@ -65,6 +76,9 @@ pub struct World {
     /// `true` = impassable (and a LIDAR return).
     blocked: Vec<bool>,
     slow: Vec<SlowZone>,
+    config: WorldConfig,
+    barriers: Vec<Barrier>,
+    obstacles: Vec<Obstacle>,
 }
 
 impl World {
@@ -103,6 +117,9 @@ impl World {
             height,
             blocked: vec![true; width * height],
             slow: slow.to_vec(),
+            config: cfg.clone(),
+            barriers: Vec::new(),
+            obstacles: obstacles.to_vec(),
         };
         let half = cfg.corridor_width_m / 2.0;
         for e in &graph.edges {
@@ -113,11 +130,12 @@ impl World {
         for n in &graph.nodes {
             w.paint_capsule(n.enu, n.enu, cfg.node_clearing_m, false);
         }
-        for (e, _) in graph
+        for (ei, (e, _)) in graph
             .edges
             .iter()
             .zip(edge_blocked)
-            .filter(|(_, blocked)| **blocked)
+            .enumerate()
+            .filter(|(_, (_, blocked))| **blocked)
         {
             for from_end in [false, true] {
                 let (p, dir) = point_along(&e.polyline, cfg.barrier_offset_m, from_end);
@@ -126,6 +144,12 @@ impl World {
                 let a = (p.0 - normal.0 * reach, p.1 - normal.1 * reach);
                 let b = (p.0 + normal.0 * reach, p.1 + normal.1 * reach);
                 w.paint_capsule(a, b, cfg.barrier_thickness_m / 2.0, true);
+                w.barriers.push(Barrier {
+                    edge: ei,
+                    a,
+                    b,
+                    thickness_m: cfg.barrier_thickness_m,
+                });
             }
         }
         for o in obstacles {
@@ -135,6 +159,26 @@ impl World {
             }
         }
         w
+    }
+
+    /// The road geometry the raster was painted with.
+    pub fn config(&self) -> &WorldConfig {
+        &self.config
+    }
+
+    /// The barriers across the blocked edges' corridors.
+    pub fn barriers(&self) -> &[Barrier] {
+        &self.barriers
+    }
+
+    /// The scenario's obstacles, resolved to ENU shapes.
+    pub fn obstacles(&self) -> &[Obstacle] {
+        &self.obstacles
+    }
+
+    /// The regions of slow terrain.
+    pub fn slow_zones(&self) -> &[SlowZone] {
+        &self.slow
     }
 
     fn cell(&self, x: f64, y: f64) -> Option<usize> {
@@ -303,6 +347,19 @@ mod tests {
             "the middle of the corridor is open"
         );
         assert!(!w.is_blocked(30.0, 0.0), "the open edge has no barrier");
+        let mids: Vec<(usize, f64)> = w
+            .barriers()
+            .iter()
+            .map(|b| (b.edge, (b.a.0 + b.b.0) / 2.0))
+            .collect();
+        assert_eq!(
+            mids,
+            [
+                (1, 60.0 + cfg.barrier_offset_m),
+                (1, 120.0 - cfg.barrier_offset_m)
+            ],
+            "the barriers are kept for plots"
+        );
         // A LIDAR beam from B along the edge hits the barrier at about 9 m.
         let hit = w.ray_cast(60.0, 0.0, 0.0, 30.0).expect("barrier seen");
         assert!(

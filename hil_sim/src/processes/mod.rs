@@ -35,7 +35,7 @@ use shared_msgs::geo::LocalFrame;
 use crate::demo::DemoReport;
 use crate::hardware::{Hardware, Measured};
 use crate::lockstep::{
-    self, AgentReport, GOAL_TRUTH_TOLERANCE_M, RunReport, TICK_MS, TRACE_PERIOD_MS, Timing, round3,
+    self, AgentReport, GOAL_TRUTH_TOLERANCE_M, RunReport, TICK_MS, Timing, Track, round3,
 };
 use crate::setup::Setup;
 use bridge::Bridge;
@@ -132,7 +132,7 @@ struct Robot {
     goal: (f64, f64),
     goal_radius_m: f64,
     route: Vec<usize>,
-    trajectory: Vec<(f64, f64)>,
+    trajectory: Track,
     commands: u32,
 }
 
@@ -297,7 +297,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
             goal,
             goal_radius_m: f64::from(cfg.executor.goal_radius_m),
             route: vec![spec.start.0 as usize],
-            trajectory: vec![start],
+            trajectory: Track::new(start),
             commands: 0,
         });
     }
@@ -338,9 +338,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
             }
             r.hw.vehicle.command(now, cmd);
             let st = r.hw.vehicle.state;
-            if now.is_multiple_of(TRACE_PERIOD_MS) {
-                r.trajectory.push((st.x, st.y));
-            }
+            r.trajectory.tick(now, (st.x, st.y));
             // A node counts as visited once the vehicle is inside its goal region.
             let visit_m = r.goal_radius_m + GOAL_TRUTH_TOLERANCE_M;
             if let Some(n) = m
@@ -444,12 +442,7 @@ fn build_report(
             let s = summary.and_then(|s| s.agents.get(i));
             let st = r.hw.vehicle.state;
             let d = (st.x - r.goal.0).hypot(st.y - r.goal.1);
-            let mut trajectory: Vec<(f64, f64)> = r
-                .trajectory
-                .iter()
-                .map(|p| (round3(p.0), round3(p.1)))
-                .collect();
-            trajectory.push((round3(st.x), round3(st.y)));
+            let trajectory = r.trajectory.report(now, (st.x, st.y));
             AgentReport {
                 id: r.name.clone(),
                 graph_distance_m: s.map_or(0.0, |s| round3(s.graph_distance_m)),

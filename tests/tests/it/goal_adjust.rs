@@ -177,7 +177,7 @@ fn bush_mission_completes_through_goal_adjustment() {
     let closest = jackal
         .trajectory
         .iter()
-        .map(|p| (p.0 - node.0).hypot(p.1 - node.1))
+        .map(|p| (p.enu.0 - node.0).hypot(p.enu.1 - node.1))
         .fold(f64::INFINITY, f64::min);
     eprintln!(
         "bush: scout stopped {:.2} m from {GOAL} (closest {closest:.2} m) at {:?} s",
