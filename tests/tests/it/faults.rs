@@ -167,7 +167,8 @@ fn gps_glitch_of_50_m_on_the_scout() {
     );
     // The glitch is in the estimate only: the true trajectory never jumps.
     for w in jackal.trajectory.windows(2) {
-        let step = (w[1].0 - w[0].0).hypot(w[1].1 - w[0].1);
+        let (a, b) = (w[0].enu, w[1].enu);
+        let step = (b.0 - a.0).hypot(b.1 - a.1);
         assert!(step < 5.0, "{file}: the true jackal jumped {step:.1} m");
     }
 }

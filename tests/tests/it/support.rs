@@ -151,7 +151,7 @@ pub fn assert_mission_consistent(setup: &Setup, report: &RunReport) {
             a.id
         );
         // The recorded trajectory ends where the report says the robot ended.
-        let end = a.trajectory.last().copied().unwrap_or_default();
+        let end = a.trajectory.last().map(|p| p.enu).unwrap_or_default();
         let goal = graph.node(spec.goal).enu;
         let d = (end.0 - goal.0).hypot(end.1 - goal.1);
         assert!(
@@ -159,6 +159,18 @@ pub fn assert_mission_consistent(setup: &Setup, report: &RunReport) {
             "{}: trajectory ends {d:.2} m from the goal, report says {:.2}",
             a.id,
             a.final_goal_distance_m
+        );
+        // Its samples carry simulated time, in order, the last at the end of the run.
+        assert!(
+            a.trajectory.windows(2).all(|w| w[0].t_s <= w[1].t_s),
+            "{}: trajectory times go backwards",
+            a.id
+        );
+        assert_eq!(
+            a.trajectory.last().map(|p| p.t_s),
+            Some(report.sim_time_s),
+            "{}: the trajectory does not end at the end of the run",
+            a.id
         );
     }
     assert!(
