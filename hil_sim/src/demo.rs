@@ -3,8 +3,9 @@
 //! table in the format of the paper's Table I, `report.json` and an SVG plot.
 
 use std::fmt::Write as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
+use base_core::monitor::MonitorSink;
 use serde::Serialize;
 
 use crate::lockstep::{self, RunReport, RunSettings, Timing};
@@ -30,22 +31,46 @@ pub fn planner_title(name: &str) -> &str {
     }
 }
 
-/// Runs every planner on the setup's weather.
+/// The monitor sinks of one run (its index among the planners, its planner).
+pub type SinksFor<'a> = dyn FnMut(usize, &str) -> Result<Vec<Box<dyn MonitorSink + Send>>, lockstep::LockstepError>
+    + 'a;
+
+/// Where the recording of the `index`-th planner's run goes when `--record
+/// FILE` was given: FILE for the first, `FILE` with `-<planner>` before its
+/// extension for each other one (`demo.mcap`, `demo-baseline.mcap`).
+pub fn recording_path(file: &Path, index: usize, planner: &str) -> PathBuf {
+    if index == 0 {
+        return file.to_path_buf();
+    }
+    let stem = file
+        .file_stem()
+        .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+    let name = match file.extension() {
+        Some(ext) => format!("{stem}-{planner}.{}", ext.to_string_lossy()),
+        None => format!("{stem}-{planner}"),
+    };
+    file.with_file_name(name)
+}
+
+/// Runs every planner on the setup's weather; `sinks` gives each run its
+/// monitor sinks (recorders, a console; none changes the run).
 pub fn run(
     setup: &Setup,
     planners: &[String],
     max_sim_s: f64,
+    sinks: &mut SinksFor<'_>,
     mut progress: impl FnMut(&str),
 ) -> Result<(DemoReport, Vec<Timing>), lockstep::LockstepError> {
     let mut runs = Vec::new();
     let mut timings = Vec::new();
-    for p in planners {
+    for (i, p) in planners.iter().enumerate() {
         progress(&format!("running {} ({}) ...", planner_title(p), p));
         let (r, t) = lockstep::run(
             setup,
-            &RunSettings {
+            RunSettings {
                 planner: p.clone(),
                 max_sim_s,
+                sinks: sinks(i, p)?,
             },
         )?;
         progress(&format!(

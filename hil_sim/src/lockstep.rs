@@ -18,6 +18,7 @@ use agent_fw::nav::mppi::MPPI_HORIZON;
 use agent_fw::perception::map::GRID_DIM;
 use agent_fw::types::Pose;
 use base_core::coordinator::{Coordinator, CoordinatorConfig, FinishReason, MissionSummary};
+use base_core::monitor::{Feed, MonitorSink, VIEW_PERIOD_MS, describe_result, describe_send};
 use base_core::plan::PlanError;
 use base_core::planner;
 use base_core::station::{BaseLink, Output, Station};
@@ -50,12 +51,16 @@ pub type SimFirmware = Agent<GRID_DIM, GRID_DIM, SIM_MPPI_SAMPLES, MPPI_HORIZON>
 pub const GOAL_TRUTH_TOLERANCE_M: f64 = 1.0;
 
 /// Knobs of one run.
-#[derive(Clone, Debug, PartialEq)]
 pub struct RunSettings {
     /// Team planner name (`base_core::planner::by_name`).
     pub planner: String,
     /// Give up after this much simulated time.
     pub max_sim_s: f64,
+    /// Consumers of the run's operator model (`base_core::monitor`): a
+    /// recorder, a live console. With none the run builds no monitor at all.
+    /// Each sees every station output and, every [`VIEW_PERIOD_MS`] of
+    /// simulated time, the team view; none of them changes the run.
+    pub sinks: Vec<Box<dyn MonitorSink + Send>>,
 }
 
 impl Default for RunSettings {
@@ -63,7 +68,18 @@ impl Default for RunSettings {
         RunSettings {
             planner: "collab".into(),
             max_sim_s: 3600.0,
+            sinks: Vec::new(),
         }
+    }
+}
+
+impl std::fmt::Debug for RunSettings {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunSettings")
+            .field("planner", &self.planner)
+            .field("max_sim_s", &self.max_sim_s)
+            .field("sinks", &self.sinks.len())
+            .finish()
     }
 }
 
@@ -73,6 +89,9 @@ pub enum LockstepError {
     Planner(#[from] PlanError),
     #[error("agent `{agent}` failed to boot: {why}")]
     Boot { agent: String, why: String },
+    /// A monitor sink (e.g. a recorder) failed; the run stops.
+    #[error("{0}")]
+    Sink(std::io::Error),
 }
 
 /// One robot's part of the report.
@@ -282,7 +301,7 @@ pub const SIM_STACK_BYTES: usize = 64 << 20;
 
 /// Runs one mission in lockstep with the given planner; returns the report and timing.
 /// The simulation runs on a thread of its own with [`SIM_STACK_BYTES`] of stack.
-pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), LockstepError> {
+pub fn run(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing), LockstepError> {
     std::thread::scope(|scope| {
         std::thread::Builder::new()
             .name("lockstep".into())
@@ -297,9 +316,17 @@ pub fn run(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing),
     })
 }
 
-fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing), LockstepError> {
+fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing), LockstepError> {
     let wall = Instant::now();
     let m = &setup.loaded.mission;
+    // The operator's model, only if someone consumes it.
+    let mut feed = (!settings.sinks.is_empty()).then(|| {
+        let mut f = Feed::new(m, VIEW_PERIOD_MS);
+        for s in settings.sinks {
+            f.add(s);
+        }
+        f
+    });
     let seed = setup.scenario.seed;
     let frame = LocalFrame::new(m.graph.datum);
     let mut plan_ms: Vec<f64> = Vec::new();
@@ -457,13 +484,20 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
         }
         station.poll(now);
         while let Some(out) = station.poll_output() {
+            if let Some(f) = feed.as_mut() {
+                f.handle_output(now, &out);
+            }
             match out {
                 Output::Plan(job) => {
                     let t = Instant::now();
                     let outcome = job.run(team_planner.as_mut());
-                    plan_ms.push(t.elapsed().as_secs_f64() * 1e3);
+                    let ms = t.elapsed().as_secs_f64() * 1e3;
+                    plan_ms.push(ms);
                     // The ticket is the one just polled, so it is always expected.
                     let _ = station.handle_plan(now, job.ticket, outcome);
+                    if let Some(f) = feed.as_mut() {
+                        f.monitor_mut().handle_decision(now, ms);
+                    }
                 }
                 Output::Received {
                     agent,
@@ -487,6 +521,12 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
                 _ => {}
             }
         }
+        if let Some(f) = feed.as_mut()
+            && f.view_due(now)
+        {
+            f.handle_view(now, station.view(now), station.coordinator().belief())
+                .map_err(LockstepError::Sink)?;
+        }
         for r in robots.iter_mut() {
             while let Some((n, _)) = station.poll_transmit(now, r.id, &mut buf) {
                 r.down.push(now, &buf[..n]);
@@ -498,6 +538,10 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
         now += TICK_MS;
     }
 
+    if let Some(f) = feed.as_mut() {
+        f.finish(now, station.view(now), station.coordinator().belief())
+            .map_err(LockstepError::Sink)?;
+    }
     let ended = summary.is_some();
     let summary = summary.unwrap_or_else(|| station.coordinator().summary());
     // Complete = the mission ended with every robot at its goal (an agent the base
@@ -584,70 +628,6 @@ fn run_here(setup: &Setup, settings: &RunSettings) -> Result<(RunReport, Timing)
             wall_s: wall.elapsed().as_secs_f64(),
         },
     ))
-}
-
-fn node_name(g: &base_core::graph::Graph, n: NodeId) -> String {
-    g.nodes
-        .get(n.0 as usize)
-        .map_or_else(|| n.to_string(), |x| x.name.clone())
-}
-
-fn edge_label(g: &base_core::graph::Graph, e: shared_msgs::EdgeId) -> String {
-    if (e.0 as usize) < g.edges.len() {
-        crate::setup::edge_name(g, e.0 as usize)
-    } else {
-        e.to_string()
-    }
-}
-
-fn describe_send(g: &base_core::graph::Graph, msg: &Message) -> Option<String> {
-    match msg {
-        Message::MacroAction(a) => {
-            let path: Vec<String> = a.path.iter().map(|p| node_name(g, p.node)).collect();
-            Some(match a.kind {
-                shared_msgs::MacroKind::Wait => {
-                    format!("#{} Wait ≤ {:.1} s", a.command, a.wait_ms as f64 / 1000.0)
-                }
-                kind => format!(
-                    "#{} {:?} {}{}",
-                    a.command,
-                    kind,
-                    path.join("→"),
-                    a.sense_target
-                        .map_or(String::new(), |e| format!(" sense {}", edge_label(g, e)))
-                ),
-            })
-        }
-        Message::Interrupt(i) => Some(format!("interrupt #{}", i.command)),
-        _ => None,
-    }
-}
-
-fn describe_result(g: &base_core::graph::Graph, r: &shared_msgs::MacroResult) -> String {
-    let obs: Vec<String> = r
-        .observations
-        .iter()
-        .map(|o| {
-            format!(
-                "{} {}",
-                edge_label(g, o.edge),
-                if o.traversable { "open" } else { "BLOCKED" }
-            )
-        })
-        .collect();
-    format!(
-        "#{} {:?} at {}{}{}",
-        r.command,
-        r.outcome,
-        node_name(g, r.final_node),
-        if obs.is_empty() {
-            String::new()
-        } else {
-            format!(", saw {}", obs.join(", "))
-        },
-        r.failure
-            .map_or(String::new(), |f| format!(", failure {:?}", f.reason))
-    )
 }
 
 pub(crate) fn round3(x: f64) -> f64 {

@@ -2,7 +2,10 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
+use base_core::monitor::{MissionMap, MonitorSink};
+use base_recorder::McapRecorder;
 use clap::{Parser, Subcommand};
+use hil_sim::lockstep::LockstepError;
 use hil_sim::{demo, setup::Setup};
 
 #[derive(Parser)]
@@ -33,6 +36,12 @@ struct Common {
     /// Give up after this much simulated time, seconds.
     #[arg(long, default_value_t = 3600.0)]
     max_sim_s: f64,
+    /// Record the run as MCAP (opens in Foxglove or Lichtblick as it is:
+    /// robots on the map, poses, graph and belief, plans, sense results, log,
+    /// link and planner figures). With several planners the first one's run
+    /// goes to FILE and each other's to FILE-<planner>.mcap.
+    #[arg(long, value_name = "FILE.mcap")]
+    record: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -97,14 +106,31 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
-    let (report, timings) =
-        match demo::run(&setup, &planners, common.max_sim_s, |m| eprintln!("{m}")) {
-            Ok(r) => r,
-            Err(e) => {
-                eprintln!("hil_sim: {e}");
-                return ExitCode::FAILURE;
-            }
-        };
+    let map = MissionMap::new(&setup.loaded.mission);
+    let mut recordings = Vec::new();
+    let mut sinks = |i: usize, planner: &str| {
+        let mut v: Vec<Box<dyn MonitorSink + Send>> = Vec::new();
+        if let Some(file) = &common.record {
+            let path = demo::recording_path(file, i, planner);
+            let rec =
+                McapRecorder::create(&path, &map).map_err(|e| LockstepError::Sink(e.into()))?;
+            recordings.push(path);
+            v.push(Box::new(rec));
+        }
+        Ok(v)
+    };
+    let (report, timings) = match demo::run(&setup, &planners, common.max_sim_s, &mut sinks, |m| {
+        eprintln!("{m}")
+    }) {
+        Ok(r) => r,
+        Err(e) => {
+            eprintln!("hil_sim: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
+    for r in &recordings {
+        println!("recorded {}", r.display());
+    }
     println!("{}", demo::table(&report, &timings));
     if let Err(e) = demo::write_outputs(&common.out, &setup, &report, &timings) {
         eprintln!("hil_sim: writing {}: {e}", common.out.display());

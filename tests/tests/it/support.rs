@@ -54,8 +54,9 @@ pub fn run(setup: &Setup, planner: &str) -> RunReport {
     let settings = RunSettings {
         planner: planner.into(),
         max_sim_s: MAX_SIM_S,
+        ..RunSettings::default()
     };
-    match with_big_stack(|| lockstep::run(setup, &settings)) {
+    match with_big_stack(|| lockstep::run(setup, settings)) {
         Ok((report, _timing)) => report,
         Err(e) => panic!("lockstep run with {planner}: {e}"),
     }

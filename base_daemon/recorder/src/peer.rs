@@ -1,0 +1,71 @@
+//! Test support: recordings are checked by the official Python MCAP reader
+//! (`pip install mcap`), a client nobody here wrote, through the script
+//! `tests/peers/mcap_check.py`. The tests of `hil_sim` and `base_daemon` both
+//! use [`python_mcap`], the one place that decides whether the peer is there:
+//! without it a test fails when `OUTRIDER_REQUIRE_PEERS=1` (CI) and otherwise
+//! says loudly that it was skipped.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+/// The environment variable that makes a missing peer a failure.
+pub const REQUIRE_PEERS: &str = "OUTRIDER_REQUIRE_PEERS";
+
+/// The checked-in script that reads a recording and prints a JSON summary.
+pub fn script() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/peers/mcap_check.py")
+}
+
+/// The Python reader, found.
+#[derive(Clone, Debug)]
+pub struct PythonMcap {
+    python: String,
+}
+
+/// The Python reader if it is installed. If not: panics when
+/// [`REQUIRE_PEERS`] is `1`, else prints a loud skip notice and returns
+/// `None` (the caller returns).
+pub fn python_mcap() -> Option<PythonMcap> {
+    let python = std::env::var("PYTHON").unwrap_or_else(|_| "python3".into());
+    let ok = Command::new(&python)
+        .args(["-c", "import mcap"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if ok {
+        return Some(PythonMcap { python });
+    }
+    if std::env::var(REQUIRE_PEERS).is_ok_and(|v| v == "1") {
+        panic!("{REQUIRE_PEERS}=1 but `{python} -c \"import mcap\"` fails: pip install mcap");
+    }
+    eprintln!(
+        "\n*** skipped: python mcap reader not installed (`{python} -c \"import mcap\"` fails; \
+         pip install mcap, or set {REQUIRE_PEERS}=1 to make this a failure) ***\n"
+    );
+    None
+}
+
+impl PythonMcap {
+    /// The script's JSON summary of `file` (see the script for its fields).
+    /// Panics with the script's stderr if it fails.
+    pub fn summarize(&self, file: &Path) -> serde_json::Value {
+        let out = Command::new(&self.python)
+            .arg(script())
+            .arg(file)
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run {}: {e}", script().display()));
+        assert!(
+            out.status.success(),
+            "{} {} failed ({}):\n{}",
+            script().display(),
+            file.display(),
+            out.status,
+            String::from_utf8_lossy(&out.stderr)
+        );
+        serde_json::from_slice(&out.stdout).unwrap_or_else(|e| {
+            panic!(
+                "the script's output is not JSON ({e}):\n{}",
+                String::from_utf8_lossy(&out.stdout)
+            )
+        })
+    }
+}
