@@ -3,6 +3,6 @@
 //! stdin and control socket, console lines, the journal file) and the CLI.
 //!
 //! - [`runtime`]: `base_daemon run`, which drives one `base_core::station::Station`.
-//! - [`cli`]: the subcommands `validate`, `eval` and `run`.
+//! - [`cli`]: the subcommands `validate`, `eval`, `run` and `journal`.
 pub mod cli;
 pub mod runtime;

@@ -17,6 +17,8 @@ enum Command {
     Eval(cli::eval::Args),
     /// Run a mission over real serial/UDP links.
     Run(cli::run::Args),
+    /// Work with a mission's journal (export it as an MCAP recording).
+    Journal(cli::journal::Args),
 }
 
 fn main() -> ExitCode {
@@ -24,5 +26,6 @@ fn main() -> ExitCode {
         Command::Validate(a) => cli::validate::main(a),
         Command::Eval(a) => cli::eval::main(a),
         Command::Run(a) => cli::run::main(a),
+        Command::Journal(a) => cli::journal::main(a),
     }
 }

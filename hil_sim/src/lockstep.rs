@@ -89,7 +89,7 @@ pub enum LockstepError {
     Planner(#[from] PlanError),
     #[error("agent `{agent}` failed to boot: {why}")]
     Boot { agent: String, why: String },
-    /// A monitor sink (e.g. a recorder) failed; the run stops.
+    /// A monitor sink (e.g. a recorder) could not be set up.
     #[error("{0}")]
     Sink(std::io::Error),
 }
@@ -148,6 +148,9 @@ pub struct RunReport {
 pub struct Timing {
     pub plan_ms: Vec<f64>,
     pub wall_s: f64,
+    /// Errors of the monitor sinks (a recorder that could not write), in
+    /// order, each once: a sink's failure never changes or stops the run.
+    pub sink_errors: Vec<String>,
 }
 
 impl Timing {
@@ -398,6 +401,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     let mut summary: Option<MissionSummary> = None;
     let mut now = 0u64;
     let mut events: Vec<String> = Vec::new();
+    let mut sink_errors: Vec<String> = Vec::new();
     let names: Vec<String> = m.agents.iter().map(|a| a.id.clone()).collect();
     let name_of = |a: AgentId| {
         names
@@ -524,8 +528,8 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
         if let Some(f) = feed.as_mut()
             && f.view_due(now)
         {
-            f.handle_view(now, station.view(now), station.coordinator().belief())
-                .map_err(LockstepError::Sink)?;
+            let r = f.handle_view(now, station.view(now), station.coordinator().belief());
+            note_sink_error(&mut sink_errors, r);
         }
         for r in robots.iter_mut() {
             while let Some((n, _)) = station.poll_transmit(now, r.id, &mut buf) {
@@ -539,8 +543,8 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     }
 
     if let Some(f) = feed.as_mut() {
-        f.finish(now, station.view(now), station.coordinator().belief())
-            .map_err(LockstepError::Sink)?;
+        let r = f.finish(now, station.view(now), station.coordinator().belief());
+        note_sink_error(&mut sink_errors, r);
     }
     let ended = summary.is_some();
     let summary = summary.unwrap_or_else(|| station.coordinator().summary());
@@ -626,8 +630,19 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
         Timing {
             plan_ms,
             wall_s: wall.elapsed().as_secs_f64(),
+            sink_errors,
         },
     ))
+}
+
+/// Keeps a sink error, once (a sink that keeps failing says the same thing).
+fn note_sink_error(errors: &mut Vec<String>, r: std::io::Result<()>) {
+    if let Err(e) = r {
+        let text = e.to_string();
+        if !errors.contains(&text) {
+            errors.push(text);
+        }
+    }
 }
 
 pub(crate) fn round3(x: f64) -> f64 {

@@ -128,6 +128,9 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    for e in timings.iter().flat_map(|t| &t.sink_errors) {
+        eprintln!("hil_sim: warning: {e}");
+    }
     for r in &recordings {
         println!("recorded {}", r.display());
     }
@@ -170,6 +173,7 @@ fn run_processes(common: &Common, planner: String, time_scale: f64) -> ExitCode 
         max_sim_s: common.max_sim_s,
         time_scale,
         log_dir: common.out.join("logs"),
+        record: common.record.clone(),
     };
     eprintln!(
         "running {} with the real base_daemon and agent_fw over pty serial links (time scale {time_scale}) ...",

@@ -12,7 +12,8 @@ message encoding, count, monotonic log times in file order, payload timestamp
 equal to the log time, required schema fields missing), summary_counts (the
 summary's statistics, if indexed), and samples (the first and last decoded
 payload per topic; GeoJSON payloads are reduced to their features'
-properties). Exit status 0 whenever the file could be opened.
+properties), and log (the text of the first 1000 foxglove.Log messages).
+Exit status 0 whenever the file could be opened.
 """
 
 import json
@@ -119,6 +120,11 @@ def main(path):
         if c["_first"] is None:
             c["_first"] = payload
         c["_last"] = payload
+    log = []
+    for m in messages:
+        c = per.get(m.channel_id)
+        if c is not None and c["schema"] == "foxglove.Log" and len(log) < 1000:
+            log.append(json.loads(m.data)["message"])
     samples = {}
     for c in per.values():
         samples[c["topic"]] = {
@@ -135,6 +141,7 @@ def main(path):
             for cid, n in summary.statistics.channel_message_counts.items()
         }
     out["samples"] = samples
+    out["log"] = log
     json.dump(out, sys.stdout, indent=1)
     print()
 

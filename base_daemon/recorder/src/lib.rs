@@ -28,13 +28,16 @@
 //! monotonic per channel, and so is the `timestamp` in its payload.
 //!
 //! - [`recorder`]: [`McapRecorder`], the [`base_core::monitor::MonitorSink`].
+//! - [`export`]: a journal after the fact, through the coordinator's replay.
 //! - [`schema`]: the JSON Schemas and their names.
 //! - [`message`]: the payloads and the map's GeoJSON.
 //! - [`peer`]: test support, the official Python reader as a peer.
 
+pub mod export;
 pub mod message;
 pub mod peer;
 pub mod recorder;
 pub mod schema;
 
+pub use export::{ExportError, Exported, export};
 pub use recorder::{CHUNK_BYTES, CHUNK_PERIOD_MS, McapRecorder, RecordError, SYNC_PERIOD_MS};

@@ -13,6 +13,8 @@ use std::time::Duration;
 use crate::runtime::{self, LinkSpec, OPERATOR_HELP, RunConfig};
 use base_core::coordinator::{CoordinatorConfig, MissionOutcome};
 use base_core::load::bounds::{FloatRange, float_flag};
+use base_core::monitor::{MissionMap, MonitorSink};
+use base_recorder::McapRecorder;
 
 /// Valid `--link-timeout-s`, seconds (a day at most).
 pub const LINK_TIMEOUT_S: FloatRange = FloatRange::closed(0.0, 86_400.0);
@@ -36,6 +38,12 @@ damaged record (checksum mismatch) stops the start with an error naming the file
 byte offset, and the file is left as it is; --journal-truncate-corrupt instead drops that
 record and everything after it (logged) and resumes from the records before it.
 Logs: RUST_LOG (default info), on stderr.
+
+Recording: --record FILE.mcap writes the mission as MCAP, which Foxglove and Lichtblick open
+as it is (robots on the map and as poses, the graph and the belief, plans, sense results,
+the log, link and planner figures). A chunk is written at least every second, so a killed
+daemon leaves a file readable up to its last second; `base_daemon journal export` makes the
+same from a journal afterwards.
 
 {OPERATOR_HELP}
 
@@ -83,6 +91,9 @@ pub struct Args {
     /// Do not read operator commands from stdin.
     #[arg(long)]
     pub no_stdin: bool,
+    /// Record the mission as MCAP (Foxglove / Lichtblick) in this file.
+    #[arg(long, value_name = "FILE.mcap")]
+    pub record: Option<PathBuf>,
 }
 
 fn secs(s: f64) -> Option<Duration> {
@@ -102,6 +113,21 @@ pub fn main(args: Args) -> ExitCode {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
+    let mut sinks: Vec<Box<dyn MonitorSink + Send>> = Vec::new();
+    if let Some(path) = &args.record {
+        let recorder = base_core::load::load_any(&args.mission)
+            .map_err(|e| e.to_string())
+            .and_then(|m| {
+                McapRecorder::create(path, &MissionMap::new(&m)).map_err(|e| e.to_string())
+            });
+        match recorder {
+            Ok(r) => sinks.push(Box::new(r)),
+            Err(e) => {
+                eprintln!("base_daemon run: {e}");
+                return ExitCode::from(1);
+            }
+        }
+    }
     let cfg = RunConfig {
         mission: args.mission,
         links: args.links,
@@ -118,6 +144,7 @@ pub fn main(args: Args) -> ExitCode {
         },
         status_interval: secs(args.status_interval_s),
         stdin: !args.no_stdin,
+        sinks,
     };
     match runtime::run_blocking(cfg) {
         Ok(summary) => {

@@ -42,6 +42,7 @@ use base_core::coordinator::{
 };
 use base_core::journal::{CorruptPolicy, Journal, JournalError};
 use base_core::load::LoadError;
+use base_core::monitor::{Feed, MonitorSink, VIEW_PERIOD_MS};
 use base_core::plan::{Plan, PlanError, TeamPlanner};
 use base_core::station::{BaseLink, LINK_SEND_LIMIT, LinkNote, Output, Station, WINDOW};
 use shared_msgs::Message;
@@ -70,7 +71,6 @@ pub fn deadline_instant(deadline_ms: u64, now_ms: u64) -> tokio::time::Instant {
 }
 
 /// Everything `base_daemon run` was asked to do.
-#[derive(Clone, Debug)]
 pub struct RunConfig {
     pub mission: PathBuf,
     pub links: Vec<LinkSpec>,
@@ -91,6 +91,30 @@ pub struct RunConfig {
     pub status_interval: Option<Duration>,
     /// Read operator commands from stdin.
     pub stdin: bool,
+    /// Consumers of the mission's monitor (`base_core::monitor`), e.g. a
+    /// recorder: one [`Feed`] sees every station output and, every
+    /// [`VIEW_PERIOD_MS`], the team view. A sink that fails is logged and the
+    /// mission goes on without the feed. None: no monitor at all.
+    pub sinks: Vec<Box<dyn MonitorSink + Send>>,
+}
+
+impl std::fmt::Debug for RunConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunConfig")
+            .field("mission", &self.mission)
+            .field("links", &self.links)
+            .field("key_dir", &self.key_dir)
+            .field("journal", &self.journal)
+            .field("journal_truncate_corrupt", &self.journal_truncate_corrupt)
+            .field("control", &self.control)
+            .field("state_dir", &self.state_dir)
+            .field("planner", &self.planner)
+            .field("coordinator", &self.coordinator)
+            .field("status_interval", &self.status_interval)
+            .field("stdin", &self.stdin)
+            .field("sinks", &self.sinks.len())
+            .finish()
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -157,9 +181,14 @@ impl Clock {
     }
 }
 
-/// A plan running on a blocking thread: the planner comes back with the answer.
-type PlanTask =
-    tokio::task::JoinHandle<(Box<dyn TeamPlanner>, PlanTicket, Result<Plan, PlanError>)>;
+/// A plan running on a blocking thread: the planner comes back with the
+/// answer and the wall time it took (ms).
+type PlanTask = tokio::task::JoinHandle<(
+    Box<dyn TeamPlanner>,
+    PlanTicket,
+    Result<Plan, PlanError>,
+    f64,
+)>;
 
 /// Runs a mission to its end on a new tokio runtime.
 pub fn run_blocking(cfg: RunConfig) -> Result<MissionSummary, RunError> {
@@ -174,7 +203,7 @@ pub fn run_blocking(cfg: RunConfig) -> Result<MissionSummary, RunError> {
 }
 
 /// Runs a mission to its end (completed or aborted) and returns its summary.
-pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
+pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
     let mission = base_core::load::load_any(&cfg.mission)?;
     let planner_name = cfg
         .planner
@@ -299,6 +328,17 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
     }
     drop(in_tx);
     let mut station = Station::new(coord, links);
+    // The operator's model, only if someone consumes it.
+    let sinks = std::mem::take(&mut cfg.sinks);
+    let mut feed = (!sinks.is_empty()).then(|| {
+        let mut f = Feed::new(&mission, VIEW_PERIOD_MS);
+        for s in sinks {
+            f.add(s);
+        }
+        f
+    });
+    let mut view_tick = tokio::time::interval(Duration::from_millis(VIEW_PERIOD_MS));
+    view_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
 
     // Operator input.
     let status_text = Arc::new(Mutex::new(String::new()));
@@ -334,6 +374,9 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
     loop {
         // Perform the station's effects in order: journal before send.
         while let Some(out) = station.poll_output() {
+            if let Some(f) = feed.as_mut() {
+                f.handle_output(clock.now(), &out);
+            }
             match out {
                 Output::Journal(r) => {
                     if let Some(j) = journal.as_mut() {
@@ -343,8 +386,10 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 Output::Plan(job) => match planner.take() {
                     Some(mut p) => {
                         plan_task = Some(tokio::task::spawn_blocking(move || {
+                            let started = Instant::now();
                             let outcome = job.run(p.as_mut());
-                            (p, job.ticket, outcome)
+                            let ms = started.elapsed().as_secs_f64() * 1000.0;
+                            (p, job.ticket, outcome, ms)
                         }));
                     }
                     None => tracing::error!("a plan was asked for while one is running"),
@@ -386,8 +431,11 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
             } => {
                 plan_task = None;
                 match r {
-                    Ok((p, ticket, outcome)) => {
+                    Ok((p, ticket, outcome, ms)) => {
                         planner = Some(p);
+                        if let Some(f) = feed.as_mut() {
+                            f.monitor_mut().handle_decision(clock.now(), ms);
+                        }
                         if let Err(e) = station.handle_plan(clock.now(), ticket, outcome) {
                             tracing::error!("{e}");
                         }
@@ -400,6 +448,14 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 }
             },
             () = sleep_until_opt(deadline) => station.poll(clock.now()),
+            _ = view_tick.tick(), if feed.is_some() => {
+                let now = clock.now();
+                let r = feed.as_mut().map(|f| f.handle_view(now, station.view(now), station.coordinator().belief()));
+                if let Some(Err(e)) = r {
+                    tracing::error!("{e}; the mission goes on without its monitor sinks");
+                    feed = None;
+                }
+            },
             _ = async {
                 match status_tick.as_mut() {
                     Some(t) => t.tick().await,
@@ -422,6 +478,9 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
         let now = clock.now();
         transmit(&mut station, &handles, now, &mut frame);
         while let Some(out) = station.poll_output() {
+            if let Some(f) = feed.as_mut() {
+                f.handle_output(clock.now(), &out);
+            }
             log_output(station.coordinator(), &handles, &out);
         }
         tokio::select! {
@@ -430,6 +489,12 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 None => links_open = false,
             },
             () = tokio::time::sleep(Duration::from_millis(20)) => station.poll(clock.now()),
+        }
+    }
+    if let Some(f) = feed.as_mut() {
+        let now = clock.now();
+        if let Err(e) = f.finish(now, station.view(now), station.coordinator().belief()) {
+            tracing::error!("{e}");
         }
     }
     Ok(summary)

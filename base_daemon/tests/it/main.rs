@@ -19,6 +19,7 @@ mod planner_quality;
 mod planner_shipped;
 mod planner_sim;
 mod planner_support;
+mod record;
 mod run_journal;
 mod run_operator;
 mod run_serial;

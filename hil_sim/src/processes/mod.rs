@@ -104,6 +104,8 @@ pub struct ProcessSettings {
     pub time_scale: f64,
     /// Where the children's logs go (kept after the run).
     pub log_dir: PathBuf,
+    /// The daemon records the mission here (`base_daemon run --record`).
+    pub record: Option<PathBuf>,
 }
 
 /// The result of a process run.
@@ -234,6 +236,10 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
     .iter()
     .map(|s| s.to_string())
     .collect();
+    if let Some(r) = &settings.record {
+        dargs.push("--record".into());
+        dargs.push(r.display().to_string());
+    }
     for (spec, p) in m.agents.iter().zip(&pending) {
         dargs.push("--link".into());
         dargs.push(format!("{}=serial:{}@{PTY_BAUD}", spec.id, p.2.daemon_port));
@@ -389,6 +395,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         timing: Timing {
             plan_ms: Vec::new(),
             wall_s,
+            sink_errors: Vec::new(),
         },
         daemon_exit,
         daemon_stdout,
@@ -518,6 +525,7 @@ mod tests {
                 max_sim_s: 1.0,
                 time_scale: scale,
                 log_dir: std::env::temp_dir().join("never-created"),
+                record: None,
             };
             assert!(
                 matches!(run(&setup, &s), Err(ProcessError::TimeScale(_))),

@@ -39,6 +39,7 @@
 mod api;
 mod events;
 pub mod record;
+mod replay;
 mod round;
 mod state;
 pub mod summary;
@@ -58,6 +59,7 @@ pub use api::{
     PlanTicket, ResultDisposition, ResumeError, TeamStatus,
 };
 pub use record::{FinishReason, OperatorCommand, Record};
+pub use replay::Replay;
 pub use state::{first_command_id, mission_fingerprint};
 pub use summary::{AgentSummary, MissionOutcome, MissionSummary};
 pub use to_wire::{WireAction, WireError, driven_length, to_wire};
@@ -130,34 +132,12 @@ impl Coordinator {
         records: &[Record],
         now_ms: u64,
     ) -> Result<Self, ResumeError> {
-        let Some(first) = records.first() else {
+        if records.is_empty() {
             return Ok(Self::new(mission, planner, config, now_ms));
-        };
-        let mut c = Self::blank(mission, planner, config, now_ms);
-        match first {
-            Record::Started {
-                mission,
-                fingerprint,
-                ..
-            } if *fingerprint == c.fingerprint => {}
-            Record::Started {
-                mission,
-                fingerprint,
-                ..
-            } => {
-                return Err(ResumeError::OtherMission {
-                    journal: mission.clone(),
-                    journal_fp: *fingerprint,
-                    mission: c.mission.name.clone(),
-                    mission_fp: c.fingerprint,
-                });
-            }
-            _ => return Err(ResumeError::NoStart),
         }
+        let mut c = Self::blank(mission, planner, config, now_ms);
         for (index, r) in records.iter().enumerate() {
-            if let Some(agent) = record_agents(r).into_iter().find(|a| c.index(*a).is_none()) {
-                return Err(ResumeError::UnknownAgent { index, agent });
-            }
+            c.check_record(index, r)?;
             c.apply(r);
         }
         if c.state.phase == Phase::Complete {
@@ -384,6 +364,37 @@ impl Coordinator {
     }
 
     // ----- internals ------------------------------------------------------------
+
+    /// Whether `rec` may be the `index`-th record of a journal of this
+    /// mission: the first must be this mission's `Started` (same
+    /// fingerprint), and no record may name an agent the mission lacks.
+    pub(super) fn check_record(&self, index: usize, rec: &Record) -> Result<(), ResumeError> {
+        if index == 0 {
+            match rec {
+                Record::Started { fingerprint, .. } if *fingerprint == self.fingerprint => {}
+                Record::Started {
+                    mission,
+                    fingerprint,
+                    ..
+                } => {
+                    return Err(ResumeError::OtherMission {
+                        journal: mission.clone(),
+                        journal_fp: *fingerprint,
+                        mission: self.mission.name.clone(),
+                        mission_fp: self.fingerprint,
+                    });
+                }
+                _ => return Err(ResumeError::NoStart),
+            }
+        }
+        if let Some(agent) = record_agents(rec)
+            .into_iter()
+            .find(|a| self.index(*a).is_none())
+        {
+            return Err(ResumeError::UnknownAgent { index, agent });
+        }
+        Ok(())
+    }
 
     pub(super) fn name_of(&self, i: usize) -> String {
         self.mission

@@ -1,0 +1,162 @@
+//! `base_daemon journal …`: tools for a mission's journal after the fact.
+//! `journal export JOURNAL --mission MISSION --mcap OUT` writes it as an MCAP
+//! recording (`base_recorder::export`: the same channels as `run --record`,
+//! robots placed at their nodes as results arrive). The journal is only read:
+//! it is never truncated or repaired here, whatever it holds.
+//!
+//! Exit status: 0 exported (a torn last record, as a crash leaves it, is
+//! dropped with a warning); 1 nothing exported (the mission does not load,
+//! the journal cannot be read or is another mission's, the output cannot be
+//! written); 2 usage; 3 the journal is damaged: the records before the
+//! damage were exported and the error names the first bad record.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+
+use base_core::journal::{CorruptPolicy, MAX_FILE_LEN, Recovered, Tail, recover_with};
+use shared_msgs::files::read_capped;
+
+#[derive(clap::Args, Debug)]
+pub struct Args {
+    #[command(subcommand)]
+    pub cmd: Cmd,
+}
+
+#[derive(clap::Subcommand, Debug)]
+pub enum Cmd {
+    /// Convert a journal to an MCAP recording (Foxglove / Lichtblick).
+    #[command(after_help = "\
+The journal holds decisions, not telemetry: each robot is shown at its last known node
+(moving when a result names a new one); plans, commands, interrupts, results and their
+sense observations, operator commands and finishes go to the channels `run --record`
+writes, at the times the journal gives. The journal is only read.
+
+Exit status: 0 exported, 1 nothing exported (error named), 3 the journal is damaged:
+the records before the damage were exported.")]
+    Export(ExportArgs),
+}
+
+#[derive(clap::Args, Debug)]
+pub struct ExportArgs {
+    /// The journal (`base_daemon run --journal`).
+    pub journal: PathBuf,
+    /// The mission the journal belongs to (.toml or .graph).
+    #[arg(long)]
+    pub mission: PathBuf,
+    /// The recording to write (replaced if it exists).
+    #[arg(long, value_name = "OUT.mcap")]
+    pub mcap: PathBuf,
+}
+
+/// Why an export did not happen, or happened only in part.
+#[derive(Debug, thiserror::Error)]
+pub enum JournalCliError {
+    #[error("{0}")]
+    Mission(#[from] base_core::load::LoadError),
+    #[error("journal {}: {source}", path.display())]
+    Read {
+        path: PathBuf,
+        source: shared_msgs::files::FileError,
+    },
+    #[error(transparent)]
+    Journal(#[from] base_core::journal::JournalError),
+    #[error("journal {}: {source}", path.display())]
+    Export {
+        path: PathBuf,
+        source: base_recorder::ExportError,
+    },
+    /// Some records were exported, then the journal is damaged.
+    #[error(
+        "journal {} is damaged at record {record} (byte offset {offset}): {why}. The {exported} \
+         records before it were exported to {}; the rest of the journal was not read",
+        journal.display(),
+        out.display()
+    )]
+    Damaged {
+        journal: PathBuf,
+        out: PathBuf,
+        record: usize,
+        offset: u64,
+        why: String,
+        exported: usize,
+    },
+}
+
+impl JournalCliError {
+    /// The exit status: 3 if something was exported, else 1.
+    pub fn exit_code(&self) -> u8 {
+        match self {
+            JournalCliError::Damaged { .. } => 3,
+            JournalCliError::Export { source, .. } if source.exported() > 0 => 3,
+            _ => 1,
+        }
+    }
+}
+
+pub fn main(args: Args) -> ExitCode {
+    match args.cmd {
+        Cmd::Export(a) => match export(&a) {
+            Ok(text) => {
+                println!("{text}");
+                ExitCode::SUCCESS
+            }
+            Err(e) => {
+                eprintln!("base_daemon journal export: {e}");
+                ExitCode::from(e.exit_code())
+            }
+        },
+    }
+}
+
+/// Reads the journal without changing it; a damaged record ends it.
+fn read_journal(path: &Path) -> Result<Recovered, JournalCliError> {
+    let bytes = read_capped(path, MAX_FILE_LEN).map_err(|source| JournalCliError::Read {
+        path: path.into(),
+        source,
+    })?;
+    Ok(recover_with(path, &bytes, CorruptPolicy::Truncate)?)
+}
+
+/// Runs `journal export`; the line to print on success.
+pub fn export(a: &ExportArgs) -> Result<String, JournalCliError> {
+    let mission = base_core::load::load_any(&a.mission)?;
+    let rec = read_journal(&a.journal)?;
+    let done = base_recorder::export(&mission, &rec.records, &a.mcap).map_err(|source| {
+        JournalCliError::Export {
+            path: a.journal.clone(),
+            source,
+        }
+    })?;
+    match rec.tail {
+        Tail::CorruptDropped { offset, why, .. } => Err(JournalCliError::Damaged {
+            journal: a.journal.clone(),
+            out: a.mcap.clone(),
+            record: rec.records.len() + 1,
+            offset,
+            why,
+            exported: done.records,
+        }),
+        Tail::Torn {
+            offset,
+            bytes,
+            what,
+        } => {
+            eprintln!(
+                "base_daemon journal export: warning: journal {}: the last record was cut short \
+                 by a crash ({what}; {bytes} bytes at offset {offset}) and is not exported",
+                a.journal.display()
+            );
+            Ok(summary(a, done.records))
+        }
+        Tail::Clean => Ok(summary(a, done.records)),
+    }
+}
+
+fn summary(a: &ExportArgs, records: usize) -> String {
+    let size = std::fs::metadata(&a.mcap).map_or(0, |m| m.len());
+    format!(
+        "exported {records} records of {} to {} ({size} bytes)",
+        a.journal.display(),
+        a.mcap.display()
+    )
+}
