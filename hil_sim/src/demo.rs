@@ -5,7 +5,6 @@
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use base_core::monitor::MonitorSink;
 use serde::Serialize;
 
 use crate::lockstep::{self, RunReport, RunSettings, Timing};
@@ -31,9 +30,10 @@ pub fn planner_title(name: &str) -> &str {
     }
 }
 
-/// The monitor sinks of one run (its index among the planners, its planner).
-pub type SinksFor<'a> = dyn FnMut(usize, &str) -> Result<Vec<Box<dyn MonitorSink + Send>>, lockstep::LockstepError>
-    + 'a;
+/// Attaches what one run is watched and paced by (its index among the
+/// planners, its planner): monitor sinks, an operator inbox, a time scale.
+pub type AttachFor<'a> =
+    dyn FnMut(usize, &str, &mut RunSettings) -> Result<(), lockstep::LockstepError> + 'a;
 
 /// Where the recording of the `index`-th planner's run goes when `--record
 /// FILE` was given: FILE for the first, `FILE` with `-<planner>` before its
@@ -52,27 +52,27 @@ pub fn recording_path(file: &Path, index: usize, planner: &str) -> PathBuf {
     file.with_file_name(name)
 }
 
-/// Runs every planner on the setup's weather; `sinks` gives each run its
-/// monitor sinks (recorders, a console; none changes the run).
+/// Runs every planner on the setup's weather; `attach` gives each run its
+/// monitor sinks (recorders, a console; none changes the run), operator
+/// inbox and pace.
 pub fn run(
     setup: &Setup,
     planners: &[String],
     max_sim_s: f64,
-    sinks: &mut SinksFor<'_>,
+    attach: &mut AttachFor<'_>,
     mut progress: impl FnMut(&str),
 ) -> Result<(DemoReport, Vec<Timing>), lockstep::LockstepError> {
     let mut runs = Vec::new();
     let mut timings = Vec::new();
     for (i, p) in planners.iter().enumerate() {
         progress(&format!("running {} ({}) ...", planner_title(p), p));
-        let (r, t) = lockstep::run(
-            setup,
-            RunSettings {
-                planner: p.clone(),
-                max_sim_s,
-                sinks: sinks(i, p)?,
-            },
-        )?;
+        let mut settings = RunSettings {
+            planner: p.clone(),
+            max_sim_s,
+            ..RunSettings::default()
+        };
+        attach(i, p, &mut settings)?;
+        let (r, t) = lockstep::run(setup, settings)?;
         progress(&format!(
             "  {}: makespan {} in {:.1} s wall ({:.0}x real time)",
             p,

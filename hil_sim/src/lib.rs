@@ -6,11 +6,13 @@
 //! - [`sensors`]: GPS (NMEA bytes), IMU + odometry, LIDAR stand-ins.
 //! - [`setup`]: mission + scenario + weather → a world.
 //! - [`lockstep`]: the in-process lockstep runner (the base `Station`, the firmware agents and the world on one clock).
+//! - [`console`]: the live web console of a lockstep run (`run --console`).
 //! - [`processes`]: the real `base_daemon` and `agent_fw` binaries in the loop (`run --processes`).
 //! - [`demo`]: the README's main job (Table I, report.json, SVG).
 //! - [`svg`]: SVG plots of runs.
 //! - [`noise`]: seeded noise streams.
 //! - [`scenario`]: scenario files (weather, obstacles, radio, fault timeline).
+pub mod console;
 pub mod demo;
 pub mod hardware;
 pub mod lockstep;

@@ -10,7 +10,7 @@
 //! is seeded, and nothing reads the wall clock, so a seed gives the same run
 //! bit for bit (planning wall time is measured, but kept out of the report).
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
 use agent_fw::agent::{Agent, AgentConfig, SensorInputs};
 use agent_fw::nav::limits::VehicleLimits;
@@ -18,7 +18,10 @@ use agent_fw::nav::mppi::MPPI_HORIZON;
 use agent_fw::perception::map::GRID_DIM;
 use agent_fw::types::Pose;
 use base_core::coordinator::{Coordinator, CoordinatorConfig, FinishReason, MissionSummary};
-use base_core::monitor::{Feed, MonitorSink, VIEW_PERIOD_MS, describe_result, describe_send};
+use base_core::coordinator::OperatorCommand;
+use base_core::monitor::{
+    Feed, Level, MonitorSink, VIEW_PERIOD_MS, describe_command, describe_result, describe_send,
+};
 use base_core::plan::PlanError;
 use base_core::planner;
 use base_core::station::{BaseLink, Output, Station};
@@ -61,6 +64,18 @@ pub struct RunSettings {
     /// Each sees every station output and, every [`VIEW_PERIOD_MS`] of
     /// simulated time, the team view; none of them changes the run.
     pub sinks: Vec<Box<dyn MonitorSink + Send>>,
+    /// Simulated seconds per wall second: the run sleeps to keep this pace
+    /// (for a live console). `None` runs as fast as it can.
+    pub time_scale: Option<f64>,
+    /// Operator commands from outside the run (the live console), taken
+    /// every tick, as the daemon takes its control socket's.
+    pub operator: Option<Box<dyn OperatorInbox + Send>>,
+}
+
+/// A source of operator commands for a run (e.g. the live console's queue).
+pub trait OperatorInbox {
+    /// Hands every waiting command to `apply` and answers it with the result.
+    fn poll(&mut self, apply: &mut dyn FnMut(OperatorCommand) -> Result<(), String>);
 }
 
 impl Default for RunSettings {
@@ -69,6 +84,8 @@ impl Default for RunSettings {
             planner: "collab".into(),
             max_sim_s: 3600.0,
             sinks: Vec::new(),
+            time_scale: None,
+            operator: None,
         }
     }
 }
@@ -79,6 +96,8 @@ impl std::fmt::Debug for RunSettings {
             .field("planner", &self.planner)
             .field("max_sim_s", &self.max_sim_s)
             .field("sinks", &self.sinks.len())
+            .field("time_scale", &self.time_scale)
+            .field("operator", &self.operator.is_some())
             .finish()
     }
 }
@@ -384,11 +403,18 @@ pub fn run(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing), 
 
 fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing), LockstepError> {
     let wall = Instant::now();
+    let RunSettings {
+        planner: planner_name,
+        max_sim_s,
+        sinks,
+        time_scale,
+        mut operator,
+    } = settings;
     let m = &setup.loaded.mission;
     // The operator's model, only if someone consumes it.
-    let mut feed = (!settings.sinks.is_empty()).then(|| {
+    let mut feed = (!sinks.is_empty()).then(|| {
         let mut f = Feed::new(m, VIEW_PERIOD_MS);
-        for s in settings.sinks {
+        for s in sinks {
             f.add(s);
         }
         f
@@ -398,7 +424,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     let mut plan_ms: Vec<f64> = Vec::new();
     let mut psettings = m.planner.clone();
     psettings.seed = seed;
-    let mut team_planner = planner::by_name(&settings.planner, &psettings)?;
+    let mut team_planner = planner::by_name(&planner_name, &psettings)?;
     let ccfg = CoordinatorConfig {
         wait_for_hello: true,
         ..CoordinatorConfig::default()
@@ -457,7 +483,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     }
 
     let mut station = Station::new(coord, links);
-    let max_ms = (settings.max_sim_s * 1000.0) as u64;
+    let max_ms = (max_sim_s * 1000.0) as u64;
     let mut delivered: Vec<u8> = Vec::new();
     let mut buf = [0u8; 512];
     let mut measured = Measured::default();
@@ -548,6 +574,19 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             let _ = station.handle_bytes(now, r.id, &delivered);
         }
         station.poll(now);
+        if let Some(op) = operator.as_mut() {
+            op.poll(&mut |c| {
+                station
+                    .handle_operator(now, c)
+                    .map_err(|e| e.to_string())?;
+                if let Some(f) = feed.as_mut() {
+                    let text = describe_command(&m.graph, &c);
+                    f.monitor_mut()
+                        .handle_note(now, Level::Info, format!("operator (console): {text}"));
+                }
+                Ok(())
+            });
+        }
         while let Some(out) = station.poll_output() {
             if let Some(f) = feed.as_mut() {
                 f.handle_output(now, &out);
@@ -601,6 +640,9 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             }
         }
         now += TICK_MS;
+        if let Some(scale) = time_scale {
+            pace(wall, now, scale);
+        }
     }
 
     if let Some(f) = feed.as_mut() {
@@ -661,7 +703,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
         });
     }
     let report = RunReport {
-        planner: settings.planner.clone(),
+        planner: planner_name.clone(),
         complete,
         outcome: format!("{:?}", summary.outcome),
         makespan_s: summary.makespan_s.filter(|_| complete).map(round3),
@@ -698,6 +740,17 @@ fn note_sink_error(errors: &mut Vec<String>, r: std::io::Result<()>) {
         if !errors.contains(&text) {
             errors.push(text);
         }
+    }
+}
+
+/// Sleeps until `now` (simulated ms) is due on the wall clock at `scale`
+/// simulated seconds per wall second since `start`.
+fn pace(start: Instant, now: u64, scale: f64) {
+    let due = Duration::from_secs_f64(now as f64 / 1000.0 / scale);
+    if let Some(ahead) = due.checked_sub(start.elapsed())
+        && ahead >= Duration::from_millis(2)
+    {
+        std::thread::sleep(ahead);
     }
 }
 

@@ -2,10 +2,11 @@
 use std::path::PathBuf;
 use std::process::ExitCode;
 
-use base_core::monitor::{MissionMap, MonitorSink};
+use base_core::monitor::MissionMap;
 use base_recorder::McapRecorder;
 use clap::{Parser, Subcommand};
-use hil_sim::lockstep::LockstepError;
+use hil_sim::console::LiveConsole;
+use hil_sim::lockstep::{LockstepError, RunSettings};
 use hil_sim::{demo, setup::Setup};
 
 #[derive(Parser)]
@@ -64,15 +65,38 @@ enum Cmd {
         /// linked by pseudo-terminal serial pairs (instead of in lockstep).
         #[arg(long)]
         processes: bool,
-        /// With --processes: simulated seconds per wall second (0.25 to 4;
-        /// the daemon runs on the wall clock, the agents on the simulated one).
-        #[arg(long, default_value_t = hil_sim::processes::DEFAULT_TIME_SCALE)]
-        time_scale: f64,
+        /// Simulated seconds per wall second. With --processes: 0.25 to 4
+        /// (default 1; the daemon runs on the wall clock, the agents on the
+        /// simulated one). In lockstep: the run sleeps to keep this pace
+        /// (default: as fast as it can, or 1 with --console).
+        #[arg(long)]
+        time_scale: Option<f64>,
+        /// Serve the base station's live web console at ADDR (e.g.
+        /// 127.0.0.1:8080; port 0 picks one), paced by --time-scale. Off
+        /// loopback it needs --console-token.
+        #[arg(long, value_name = "ADDR")]
+        console: Option<std::net::SocketAddr>,
+        /// Tokens of the console (TOML: `read = "..."`, `command = "..."`).
+        #[arg(long, value_name = "FILE")]
+        console_token: Option<PathBuf>,
+        /// With --console: keep serving the final state this long after the
+        /// mission ends, seconds.
+        #[arg(long, default_value_t = 30.0)]
+        linger_s: f64,
     },
 }
 
 /// The shipped Fig. 1 demo scenario: relative to the working directory (the repo
 /// root, as the README runs it), else to this crate's source tree.
+/// How a lockstep run is watched live.
+#[derive(Default)]
+struct LiveOptions {
+    time_scale: Option<f64>,
+    console: Option<std::net::SocketAddr>,
+    console_token: Option<PathBuf>,
+    linger_s: f64,
+}
+
 fn default_scenario() -> PathBuf {
     let here = PathBuf::from("examples/fig1/demo.toml");
     if here.exists() {
@@ -83,17 +107,48 @@ fn default_scenario() -> PathBuf {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let (common, planners) = match cli.cmd {
-        Cmd::Demo { common, planners } => (common, planners),
+    let (common, planners, live) = match cli.cmd {
+        Cmd::Demo { common, planners } => (common, planners, LiveOptions::default()),
         Cmd::Run {
             common,
             planner,
             processes: true,
             time_scale,
-        } => return run_processes(&common, planner, time_scale),
+            console,
+            ..
+        } => {
+            if console.is_some() {
+                eprintln!(
+                    "hil_sim: --console serves the lockstep run; with --processes use base_daemon's own --console"
+                );
+                return ExitCode::from(2);
+            }
+            let scale = time_scale.unwrap_or(hil_sim::processes::DEFAULT_TIME_SCALE);
+            return run_processes(&common, planner, scale);
+        }
         Cmd::Run {
-            common, planner, ..
-        } => (common, vec![planner]),
+            common,
+            planner,
+            time_scale,
+            console,
+            console_token,
+            linger_s,
+            ..
+        } => {
+            let live = LiveOptions {
+                time_scale: time_scale.or(console.map(|_| 1.0)),
+                console,
+                console_token,
+                linger_s,
+            };
+            if let Some(s) = live.time_scale
+                && !(s > 0.0 && s.is_finite())
+            {
+                eprintln!("hil_sim: --time-scale must be a positive number, not {s}");
+                return ExitCode::from(2);
+            }
+            (common, vec![planner], live)
+        }
     };
     let scenario = common
         .scenario
@@ -108,18 +163,30 @@ fn main() -> ExitCode {
     };
     let map = MissionMap::new(&setup.loaded.mission);
     let mut recordings = Vec::new();
-    let mut sinks = |i: usize, planner: &str| {
-        let mut v: Vec<Box<dyn MonitorSink + Send>> = Vec::new();
+    let mut consoles: Vec<LiveConsole> = Vec::new();
+    let mission = &setup.loaded.mission;
+    let mut attach = |i: usize, planner: &str, settings: &mut RunSettings| {
         if let Some(file) = &common.record {
             let path = demo::recording_path(file, i, planner);
             let rec =
                 McapRecorder::create(&path, &map).map_err(|e| LockstepError::Sink(e.into()))?;
             recordings.push(path);
-            v.push(Box::new(rec));
+            settings.sinks.push(Box::new(rec));
         }
-        Ok(v)
+        if let Some(addr) = live.console {
+            let c = LiveConsole::attach(addr, live.console_token.as_deref(), mission, settings)
+                .map_err(|e| LockstepError::Sink(std::io::Error::other(e.to_string())))?;
+            eprintln!(
+                "console: {} (time scale {}x; Ctrl-C stops)",
+                c.url(),
+                live.time_scale.unwrap_or(1.0)
+            );
+            consoles.push(c);
+        }
+        settings.time_scale = live.time_scale;
+        Ok(())
     };
-    let (report, timings) = match demo::run(&setup, &planners, common.max_sim_s, &mut sinks, |m| {
+    let (report, timings) = match demo::run(&setup, &planners, common.max_sim_s, &mut attach, |m| {
         eprintln!("{m}")
     }) {
         Ok(r) => r,
@@ -128,6 +195,16 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    if let Some(c) = consoles.last()
+        && live.linger_s > 0.0
+    {
+        eprintln!(
+            "console: mission over; serving its final state at {} for {:.0} s",
+            c.url(),
+            live.linger_s
+        );
+        std::thread::sleep(std::time::Duration::from_secs_f64(live.linger_s));
+    }
     for e in timings.iter().flat_map(|t| &t.sink_errors) {
         eprintln!("hil_sim: warning: {e}");
     }

@@ -261,6 +261,12 @@ fn outputs(
             OperatorCommand::Abort => {
                 notes.push((Level::Warn, "mission aborted by the operator".to_string()))
             }
+            OperatorCommand::Observe { edge, traversable } => {
+                out.push(Output::Mission(MissionEvent::OperatorObserved {
+                    edge: *edge,
+                    traversable: *traversable,
+                }))
+            }
         },
         Record::PlannerFailed { message, .. } => {
             notes.push((Level::Error, format!("the planner failed: {message}")))

@@ -4,7 +4,7 @@
 
 use shared_msgs::{AgentId, MacroKind, MacroResult, Message};
 
-use crate::coordinator::MissionEvent;
+use crate::coordinator::{MissionEvent, OperatorCommand};
 use crate::graph::Graph;
 use crate::station::{LINK_SEND_LIMIT, LinkNote, Output};
 
@@ -207,5 +207,19 @@ pub fn describe_event(
         ),
         MissionEvent::Stopped => (Warn, "mission stopped by the operator".to_string()),
         MissionEvent::Resumed => (Info, "mission resumed".to_string()),
+    }
+}
+
+/// An operator command in words, e.g. `stop`, `report A-B blocked`.
+pub fn describe_command(g: &Graph, command: &OperatorCommand) -> String {
+    match command {
+        OperatorCommand::Stop => "stop".into(),
+        OperatorCommand::Resume => "resume".into(),
+        OperatorCommand::Abort => "abort".into(),
+        OperatorCommand::Observe { edge, traversable } => format!(
+            "report {} {}",
+            g.edge_label(*edge),
+            if *traversable { "open" } else { "blocked" }
+        ),
     }
 }

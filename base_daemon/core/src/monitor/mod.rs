@@ -37,7 +37,8 @@ use crate::plan::{Plan, PlannedAction};
 use crate::station::{Output, TeamView};
 
 pub use describe::{
-    Level, describe_event, describe_note, describe_output, describe_result, describe_send,
+    Level, describe_command, describe_event, describe_note, describe_output, describe_result,
+    describe_send,
 };
 pub use feed::{Feed, MonitorSink, VIEW_PERIOD_MS};
 pub use map::{MapEdge, MapNode, MapRobot, MissionMap};
