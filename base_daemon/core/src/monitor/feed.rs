@@ -1,7 +1,9 @@
 //! One [`Monitor`] feeding every consumer a driver has (the console, a
 //! recorder): the driver hands it each station output and, at
 //! [`Feed::period_ms`], the team view; each [`MonitorSink`] then sees the
-//! same events in the same order and the same snapshot source.
+//! same events in the same order and the same snapshot source. A sink that
+//! fails is dropped and the others go on: a broken console or a full disk
+//! never stops the mission (the driver logs the error it is handed).
 
 use super::{Monitor, MonitorEvent};
 use crate::belief::Belief;
@@ -20,6 +22,11 @@ pub trait MonitorSink {
 
     /// The driver is done (the mission ended, or the driver stops): flush and close.
     fn finish(&mut self, now: u64, monitor: &Monitor) -> std::io::Result<()>;
+
+    /// What the sink is, for the error that drops it (e.g. `console`, `recorder mission.mcap`).
+    fn name(&self) -> String {
+        "monitor sink".to_string()
+    }
 }
 
 /// The view period drivers use unless told otherwise, ms.
@@ -76,9 +83,9 @@ impl Feed {
         now >= self.next_view
     }
 
-    /// The view at `now`; every sink is updated. The first sink error stops
-    /// the update and is returned (the caller decides whether to go on
-    /// without that consumer).
+    /// The view at `now`; every sink is updated. A sink whose update fails
+    /// is dropped (the others are still updated); the error, naming each
+    /// sink dropped, is returned for the driver to log.
     pub fn handle_view(
         &mut self,
         now: u64,
@@ -91,18 +98,39 @@ impl Feed {
         while let Some(e) = self.monitor.poll_event() {
             self.events.push(e);
         }
-        for s in &mut self.sinks {
-            s.update(now, &self.monitor, &self.events)?;
-        }
-        Ok(())
+        let (monitor, events) = (&self.monitor, &self.events);
+        drop_failed(&mut self.sinks, |s| s.update(now, monitor, events))
     }
 
-    /// The last view and every sink closed.
+    /// The last view and every sink closed (each sink still here is
+    /// finished, even when another fails).
     pub fn finish(&mut self, now: u64, view: TeamView, belief: &Belief) -> std::io::Result<()> {
-        self.handle_view(now, view, belief)?;
-        for s in &mut self.sinks {
-            s.finish(now, &self.monitor)?;
-        }
-        Ok(())
+        let updated = self.handle_view(now, view, belief);
+        let monitor = &self.monitor;
+        let finished = drop_failed(&mut self.sinks, |s| s.finish(now, monitor));
+        updated.and(finished)
     }
+}
+
+/// Runs `f` on every sink, drops those it fails on; one error naming them all.
+fn drop_failed(
+    sinks: &mut Vec<Box<dyn MonitorSink + Send>>,
+    mut f: impl FnMut(&mut dyn MonitorSink) -> std::io::Result<()>,
+) -> std::io::Result<()> {
+    let mut failed: Vec<(String, std::io::Error)> = Vec::new();
+    sinks.retain_mut(|s| match f(s.as_mut()) {
+        Ok(()) => true,
+        Err(e) => {
+            failed.push((s.name(), e));
+            false
+        }
+    });
+    let Some(kind) = failed.first().map(|(_, e)| e.kind()) else {
+        return Ok(());
+    };
+    let text: Vec<String> = failed
+        .iter()
+        .map(|(name, e)| format!("{name} failed and was dropped: {e}"))
+        .collect();
+    Err(std::io::Error::new(kind, text.join("; ")))
 }
