@@ -6,6 +6,7 @@
 //! error (e.g. a numeric flag outside its range, see the constants below), 3
 //! the operator aborted, 4 the planner failed.
 
+use std::net::SocketAddr;
 use std::path::PathBuf;
 use std::process::ExitCode;
 use std::time::Duration;
@@ -38,6 +39,13 @@ record and everything after it (logged) and resumes from the records before it.
 Logs: RUST_LOG (default info), on stderr.
 
 {OPERATOR_HELP}
+
+Console: --console ADDR serves the live web console (map, team, planner, events; stop,
+resume, abort, edge reports) at http://ADDR/, e.g. --console 127.0.0.1:8080. On a loopback
+address it needs no token; on any other address it refuses to start without
+--console-token FILE, a TOML file readable by its owner only (chmod 600) with
+`read = \"TOKEN\"` (may watch) and/or `command = \"TOKEN\"` (may also command); open
+http://ADDR/?token=TOKEN. Console commands go through the same path as the control socket.
 
 Exit status: 0 completed, 1 setup error, 3 aborted, 4 planner failed."
     )
@@ -83,6 +91,13 @@ pub struct Args {
     /// Do not read operator commands from stdin.
     #[arg(long)]
     pub no_stdin: bool,
+    /// Serve the live web console on this address (e.g. 127.0.0.1:8080).
+    #[arg(long, value_name = "ADDR")]
+    pub console: Option<SocketAddr>,
+    /// The console's tokens (TOML: `read = "..."` and/or `command = "..."`);
+    /// required when --console is not a loopback address.
+    #[arg(long, value_name = "FILE", requires = "console")]
+    pub console_token: Option<PathBuf>,
 }
 
 fn secs(s: f64) -> Option<Duration> {
@@ -102,6 +117,17 @@ pub fn main(args: Args) -> ExitCode {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
+    let console = match args
+        .console
+        .map(|addr| base_console::ConsoleConfig::new(addr, args.console_token.as_deref()))
+        .transpose()
+    {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("base_daemon run: {e}");
+            return ExitCode::from(1);
+        }
+    };
     let cfg = RunConfig {
         mission: args.mission,
         links: args.links,
@@ -118,6 +144,8 @@ pub fn main(args: Args) -> ExitCode {
         },
         status_interval: secs(args.status_interval_s),
         stdin: !args.no_stdin,
+        console,
+        sinks: Vec::new(),
     };
     match runtime::run_blocking(cfg) {
         Ok(summary) => {

@@ -27,6 +27,7 @@
 //! | one operator line | [`operator::MAX_OPERATOR_LINE`] bytes | answered with an error, discarded up to its newline |
 
 pub mod console;
+mod feed;
 pub mod link;
 pub mod operator;
 pub mod transport;
@@ -36,15 +37,15 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use base_console::{ConsoleConfig, ConsoleError};
 use base_core::coordinator::{
-    Coordinator, CoordinatorConfig, MissionEvent, MissionSummary, OperatorCommand, PlanTicket,
-    ResumeError,
+    Coordinator, CoordinatorConfig, MissionSummary, OperatorCommand, PlanTicket, ResumeError,
 };
 use base_core::journal::{CorruptPolicy, Journal, JournalError};
 use base_core::load::LoadError;
+use base_core::monitor::{Level, MonitorSink, describe_output};
 use base_core::plan::{Plan, PlanError, TeamPlanner};
-use base_core::station::{BaseLink, LINK_SEND_LIMIT, LinkNote, Output, Station, WINDOW};
-use shared_msgs::Message;
+use base_core::station::{BaseLink, Output, Station, WINDOW};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::nvstore::{FileStore, next_session};
 use tokio::sync::mpsc;
@@ -70,7 +71,6 @@ pub fn deadline_instant(deadline_ms: u64, now_ms: u64) -> tokio::time::Instant {
 }
 
 /// Everything `base_daemon run` was asked to do.
-#[derive(Clone, Debug)]
 pub struct RunConfig {
     pub mission: PathBuf,
     pub links: Vec<LinkSpec>,
@@ -91,6 +91,35 @@ pub struct RunConfig {
     pub status_interval: Option<Duration>,
     /// Read operator commands from stdin.
     pub stdin: bool,
+    /// Serve the live web console ([`base_console`]).
+    pub console: Option<ConsoleConfig>,
+    /// More consumers of the mission's monitor (e.g. a recorder), fed with
+    /// the console's sink from one [`Feed`]; a sink that fails is logged
+    /// once and dropped, and the mission goes on.
+    pub sinks: Vec<Box<dyn MonitorSink + Send>>,
+}
+
+impl std::fmt::Debug for RunConfig {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RunConfig")
+            .field("mission", &self.mission)
+            .field("links", &self.links)
+            .field("key_dir", &self.key_dir)
+            .field("journal", &self.journal)
+            .field("journal_truncate_corrupt", &self.journal_truncate_corrupt)
+            .field("control", &self.control)
+            .field("state_dir", &self.state_dir)
+            .field("planner", &self.planner)
+            .field("coordinator", &self.coordinator)
+            .field("status_interval", &self.status_interval)
+            .field("stdin", &self.stdin)
+            .field("console", &self.console)
+            .field(
+                "sinks",
+                &self.sinks.iter().map(|s| s.name()).collect::<Vec<_>>(),
+            )
+            .finish()
+    }
 }
 
 #[derive(Debug, thiserror::Error)]
@@ -132,6 +161,8 @@ pub enum RunError {
     Control(#[from] operator::ControlSocketError),
     #[error("cannot start the tokio runtime: {0}")]
     Runtime(std::io::Error),
+    #[error(transparent)]
+    Console(#[from] ConsoleError),
 }
 
 /// The station's clock: monotonic, on the Unix-epoch scale.
@@ -157,9 +188,17 @@ impl Clock {
     }
 }
 
-/// A plan running on a blocking thread: the planner comes back with the answer.
-type PlanTask =
-    tokio::task::JoinHandle<(Box<dyn TeamPlanner>, PlanTicket, Result<Plan, PlanError>)>;
+/// A plan running on a blocking thread: the planner comes back with the
+/// answer and the wall time it took (ms).
+type PlanTask = tokio::task::JoinHandle<(
+    Box<dyn TeamPlanner>,
+    PlanTicket,
+    Result<Plan, PlanError>,
+    f64,
+)>;
+
+/// Console notes (accepted commands) queued toward the station task.
+const NOTE_QUEUE: usize = 16;
 
 /// Runs a mission to its end on a new tokio runtime.
 pub fn run_blocking(cfg: RunConfig) -> Result<MissionSummary, RunError> {
@@ -174,7 +213,7 @@ pub fn run_blocking(cfg: RunConfig) -> Result<MissionSummary, RunError> {
 }
 
 /// Runs a mission to its end (completed or aborted) and returns its summary.
-pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
+pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
     let mission = base_core::load::load_any(&cfg.mission)?;
     let planner_name = cfg
         .planner
@@ -299,12 +338,17 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
     }
     drop(in_tx);
     let mut station = Station::new(coord, links);
+    let mut viewers =
+        feed::Viewers::start(&mission, cfg.console.take(), std::mem::take(&mut cfg.sinks))?;
 
     // Operator input.
     let status_text = Arc::new(Mutex::new(String::new()));
     let (op_tx, mut op_rx) = mpsc::channel::<OperatorCommand>(operator::OPERATOR_QUEUE);
     let gate =
         operator::OperatorGate::new(op_tx, handles.iter().map(|h| h.pending.clone()).collect());
+    if viewers.has_console() {
+        viewers.set_gate(gate.clone());
+    }
     if let Some(path) = &cfg.control {
         let listener = operator::bind_control(path)?;
         tracing::info!(socket = %path.display(), "control socket open");
@@ -334,6 +378,7 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
     loop {
         // Perform the station's effects in order: journal before send.
         while let Some(out) = station.poll_output() {
+            viewers.output(clock.now(), &out);
             match out {
                 Output::Journal(r) => {
                     if let Some(j) = journal.as_mut() {
@@ -343,14 +388,16 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 Output::Plan(job) => match planner.take() {
                     Some(mut p) => {
                         plan_task = Some(tokio::task::spawn_blocking(move || {
+                            let started = Instant::now();
                             let outcome = job.run(p.as_mut());
-                            (p, job.ticket, outcome)
+                            let ms = started.elapsed().as_secs_f64() * 1000.0;
+                            (p, job.ticket, outcome, ms)
                         }));
                     }
                     None => tracing::error!("a plan was asked for while one is running"),
                 },
                 Output::Complete(summary) => done = Some(summary),
-                other => log_output(station.coordinator(), &handles, &other),
+                other => log_output(station.coordinator(), &other),
             }
         }
         let now = clock.now();
@@ -386,8 +433,9 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
             } => {
                 plan_task = None;
                 match r {
-                    Ok((p, ticket, outcome)) => {
+                    Ok((p, ticket, outcome, ms)) => {
                         planner = Some(p);
+                        viewers.decision(clock.now(), ms);
                         if let Err(e) = station.handle_plan(clock.now(), ticket, outcome) {
                             tracing::error!("{e}");
                         }
@@ -400,6 +448,7 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 }
             },
             () = sleep_until_opt(deadline) => station.poll(clock.now()),
+            ev = viewers.next() => viewers.handle(clock.now(), ev, &station),
             _ = async {
                 match status_tick.as_mut() {
                     Some(t) => t.tick().await,
@@ -422,7 +471,8 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
         let now = clock.now();
         transmit(&mut station, &handles, now, &mut frame);
         while let Some(out) = station.poll_output() {
-            log_output(station.coordinator(), &handles, &out);
+            viewers.output(clock.now(), &out);
+            log_output(station.coordinator(), &out);
         }
         tokio::select! {
             m = in_rx.recv(), if links_open => match m {
@@ -432,6 +482,7 @@ pub async fn run(cfg: RunConfig) -> Result<MissionSummary, RunError> {
             () = tokio::time::sleep(Duration::from_millis(20)) => station.poll(clock.now()),
         }
     }
+    viewers.finish(clock.now(), &station);
     Ok(summary)
 }
 
@@ -492,113 +543,22 @@ async fn sleep_until_opt(deadline: Option<tokio::time::Instant>) {
     }
 }
 
-fn log_output(coord: &Coordinator, handles: &[LinkHandle], out: &Output) {
-    let name = |a: shared_msgs::AgentId| {
-        handles
-            .iter()
-            .find(|h| h.agent == a)
-            .map(|h| h.name.clone())
-            .unwrap_or_else(|| a.to_string())
-    };
-    match out {
-        Output::Received { agent, message } => match message {
-            Message::Hello(h) => {
-                tracing::info!(agent = %name(*agent), boot = h.boot, state = ?h.state, "hello")
-            }
-            Message::MacroResult(r) => tracing::info!(
-                agent = %name(*agent),
-                command = %r.command,
-                outcome = ?r.outcome,
-                node = %r.final_node,
-                observations = r.observations.len(),
-                "result"
-            ),
-            _ => {}
-        },
-        Output::Sent { agent, message } => {
-            tracing::debug!(agent = %name(*agent), tag = ?message.tag(), "send")
-        }
-        Output::Replanned { epoch, plan } => tracing::info!(
-            epoch = %epoch,
-            expected_makespan_s = ?plan.expected_makespan_s,
-            actions = ?plan.actions,
-            "replanned"
-        ),
-        Output::Mission(ev) => log_event(coord, ev),
-        Output::Link { agent, note } => log_note(&name(*agent), *agent, note),
-        Output::Refused { agent, error } => tracing::error!(agent = %name(*agent), "{error}"),
-        Output::Journal(_) | Output::Plan(_) | Output::Complete(_) => {}
-    }
-}
-
-fn log_note(name: &str, agent: shared_msgs::AgentId, note: &LinkNote) {
-    match note {
-        LinkNote::State(s) => tracing::info!(agent = %name, link = %s, "link state"),
-        LinkNote::Restarted { session } => {
-            tracing::info!(agent = %name, session, "agent restarted")
-        }
-        LinkNote::Unexpected(tag) => {
-            tracing::warn!(agent = %name, tag = ?tag, "unexpected message from the agent ignored")
-        }
-        LinkNote::AuthFailures { total } => tracing::error!(
-            agent = %name,
-            rejected = total,
-            "frames from {name} fail authentication: wrong key?"
-        ),
-        LinkNote::Misaddressed { total } => tracing::error!(
-            agent = %name,
-            rejected = total,
-            "frames on the {name} link are addressed from another agent id (expected agent {agent}): wrong --link?"
-        ),
-        LinkNote::StaleSession { .. } => {
-            tracing::warn!(agent = %name, "frames from an older session of {name} refused")
-        }
-        LinkNote::Dropped { tag, why } => tracing::error!(
-            agent = %name,
-            tag = ?tag,
-            limit = LINK_SEND_LIMIT,
-            "message dropped: {why}"
-        ),
-    }
-}
-fn log_event(coord: &Coordinator, ev: &MissionEvent) {
+/// Logs a station output with the text the console and the recordings show
+/// (`base_core::monitor::describe_output`), at its level.
+fn log_output(coord: &Coordinator, out: &Output) {
     let name = |a: shared_msgs::AgentId| {
         coord
             .agent_name(a)
             .map(str::to_string)
             .unwrap_or_else(|| a.to_string())
     };
-    match ev {
-        MissionEvent::AgentFinished { agent, reason } => {
-            tracing::info!(agent = %name(*agent), reason = %reason, "agent finished")
-        }
-        MissionEvent::AgentAbsent { agent } => tracing::warn!(
-            agent = %name(*agent),
-            "link lost beyond the timeout: planning without it"
-        ),
-        MissionEvent::AgentReturned { agent } => {
-            tracing::info!(agent = %name(*agent), "agent back")
-        }
-        MissionEvent::EdgeBlocked { agent, edge } => {
-            tracing::warn!(agent = %name(*agent), edge = %edge, "macro-action failed: edge marked blocked")
-        }
-        MissionEvent::StaleResult { agent, command } => {
-            tracing::info!(agent = %name(*agent), command = %command, "stale result ignored")
-        }
-        MissionEvent::DuplicateResult { agent, command } => {
-            tracing::debug!(agent = %name(*agent), command = %command, "duplicate result ignored")
-        }
-        MissionEvent::InvalidResult { agent, command } => tracing::warn!(
-            agent = %name(*agent),
-            command = %command,
-            "result named nodes or edges not in the graph; those parts were dropped"
-        ),
-        MissionEvent::PathTruncated { agent, command } => tracing::debug!(
-            agent = %name(*agent),
-            command = %command,
-            "path cut at a node boundary; the replan continues it"
-        ),
-        MissionEvent::Stopped => tracing::warn!("mission stopped by the operator"),
-        MissionEvent::Resumed => tracing::info!("mission resumed"),
+    let Some((level, text)) = describe_output(&coord.mission().graph, &name, out) else {
+        return;
+    };
+    match level {
+        Level::Debug => tracing::debug!("{text}"),
+        Level::Info => tracing::info!("{text}"),
+        Level::Warn => tracing::warn!("{text}"),
+        Level::Error => tracing::error!("{text}"),
     }
 }

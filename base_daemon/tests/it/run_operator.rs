@@ -362,7 +362,7 @@ fn junk_datagrams_from_elsewhere_never_redirect_a_udp_link() {
         0,
         "the daemon sent frames to the junk sender"
     );
-    assert!(!f.log().contains("link=lost"), "{}", f.log());
+    assert!(!f.log().contains(": link lost"), "{}", f.log());
 }
 
 #[test]

@@ -199,11 +199,7 @@ fn a_wrong_key_is_reported_as_an_authentication_failure() {
     let mut d = f.daemon();
     let _a = f.agent(0, [0xEE; 32], PROTOCOL_VERSION);
     let _b = f.agent(1, key_for(1), PROTOCOL_VERSION);
-    expect_in_log(
-        &f,
-        &mut d,
-        "frames from jackal fail authentication: wrong key?",
-    );
+    expect_in_log(&f, &mut d, "frames from jackal fail authentication");
 }
 
 #[test]
