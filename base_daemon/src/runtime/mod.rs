@@ -2,8 +2,9 @@
 //! [`Station`] (every link session and the coordinator, in one task). One IO
 //! task per agent link (serial or UDP) moves bytes; the journal is written
 //! ahead of every send; plans run on a blocking thread while the station keeps
-//! serving the links; operator input comes from stdin and a control socket;
-//! console status lines and the final Table-I summary.
+//! serving the links; operator input comes from stdin, a control socket and
+//! the web console (`--console`, [`base_console`], fed by the monitor
+//! `feed` module); status lines and the final Table-I summary.
 //!
 //! Setup failures (mission, planner, `--link`, key file, serial device, UDP
 //! socket, journal, control socket) are [`RunError`]s naming the thing at
@@ -23,6 +24,8 @@
 //! | frames, station → one link task | [`link::LINK_TX_QUEUE`] | the frame is dropped; the session retransmits |
 //! | operator commands, stdin/socket → coordinator | [`operator::OPERATOR_QUEUE`] | `stop`/`resume` refused with `error: busy`; `abort` waits for room |
 //! | messages to one agent not yet acknowledged | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume` are refused as busy; at the second the station drops the message and reports it |
+//! | console commands, HTTP → station | [`base_console::COMMAND_QUEUE`], then the operator queue | `stop`/`resume` answered 503 busy; `abort` waits up to [`base_console::COMMAND_TIMEOUT`] |
+//! | console snapshots → viewers | one `watch` slot; [`base_console::MAX_VIEWERS`] streams | a slow viewer skips to the latest; the extra viewer gets 503 |
 //! | control-socket connections | [`operator::MAX_CONTROL_CONNECTIONS`] | the extra connection gets one error line and is closed |
 //! | one operator line | [`operator::MAX_OPERATOR_LINE`] bytes | answered with an error, discarded up to its newline |
 
