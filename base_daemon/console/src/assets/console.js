@@ -93,14 +93,17 @@
     map.robots.forEach((r, i) => {
       const color = COLORS[i % COLORS.length];
       const track = el('polyline', { class: 'track', 'data-robot': r.name, stroke: color, 'stroke-width': 2, 'vector-effect': 'non-scaling-stroke', points: '' }, layers.tracks);
-      const route = el('polyline', { class: 'route', 'data-robot': r.name, 'data-command': '', stroke: color, 'stroke-width': 5, 'vector-effect': 'non-scaling-stroke', points: '' }, layers.routes);
+      const route = el('polyline', { class: 'route', 'data-robot': r.name, 'data-command': '', stroke: color, 'stroke-width': 10, 'vector-effect': 'non-scaling-stroke', points: '' }, layers.routes);
       const g = el('g', { class: 'robot', 'data-name': r.name, 'data-x': '', 'data-y': '', 'data-heading': '', 'data-phase': '' }, layers.robots);
       const s = unit * 2.2;
-      el('polygon', { points: `${s},0 ${-s * 0.7},${s * 0.6} ${-s * 0.35},0 ${-s * 0.7},${-s * 0.6}`, fill: color, 'stroke-width': unit * 0.15 }, g);
+      // The arrow turns with the heading; the name stays upright.
+      const arrow = el('g', { class: 'heading' }, g);
+      el('polygon', { points: `${s},0 ${-s * 0.7},${s * 0.6} ${-s * 0.35},0 ${-s * 0.7},${-s * 0.6}`, fill: color, 'stroke-width': unit * 0.15 }, arrow);
       const name = el('text', { x: s * 0.9, y: -s * 0.9, 'stroke-width': unit * 0.5 }, g);
       name.textContent = r.name;
-      el('title', {}, g).textContent = r.name;
-      robots[r.name] = { g, track, route, color };
+      const title = el('title', {}, g);
+      title.textContent = r.name;
+      robots[r.name] = { g, arrow, title, track, route, color };
     });
     legend(layers.legend, w, h, unit);
     teamRows();
@@ -230,8 +233,9 @@
       attr(v.g, 'data-y', r.pose.y.toFixed(2));
       attr(v.g, 'data-heading', r.pose.heading_rad.toFixed(3));
       // ENU heading is counter-clockwise from East; SVG's y points down.
-      attr(v.g, 'transform', `translate(${x.toFixed(2)},${y.toFixed(2)}) rotate(${(-r.pose.heading_rad * 180 / Math.PI).toFixed(1)})`);
-      v.g.lastChild.textContent = `${r.name}: ${r.phase}, ${r.speed_mps.toFixed(1)} m/s at (${r.pose.x.toFixed(1)}, ${r.pose.y.toFixed(1)})`;
+      attr(v.g, 'transform', `translate(${x.toFixed(2)},${y.toFixed(2)})`);
+      attr(v.arrow, 'transform', `rotate(${(-r.pose.heading_rad * 180 / Math.PI).toFixed(1)})`);
+      v.title.textContent = `${r.name}: ${r.phase}, ${r.speed_mps.toFixed(1)} m/s at (${r.pose.x.toFixed(1)}, ${r.pose.y.toFixed(1)})`;
     }
     attr(v.track, 'points', r.track.map((p) => geo.x(p[0]).toFixed(1) + ',' + geo.y(p[1]).toFixed(1)).join(' '));
     const c = r.command;
