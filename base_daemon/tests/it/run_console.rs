@@ -1,6 +1,7 @@
 //! `base_daemon run --console`: the real daemon serves the live console
-//! while a mission runs (page, state, stream), takes a command from it
-//! through the operator path (journaled, shown in the console's log), and
+//! while a mission runs (page, state, stream), takes commands and an edge
+//! report from it through the operator path (journaled, shown in the
+//! console's log), and
 //! refuses to start on a non-loopback address without a token file.
 
 use std::io::{Read, Write};
@@ -129,6 +130,15 @@ fn the_console_shows_a_running_mission_and_takes_its_commands() {
                     .contains("operator command from the console")
             })
     });
+    // An edge report: the husky's known-open H1-H2 (edge 5), blocked.
+    let report = r#"{"command":"report","edge":"H1-H2","state":"blocked"}"#;
+    let (status, body) = http(&addr, "POST", "/api/command", Some(report));
+    assert_eq!(status, 200, "{body}");
+    wait_for("the report in the console's state", MISSION_TIMEOUT, || {
+        let (_, body) = http(&addr, "GET", "/api/state", None);
+        let s = json(&body);
+        s["edges"][5]["state"] == "blocked" && s["edges"][5]["source"] == "operator"
+    });
     let (status, _) = http(
         &addr,
         "POST",
@@ -149,13 +159,26 @@ fn the_console_shows_a_running_mission_and_takes_its_commands() {
         .collect();
     assert_eq!(
         operator,
-        [OperatorCommand::Stop, OperatorCommand::Abort],
+        [
+            OperatorCommand::Stop,
+            OperatorCommand::Observe {
+                edge: shared_msgs::EdgeId(5),
+                traversable: false
+            },
+            OperatorCommand::Abort
+        ],
         "{}",
         f.log()
     );
     // The daemon's log has the same lines as the console's.
     assert!(f.log().contains("mission stopped by the operator"));
     assert!(f.log().contains("operator command from the console"));
+    assert!(
+        f.log()
+            .contains("operator report: edge H1-H2 (e5) is BLOCKED"),
+        "{}",
+        f.log()
+    );
 }
 
 #[test]

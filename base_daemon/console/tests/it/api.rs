@@ -156,6 +156,109 @@ async fn an_abort_is_delivered_too() {
     assert_eq!(req.await.unwrap().status, StatusCode::OK);
 }
 
+/// Posts `body`, expects it to reach the driver as `want`, answers ok.
+async fn delivered(live: &mut Live, body: &str) -> OperatorCommand {
+    let url = live.url("/api/command");
+    let body = body.to_string();
+    let req = tokio::spawn(async move { post(&url, &body, &[]).await });
+    let c = tokio::time::timeout(WAIT, live.console.commands().recv())
+        .await
+        .expect("the command arrives")
+        .unwrap();
+    let command = c.command;
+    c.answer(Ok(()));
+    let a = req.await.unwrap();
+    assert_eq!(a.status, StatusCode::OK, "{}", a.body);
+    command
+}
+
+#[tokio::test]
+async fn an_edge_report_names_the_edge_by_its_nodes_or_its_index() {
+    let mut live = Live::start(None);
+    let m = mission();
+    let shortcut = m
+        .graph
+        .edges
+        .iter()
+        .position(|e| e.p_blocked == 0.6)
+        .unwrap();
+    let want = |traversable| OperatorCommand::Observe {
+        edge: shared_msgs::EdgeId(shortcut as u16),
+        traversable,
+    };
+    for (body, w) in [
+        (
+            r#"{"command":"report","edge":"N1-N2","state":"blocked"}"#,
+            want(false),
+        ),
+        (
+            r#"{"command":"report","edge":"N2-N1","state":"open"}"#,
+            want(true),
+        ),
+        (
+            r#"{"command":"report","edge":"n2 n1","state":"open"}"#,
+            want(true),
+        ),
+        (
+            &format!(r#"{{"command":"report","edge":{shortcut},"state":"blocked"}}"#),
+            want(false),
+        ),
+        (
+            &format!(r#"{{"state":"open","edge":"e{shortcut}","command":"report"}}"#),
+            want(true),
+        ),
+    ] {
+        assert_eq!(delivered(&mut live, body).await, w, "{body}");
+    }
+    let n = m.graph.edges.len();
+    let url = live.url("/api/command");
+    for (body, msg) in [
+        (
+            r#"{"command":"report","edge":"N1-Q9","state":"blocked"}"#,
+            "unknown node `Q9`".to_string(),
+        ),
+        (
+            r#"{"command":"report","edge":"SJ-GH","state":"blocked"}"#,
+            "no edge between `SJ` and `GH`".into(),
+        ),
+        (
+            r#"{"command":"report","edge":"N1","state":"blocked"}"#,
+            "`N1` is one node".into(),
+        ),
+        (
+            &format!(r#"{{"command":"report","edge":{n},"state":"blocked"}}"#),
+            format!(
+                "no edge e{n} in the mission graph (its edges are e0 to e{})",
+                n - 1
+            ),
+        ),
+        (
+            r#"{"command":"report","edge":-1,"state":"blocked"}"#,
+            "a whole number".into(),
+        ),
+        (
+            r#"{"command":"report","edge":"N1-N2","state":"closed"}"#,
+            "not \"closed\"".into(),
+        ),
+        (
+            r#"{"command":"report","edge":"N1-N2"}"#,
+            "needs a `state`".into(),
+        ),
+        (
+            r#"{"command":"report","state":"open"}"#,
+            "needs an `edge`".into(),
+        ),
+    ] {
+        let a = post(&url, body, &[]).await;
+        assert_eq!(a.status, StatusCode::BAD_REQUEST, "{body}: {}", a.body);
+        assert!(a.error().contains(&msg), "{body}: {}", a.body);
+    }
+    assert!(matches!(
+        live.console.commands().try_recv(),
+        Err(TryRecvError::Empty)
+    ));
+}
+
 #[tokio::test]
 async fn bad_commands_get_a_clear_error_and_never_reach_the_driver() {
     let mut live = Live::start(None);
