@@ -41,34 +41,18 @@ impl ConsoleCommand {
     }
 }
 
-/// An operator command in words (console log, daemon log).
+/// An operator command in words (console log, daemon log): the monitor's text.
 pub fn describe_command(command: &OperatorCommand, graph: &Graph) -> String {
-    match command {
-        OperatorCommand::Stop => "stop".into(),
-        OperatorCommand::Resume => "resume".into(),
-        OperatorCommand::Abort => "abort".into(),
-        OperatorCommand::Observe { edge, traversable } => format!(
-            "report {} {}",
-            graph.edge_label(*edge),
-            if *traversable { "open" } else { "blocked" }
-        ),
-    }
-}
-
-/// An edge named in JSON: `"A-B"` (node names, either order) or an index.
-#[derive(Deserialize, Debug)]
-#[serde(untagged)]
-enum EdgeRef {
-    Index(u64),
-    Name(String),
+    base_core::monitor::describe_command(graph, command)
 }
 
 #[derive(Deserialize, Debug)]
 #[serde(deny_unknown_fields)]
 struct Request {
     command: String,
+    /// `"A-B"`, `"A B"`, `"e3"` or `3`.
     #[serde(default)]
-    edge: Option<EdgeRef>,
+    edge: Option<serde_json::Value>,
     #[serde(default)]
     state: Option<String>,
 }
@@ -111,14 +95,33 @@ pub fn parse_command(body: &[u8], graph: &Graph) -> Result<OperatorCommand, Stri
         "abort" => simple(OperatorCommand::Abort),
         "report" => {
             let edge = match &req.edge {
-                None => return Err("`report` needs an `edge`: \"A-B\" or its index".into()),
-                Some(EdgeRef::Index(n)) => n.to_string(),
-                Some(EdgeRef::Name(s)) => s.clone(),
+                None => {
+                    return Err(
+                        "`report` needs an `edge`: \"A-B\" (its two nodes) or its index".into(),
+                    );
+                }
+                Some(serde_json::Value::String(name)) => {
+                    graph.find_edge(&name.split_whitespace().collect::<Vec<_>>())
+                }
+                Some(v) => match v.as_u64() {
+                    Some(n) => graph.edge_by_index(&format!("e{n}"), n),
+                    None => Err(format!(
+                        "must be the edge's two nodes as a string (\"A-B\") or its index                          (a whole number from 0), not {v}"
+                    )),
+                },
+            }
+            .map_err(|e| format!("`edge`: {e}"))?;
+            let traversable = match req.state.as_deref() {
+                Some("blocked") => false,
+                Some("open") => true,
+                Some(other) => {
+                    return Err(format!(
+                        "`state` must be \"blocked\" or \"open\", not \"{other}\""
+                    ));
+                }
+                None => return Err("`report` needs a `state`: \"blocked\" or \"open\"".into()),
             };
-            let _ = graph;
-            Err(format!(
-                "`report` of edge {edge} is not available in this build of the console"
-            ))
+            Ok(OperatorCommand::Observe { edge, traversable })
         }
         other => Err(format!("unknown command `{other}`: expected {COMMANDS}")),
     }

@@ -2,6 +2,9 @@
 //!
 //! Nodes and edges are dense indices (`shared_msgs::NodeId` / `EdgeId` on the wire);
 //! the human names of nodes are kept for files, reports and errors.
+//!
+//! An operator names an edge (the control socket's `report`, the console's
+//! edge report) with [`Graph::find_edge`], the one parser of edge names.
 
 use shared_msgs::{EdgeId, GeoPoint, NodeId};
 
@@ -188,4 +191,131 @@ pub struct Mission {
     pub graph: Graph,
     pub agents: Vec<AgentSpec>,
     pub planner: PlannerSettings,
+}
+
+/// How an operator names an edge (in [`Graph::find_edge`]'s errors).
+pub const EDGE_NAME_USAGE: &str = "`A B` or `A-B` by its two nodes, or `e<N>` by its index";
+
+impl Graph {
+    /// The edge an operator names: `[A, B]` (two node names, either order),
+    /// `[A-B]`, or `[e<N>]` (the edge with index N). Node names match
+    /// exactly, or else the one node whose name matches in ASCII case; a
+    /// `-` inside node names is allowed as long as `A-B` splits one way
+    /// only. Errors say what is wrong (unknown node, no edge, parallel edges:
+    /// name one by its index).
+    pub fn find_edge(&self, words: &[&str]) -> Result<EdgeId, String> {
+        match words {
+            [one] => match edge_index(one) {
+                Some(n) => self.edge_by_index(one, n),
+                None => {
+                    let (a, b) = self.dashed_pair(one)?;
+                    self.edge_joining(a, b)
+                }
+            },
+            [a, b] => self.edge_joining(self.resolve_node(a)?, self.resolve_node(b)?),
+            [] => Err(format!("no edge named: give {EDGE_NAME_USAGE}")),
+            _ => Err(format!(
+                "too many words for an edge: give {EDGE_NAME_USAGE} (a node name with spaces in it: use e<N>)"
+            )),
+        }
+    }
+
+    /// The edge with index `n`; `word` names it in the error.
+    pub fn edge_by_index(&self, word: &str, n: u64) -> Result<EdgeId, String> {
+        match u16::try_from(n) {
+            Ok(i) if usize::from(i) < self.edges.len() => Ok(EdgeId(i)),
+            _ if self.edges.is_empty() => {
+                Err(format!("no edge {word}: the mission graph has no edges"))
+            }
+            _ => Err(format!(
+                "no edge {word} in the mission graph (its edges are e0 to e{})",
+                self.edges.len() - 1
+            )),
+        }
+    }
+
+    /// A node by its name: exact, or else the one node whose name matches in ASCII case.
+    fn resolve_node(&self, name: &str) -> Result<NodeId, String> {
+        if let Some(n) = self.node_by_name(name) {
+            return Ok(n);
+        }
+        let mut matches = self
+            .nodes
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| n.name.eq_ignore_ascii_case(name));
+        match (matches.next(), matches.next()) {
+            (Some((i, _)), None) => Ok(NodeId(i as u16)),
+            (Some(_), Some(_)) => Err(format!(
+                "`{name}` names more than one node when case is ignored: type it exactly as in the mission graph"
+            )),
+            (None, _) => Err(format!("unknown node `{name}` (not in the mission graph)")),
+        }
+    }
+
+    /// `A-B`: the one way of splitting at a `-` into two node names (node
+    /// names may hold `-` themselves).
+    fn dashed_pair(&self, word: &str) -> Result<(NodeId, NodeId), String> {
+        let splits: Vec<(&str, &str)> = word
+            .match_indices('-')
+            .map(|(i, _)| (&word[..i], &word[i + 1..]))
+            .filter(|(a, b)| !a.is_empty() && !b.is_empty())
+            .collect();
+        let pairs: Vec<(NodeId, NodeId)> = splits
+            .iter()
+            .filter_map(|(a, b)| Some((self.resolve_node(a).ok()?, self.resolve_node(b).ok()?)))
+            .collect();
+        match pairs.as_slice() {
+            [one] => Ok(*one),
+            [] if self.resolve_node(word).is_ok() => Err(format!(
+                "`{word}` is one node: name both ends of the edge or its index ({EDGE_NAME_USAGE})"
+            )),
+            [] => match splits.as_slice() {
+                [(a, b)] => Err([a, b]
+                    .iter()
+                    .find_map(|n| self.resolve_node(n).err())
+                    .unwrap_or_else(|| format!("`{word}` is not two node names joined by `-`"))),
+                [] => Err(format!(
+                    "unknown node `{word}`; name both ends of the edge or its index ({EDGE_NAME_USAGE})"
+                )),
+                _ => Err(format!(
+                    "`{word}` is not two node names joined by `-` ({EDGE_NAME_USAGE})"
+                )),
+            },
+            _ => Err(format!(
+                "`{word}` splits into node names more than one way: separate them with a space"
+            )),
+        }
+    }
+
+    /// The one edge joining `a` and `b`.
+    fn edge_joining(&self, a: NodeId, b: NodeId) -> Result<EdgeId, String> {
+        match self.edges_between(a, b).as_slice() {
+            [one] => Ok(*one),
+            [] => Err(format!(
+                "no edge between `{}` and `{}` in the mission graph",
+                self.node_label(a),
+                self.node_label(b)
+            )),
+            many => Err(format!(
+                "`{}` and `{}` are joined by {} edges ({}): name one by its index",
+                self.node_label(a),
+                self.node_label(b),
+                many.len(),
+                many.iter()
+                    .map(|e| format!("e{e}"))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )),
+        }
+    }
+}
+
+/// `e<N>` / `E<N>` (ASCII digits only): `Some(N)`, saturated at `u64::MAX`.
+fn edge_index(word: &str) -> Option<u64> {
+    let digits = word.strip_prefix(['e', 'E'])?;
+    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
+        return None;
+    }
+    Some(digits.parse().unwrap_or(u64::MAX))
 }

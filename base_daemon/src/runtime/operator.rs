@@ -28,7 +28,7 @@ use tokio::sync::{Semaphore, mpsc};
 
 use base_core::coordinator::OperatorCommand;
 use base_core::graph::Graph;
-use shared_msgs::{EdgeId, NodeId};
+use shared_msgs::EdgeId;
 
 /// Longest operator line accepted, in bytes (without its newline; a `\r`
 /// before the newline counts).
@@ -114,126 +114,14 @@ fn parse_report(words: &[&str], graph: &Graph) -> Result<(EdgeId, bool), String>
     };
     let edge = match edge_words {
         [] => return Err(format!("name the edge before `{state}`: {REPORT_USAGE}")),
-        [one] => match edge_index(one) {
-            Some(n) => edge_by_index(graph, one, n)?,
-            None => {
-                let (a, b) = dashed_pair(graph, one)?;
-                edge_joining(graph, a, b)?
-            }
-        },
-        [a, b] => edge_joining(graph, resolve_node(graph, a)?, resolve_node(graph, b)?)?,
-        _ => {
+        [_, _, _, ..] => {
             return Err(format!(
                 "too many words: {REPORT_USAGE} (a node name with spaces in it: use e<N>)"
             ));
         }
+        words => graph.find_edge(words)?,
     };
     Ok((edge, traversable))
-}
-
-/// `e<N>` / `E<N>` (ASCII digits only): `Some(N)`, saturated at `u32::MAX`.
-fn edge_index(word: &str) -> Option<u32> {
-    let digits = word.strip_prefix(['e', 'E'])?;
-    if digits.is_empty() || !digits.bytes().all(|b| b.is_ascii_digit()) {
-        return None;
-    }
-    Some(digits.parse().unwrap_or(u32::MAX))
-}
-
-fn edge_by_index(graph: &Graph, word: &str, n: u32) -> Result<EdgeId, String> {
-    match u16::try_from(n) {
-        Ok(i) if usize::from(i) < graph.edges.len() => Ok(EdgeId(i)),
-        _ if graph.edges.is_empty() => {
-            Err(format!("no edge {word}: the mission graph has no edges"))
-        }
-        _ => Err(format!(
-            "no edge {word} in the mission graph (its edges are e0 to e{})",
-            graph.edges.len() - 1
-        )),
-    }
-}
-
-/// A node by its name in the graph: exact, or else the one node whose name
-/// matches in ASCII case.
-fn resolve_node(graph: &Graph, name: &str) -> Result<NodeId, String> {
-    if let Some(n) = graph.node_by_name(name) {
-        return Ok(n);
-    }
-    let mut matches = graph
-        .nodes
-        .iter()
-        .enumerate()
-        .filter(|(_, n)| n.name.eq_ignore_ascii_case(name));
-    match (matches.next(), matches.next()) {
-        (Some((i, _)), None) => Ok(NodeId(i as u16)),
-        (Some(_), Some(_)) => Err(format!(
-            "`{name}` names more than one node when case is ignored: type it exactly as in the mission graph"
-        )),
-        (None, _) => Err(format!("unknown node `{name}` (not in the mission graph)")),
-    }
-}
-
-/// `A-B`: the one way of splitting at a `-` into two node names (node names
-/// may hold `-` themselves).
-fn dashed_pair(graph: &Graph, word: &str) -> Result<(NodeId, NodeId), String> {
-    let splits: Vec<(&str, &str)> = word
-        .match_indices('-')
-        .map(|(i, _)| (&word[..i], &word[i + 1..]))
-        .filter(|(a, b)| !a.is_empty() && !b.is_empty())
-        .collect();
-    let pairs: Vec<(NodeId, NodeId)> = splits
-        .iter()
-        .filter_map(|(a, b)| Some((resolve_node(graph, a).ok()?, resolve_node(graph, b).ok()?)))
-        .collect();
-    match pairs.as_slice() {
-        [one] => Ok(*one),
-        [] if resolve_node(graph, word).is_ok() => Err(format!(
-            "`{word}` is one node: name both ends of the edge or its index ({REPORT_USAGE})"
-        )),
-        [] => match splits.as_slice() {
-            [(a, b)] => Err([a, b]
-                .iter()
-                .find_map(|n| resolve_node(graph, n).err())
-                .unwrap_or_else(|| format!("`{word}` is not two node names joined by `-`"))),
-            [] => Err(format!(
-                "unknown node `{word}`; name both ends of the edge or its index ({REPORT_USAGE})"
-            )),
-            _ => Err(format!(
-                "`{word}` is not two node names joined by `-` ({REPORT_USAGE})"
-            )),
-        },
-        _ => Err(format!(
-            "`{word}` splits into node names more than one way: separate them with a space"
-        )),
-    }
-}
-
-/// The one edge joining `a` and `b`.
-fn edge_joining(graph: &Graph, a: NodeId, b: NodeId) -> Result<EdgeId, String> {
-    let name = |n: NodeId| {
-        graph
-            .nodes
-            .get(n.0 as usize)
-            .map_or("?", |x| x.name.as_str())
-    };
-    match graph.edges_between(a, b).as_slice() {
-        [one] => Ok(*one),
-        [] => Err(format!(
-            "no edge between `{}` and `{}` in the mission graph",
-            name(a),
-            name(b)
-        )),
-        many => Err(format!(
-            "`{}` and `{}` are joined by {} edges ({}): report one by its index",
-            name(a),
-            name(b),
-            many.len(),
-            many.iter()
-                .map(|e| format!("e{e}"))
-                .collect::<Vec<_>>()
-                .join(", ")
-        )),
-    }
 }
 
 /// One line read by [`LineReader`].

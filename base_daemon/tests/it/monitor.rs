@@ -274,6 +274,6 @@ fn an_operator_report_is_shown_as_the_operators() {
     assert!(
         snap.log
             .iter()
-            .any(|l| l.text.contains("operator reports edge") && l.level == Level::Warn)
+            .any(|l| l.text.contains("operator report: edge") && l.level == Level::Warn)
     );
 }

@@ -74,7 +74,7 @@ fn the_control_socket_stops_resumes_and_aborts() {
     let mut d = f.daemon_with(&args);
     let agents = f.agents();
     wait_for("the control socket", MISSION_TIMEOUT, || sock.exists());
-    let s = UnixStream::connect(&sock).unwrap();
+    let s = connect_socket(&sock);
     let mut c = Control {
         r: BufReader::new(s.try_clone().unwrap()),
         w: s,
@@ -112,7 +112,8 @@ fn the_control_socket_stops_resumes_and_aborts() {
         f.log()
     );
     assert!(
-        f.log().contains("operator report taken into the belief"),
+        f.log()
+            .contains("operator report: edge H1-H2 (e5) is BLOCKED; taken into the belief"),
         "{}",
         f.log()
     );
@@ -146,8 +147,25 @@ fn with_control() -> (Fixture, std::process::Child, std::path::PathBuf) {
     (f, d, sock)
 }
 
+/// Connects to the control socket. Its file appears at `bind`, a moment
+/// before the daemon listens: a connection refused in between is retried.
+fn connect_socket(sock: &std::path::Path) -> UnixStream {
+    let until = std::time::Instant::now() + Duration::from_secs(10);
+    loop {
+        match UnixStream::connect(sock) {
+            Err(e)
+                if e.kind() == std::io::ErrorKind::ConnectionRefused
+                    && std::time::Instant::now() < until =>
+            {
+                std::thread::sleep(Duration::from_millis(10));
+            }
+            r => return r.unwrap(),
+        }
+    }
+}
+
 fn connect(sock: &std::path::Path) -> Control {
-    let s = UnixStream::connect(sock).unwrap();
+    let s = connect_socket(sock);
     // Only so that a daemon that never answers fails the test instead of hanging it.
     s.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
     Control {
@@ -387,7 +405,7 @@ fn junk_datagrams_from_elsewhere_never_redirect_a_udp_link() {
         0,
         "the daemon sent frames to the junk sender"
     );
-    assert!(!f.log().contains("link=lost"), "{}", f.log());
+    assert!(!f.log().contains(": link lost"), "{}", f.log());
 }
 
 #[test]

@@ -86,6 +86,7 @@ fn a_lockstep_recording_reads_back_in_the_python_reader() {
                 planner: "collab".into(),
                 max_sim_s: SHORT_S,
                 sinks,
+                ..RunSettings::default()
             },
         )
         .expect("the run")

@@ -197,16 +197,16 @@ pub fn describe_event(
                 name(*agent)
             ),
         ),
+        MissionEvent::Stopped => (Warn, "mission stopped by the operator".to_string()),
+        MissionEvent::Resumed => (Info, "mission resumed".to_string()),
         MissionEvent::OperatorObserved { edge, traversable } => (
             Warn,
             format!(
-                "the operator reports edge {} {}",
+                "operator report: edge {} (e{edge}) is {}; taken into the belief",
                 g.edge_label(*edge),
                 if *traversable { "open" } else { "BLOCKED" }
             ),
         ),
-        MissionEvent::Stopped => (Warn, "mission stopped by the operator".to_string()),
-        MissionEvent::Resumed => (Info, "mission resumed".to_string()),
     }
 }
 
@@ -217,7 +217,7 @@ pub fn describe_command(g: &Graph, command: &OperatorCommand) -> String {
         OperatorCommand::Resume => "resume".into(),
         OperatorCommand::Abort => "abort".into(),
         OperatorCommand::Observe { edge, traversable } => format!(
-            "report {} {}",
+            "report {} (e{edge}) {}",
             g.edge_label(*edge),
             if *traversable { "open" } else { "blocked" }
         ),
