@@ -17,8 +17,8 @@ use agent_fw::nav::limits::VehicleLimits;
 use agent_fw::nav::mppi::MPPI_HORIZON;
 use agent_fw::perception::map::GRID_DIM;
 use agent_fw::types::Pose;
-use base_core::coordinator::{Coordinator, CoordinatorConfig, FinishReason, MissionSummary};
 use base_core::coordinator::OperatorCommand;
+use base_core::coordinator::{Coordinator, CoordinatorConfig, FinishReason, MissionSummary};
 use base_core::monitor::{
     Feed, Level, MonitorSink, VIEW_PERIOD_MS, describe_command, describe_result, describe_send,
 };
@@ -576,13 +576,14 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
         station.poll(now);
         if let Some(op) = operator.as_mut() {
             op.poll(&mut |c| {
-                station
-                    .handle_operator(now, c)
-                    .map_err(|e| e.to_string())?;
+                station.handle_operator(now, c).map_err(|e| e.to_string())?;
                 if let Some(f) = feed.as_mut() {
                     let text = describe_command(&m.graph, &c);
-                    f.monitor_mut()
-                        .handle_note(now, Level::Info, format!("operator (console): {text}"));
+                    f.monitor_mut().handle_note(
+                        now,
+                        Level::Info,
+                        format!("operator (console): {text}"),
+                    );
                 }
                 Ok(())
             });

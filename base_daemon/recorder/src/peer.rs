@@ -1,9 +1,10 @@
-//! Test support: recordings are checked by the official Python MCAP reader
+//! Test support for real peers. Recordings are checked by the official Python MCAP reader
 //! (`pip install mcap`), a client nobody here wrote, through the script
 //! `tests/peers/mcap_check.py`. The tests of `hil_sim` and `base_daemon` both
 //! use [`python_mcap`], the one place that decides whether the peer is there:
 //! without it a test fails when `OUTRIDER_REQUIRE_PEERS=1` (CI) and otherwise
-//! says loudly that it was skipped.
+//! says loudly that it was skipped. [`gate`] is that decision, also for
+//! the console's browser tests (Debian's chromium).
 
 use std::path::{Path, PathBuf};
 use std::process::Command;
@@ -31,17 +32,29 @@ pub fn python_mcap() -> Option<PythonMcap> {
         .args(["-c", "import mcap"])
         .output()
         .is_ok_and(|o| o.status.success());
-    if ok {
-        return Some(PythonMcap { python });
+    gate(if ok {
+        Ok(PythonMcap { python })
+    } else {
+        Err(format!(
+            "python mcap reader not installed (`{python} -c \"import mcap\"` fails; pip install mcap)"
+        ))
+    })
+}
+
+/// The one decision for every real peer (this reader, Debian's chromium):
+/// `found`, or, when it is missing, a panic if [`REQUIRE_PEERS`] is `1` and
+/// else a loud skip notice and `None` (the caller returns).
+pub fn gate<T>(found: Result<T, String>) -> Option<T> {
+    match found {
+        Ok(t) => Some(t),
+        Err(why) if std::env::var(REQUIRE_PEERS).is_ok_and(|v| v == "1") => {
+            panic!("{REQUIRE_PEERS}=1 but a required peer is missing: {why}")
+        }
+        Err(why) => {
+            eprintln!("\n*** skipped: {why} (set {REQUIRE_PEERS}=1 to make this a failure) ***\n");
+            None
+        }
     }
-    if std::env::var(REQUIRE_PEERS).is_ok_and(|v| v == "1") {
-        panic!("{REQUIRE_PEERS}=1 but `{python} -c \"import mcap\"` fails: pip install mcap");
-    }
-    eprintln!(
-        "\n*** skipped: python mcap reader not installed (`{python} -c \"import mcap\"` fails; \
-         pip install mcap, or set {REQUIRE_PEERS}=1 to make this a failure) ***\n"
-    );
-    None
 }
 
 impl PythonMcap {

@@ -99,7 +99,12 @@ impl Browser {
     }
 
     /// One protocol call; events that arrive meanwhile are skipped.
-    pub fn call(&mut self, session: Option<&str>, method: &str, params: Value) -> Result<Value, String> {
+    pub fn call(
+        &mut self,
+        session: Option<&str>,
+        method: &str,
+        params: Value,
+    ) -> Result<Value, String> {
         let id = self.next_id;
         self.next_id += 1;
         let mut msg = json!({ "id": id, "method": method, "params": params });
@@ -141,7 +146,10 @@ impl Browser {
     /// Opens `url` in a new page and waits for its load event.
     pub fn open(&mut self, url: &str) -> Result<Page, String> {
         let target = self.call(None, "Target.createTarget", json!({ "url": "about:blank" }))?;
-        let target_id = target["targetId"].as_str().ok_or("no targetId")?.to_string();
+        let target_id = target["targetId"]
+            .as_str()
+            .ok_or("no targetId")?
+            .to_string();
         let attached = self.call(
             None,
             "Target.attachToTarget",
@@ -155,7 +163,11 @@ impl Browser {
         self.call(Some(&page.session), "Page.enable", json!({}))?;
         self.call(Some(&page.session), "Runtime.enable", json!({}))?;
         self.call(Some(&page.session), "Page.navigate", json!({ "url": url }))?;
-        self.wait_for(&page, "document.readyState === 'complete'", Duration::from_secs(20))?;
+        self.wait_for(
+            &page,
+            "document.readyState === 'complete'",
+            Duration::from_secs(20),
+        )?;
         Ok(page)
     }
 
@@ -236,4 +248,3 @@ impl Drop for Browser {
         let _ = self.child.wait();
     }
 }
-

@@ -1,8 +1,9 @@
 //! The whole-system tests, one test binary: the Fig. 1 demo, faults on the
-//! timeline and goal adjustment, on the helpers in [`support`].
+//! timeline, goal adjustment and the live console in a real browser, on the
+//! helpers in [`support`] and [`browser`].
 
 mod browser;
-mod peers;
+mod console;
 mod support;
 
 mod demo;

@@ -420,9 +420,7 @@ impl Monitor {
                     }
                 }
             }
-            Output::Mission(MissionEvent::OperatorObserved {
-                edge, ..
-            }) => {
+            Output::Mission(MissionEvent::OperatorObserved { edge, .. }) => {
                 if let Some(v) = self.edges.get_mut(edge.0 as usize) {
                     v.source = Source::Operator;
                     v.by = Some("operator".to_string());
