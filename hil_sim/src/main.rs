@@ -39,7 +39,8 @@ struct Common {
     /// Record the run as MCAP (opens in Foxglove or Lichtblick as it is:
     /// robots on the map, poses, graph and belief, plans, sense results, log,
     /// link and planner figures). With several planners the first one's run
-    /// goes to FILE and each other's to FILE-<planner>.mcap.
+    /// goes to FILE and each other's to FILE-<planner>.mcap; with --processes
+    /// the daemon records it (`base_daemon run --record`).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
 }

@@ -6,7 +6,7 @@
 //! error (e.g. a numeric flag outside its range, see the constants below), 3
 //! the operator aborted, 4 the planner failed.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
 
@@ -42,8 +42,9 @@ Logs: RUST_LOG (default info), on stderr.
 Recording: --record FILE.mcap writes the mission as MCAP, which Foxglove and Lichtblick open
 as it is (robots on the map and as poses, the graph and the belief, plans, sense results,
 the log, link and planner figures). A chunk is written at least every second, so a killed
-daemon leaves a file readable up to its last second; `base_daemon journal export` makes the
-same from a journal afterwards.
+daemon leaves a file readable up to its last second. An existing FILE is first renamed to
+FILE's stem with .1 (.2, ...) before its extension, so a restart keeps the recording up to
+the crash; `base_daemon journal export` makes the whole mission from its journal.
 
 {OPERATOR_HELP}
 
@@ -96,6 +97,39 @@ pub struct Args {
     pub record: Option<PathBuf>,
 }
 
+/// Moves an existing recording at `path` aside (to `STEM.1.EXT`, or the
+/// next free number), so a daemon restarted after a crash with the same
+/// arguments keeps the recording up to the crash.
+fn keep_previous(path: &Path) -> Result<(), String> {
+    if !path.exists() {
+        return Ok(());
+    }
+    let stem = path
+        .file_stem()
+        .map_or_else(|| "recording".into(), |s| s.to_string_lossy().into_owned());
+    let ext = path
+        .extension()
+        .map_or_else(String::new, |e| format!(".{}", e.to_string_lossy()));
+    let aside = (1..10_000)
+        .map(|n| path.with_file_name(format!("{stem}.{n}{ext}")))
+        .find(|p| !p.exists())
+        .ok_or_else(|| {
+            format!(
+                "recording {}: no free name to keep the old one",
+                path.display()
+            )
+        })?;
+    std::fs::rename(path, &aside).map_err(|e| {
+        format!(
+            "recording {}: cannot move the existing file to {}: {e}",
+            path.display(),
+            aside.display()
+        )
+    })?;
+    tracing::info!(old = %aside.display(), "the previous recording was kept");
+    Ok(())
+}
+
 fn secs(s: f64) -> Option<Duration> {
     Duration::try_from_secs_f64(s).ok().filter(|d| !d.is_zero())
 }
@@ -118,6 +152,7 @@ pub fn main(args: Args) -> ExitCode {
         let recorder = base_core::load::load_any(&args.mission)
             .map_err(|e| e.to_string())
             .and_then(|m| {
+                keep_previous(path)?;
                 McapRecorder::create(path, &MissionMap::new(&m)).map_err(|e| e.to_string())
             });
         match recorder {
@@ -159,5 +194,30 @@ pub fn main(args: Args) -> ExitCode {
             eprintln!("base_daemon run: {e}");
             ExitCode::from(1)
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn an_existing_recording_is_kept_under_the_next_free_number() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("mission.mcap");
+        keep_previous(&path).unwrap();
+        std::fs::write(&path, b"first").unwrap();
+        keep_previous(&path).unwrap();
+        std::fs::write(&path, b"second").unwrap();
+        keep_previous(&path).unwrap();
+        assert!(!path.exists());
+        assert_eq!(
+            std::fs::read(dir.path().join("mission.1.mcap")).unwrap(),
+            b"first"
+        );
+        assert_eq!(
+            std::fs::read(dir.path().join("mission.2.mcap")).unwrap(),
+            b"second"
+        );
     }
 }
