@@ -261,6 +261,13 @@ fn outputs(
             OperatorCommand::Abort => {
                 notes.push((Level::Warn, "mission aborted by the operator".to_string()))
             }
+            // Journaled only when it changed the belief (as live).
+            OperatorCommand::Observe { edge, traversable } => {
+                out.push(Output::Mission(MissionEvent::OperatorObserved {
+                    edge: *edge,
+                    traversable: *traversable,
+                }))
+            }
         },
         Record::PlannerFailed { message, .. } => {
             notes.push((Level::Error, format!("the planner failed: {message}")))

@@ -499,6 +499,10 @@ impl MonitorSink for McapRecorder {
     fn finish(&mut self, _now: u64, _monitor: &Monitor) -> std::io::Result<()> {
         Ok(self.close()?)
     }
+
+    fn name(&self) -> String {
+        format!("recorder {}", self.path.display())
+    }
 }
 
 #[cfg(test)]

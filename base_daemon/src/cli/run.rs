@@ -6,6 +6,7 @@
 //! error (e.g. a numeric flag outside its range, see the constants below), 3
 //! the operator aborted, 4 the planner failed.
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Duration;
@@ -31,12 +32,13 @@ Links: one --link per agent of the mission, AGENT=serial:DEVICE[@BAUD] (default 
 or AGENT=udp:BIND_ADDR:PORT[,PEER_ADDR:PORT] (without a peer, replies go to the source of
 the latest datagram). Keys: KEY_DIR/AGENT.key, 64 hex characters or 32 raw bytes (a pre-shared\n256-bit key), readable by its owner only (chmod 600).
 
-Journal: with --journal FILE every plan, command and accepted result is fsync'd before it
-is acted on; restarting with the same FILE resumes the mission (same belief, same command
-ids). A last record cut short by a crash is dropped (logged with its offset and size). A
-damaged record (checksum mismatch) stops the start with an error naming the file and the
-byte offset, and the file is left as it is; --journal-truncate-corrupt instead drops that
-record and everything after it (logged) and resumes from the records before it.
+Journal: with --journal FILE every plan, command, accepted result and operator command (a
+report only if it changed the belief) is fsync'd before it is acted on; restarting with the
+same FILE resumes the mission (same belief, same command ids). A last record cut short by a
+crash is dropped (logged with its offset and size). A damaged record (checksum mismatch)
+stops the start with an error naming the file and the byte offset, and the file is left as
+it is; --journal-truncate-corrupt instead drops that record and everything after it
+(logged) and resumes from the records before it.
 Logs: RUST_LOG (default info), on stderr.
 
 Recording: --record FILE.mcap writes the mission as MCAP, which Foxglove and Lichtblick open
@@ -47,6 +49,13 @@ FILE's stem with .1 (.2, ...) before its extension, so a restart keeps the recor
 the crash; `base_daemon journal export` makes the whole mission from its journal.
 
 {OPERATOR_HELP}
+
+Console: --console ADDR serves the live web console (map, team, planner, events; stop,
+resume, abort, edge reports) at http://ADDR/, e.g. --console 127.0.0.1:8080. On a loopback
+address it needs no token; on any other address it refuses to start without
+--console-token FILE, a TOML file readable by its owner only (chmod 600) with
+`read = \"TOKEN\"` (may watch) and/or `command = \"TOKEN\"` (may also command); open
+http://ADDR/?token=TOKEN. Console commands go through the same path as the control socket.
 
 Exit status: 0 completed, 1 setup error, 3 aborted, 4 planner failed."
     )
@@ -92,6 +101,13 @@ pub struct Args {
     /// Do not read operator commands from stdin.
     #[arg(long)]
     pub no_stdin: bool,
+    /// Serve the live web console on this address (e.g. 127.0.0.1:8080).
+    #[arg(long, value_name = "ADDR")]
+    pub console: Option<SocketAddr>,
+    /// The console's tokens (TOML: `read = "..."` and/or `command = "..."`);
+    /// required when --console is not a loopback address.
+    #[arg(long, value_name = "FILE", requires = "console")]
+    pub console_token: Option<PathBuf>,
     /// Record the mission as MCAP (Foxglove / Lichtblick) in this file.
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
@@ -147,6 +163,17 @@ pub fn main(args: Args) -> ExitCode {
         .with_writer(std::io::stderr)
         .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
         .try_init();
+    let console = match args
+        .console
+        .map(|addr| base_console::ConsoleConfig::new(addr, args.console_token.as_deref()))
+        .transpose()
+    {
+        Ok(c) => c,
+        Err(e) => {
+            eprintln!("base_daemon run: {e}");
+            return ExitCode::from(1);
+        }
+    };
     let mut sinks: Vec<Box<dyn MonitorSink + Send>> = Vec::new();
     if let Some(path) = &args.record {
         let recorder = base_core::load::load_any(&args.mission)
@@ -179,6 +206,7 @@ pub fn main(args: Args) -> ExitCode {
         },
         status_interval: secs(args.status_interval_s),
         stdin: !args.no_stdin,
+        console,
         sinks,
     };
     match runtime::run_blocking(cfg) {

@@ -2,8 +2,9 @@
 //! [`Station`] (every link session and the coordinator, in one task). One IO
 //! task per agent link (serial or UDP) moves bytes; the journal is written
 //! ahead of every send; plans run on a blocking thread while the station keeps
-//! serving the links; operator input comes from stdin and a control socket;
-//! console status lines and the final Table-I summary.
+//! serving the links; operator input comes from stdin, a control socket and
+//! the web console (`--console`, [`base_console`], fed by the monitor
+//! `feed` module); status lines and the final Table-I summary.
 //!
 //! Setup failures (mission, planner, `--link`, key file, serial device, UDP
 //! socket, journal, control socket) are [`RunError`]s naming the thing at
@@ -21,12 +22,15 @@
 //! | --- | --- | --- |
 //! | received bytes, link tasks → station | [`EVENT_QUEUE`] | the link task waits (backpressure), then its transport's own bounded queue fills |
 //! | frames, station → one link task | [`link::LINK_TX_QUEUE`] | the frame is dropped; the session retransmits |
-//! | operator commands, stdin/socket → coordinator | [`operator::OPERATOR_QUEUE`] | `stop`/`resume` refused with `error: busy`; `abort` waits for room |
-//! | messages to one agent not yet acknowledged | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume` are refused as busy; at the second the station drops the message and reports it |
+//! | operator commands, stdin/socket → coordinator | [`operator::OPERATOR_QUEUE`] | `stop`/`resume`/`report` refused with `error: busy`; `abort` waits for room |
+//! | messages to one agent not yet acknowledged | [`operator::LINK_SEND_QUEUE`] for operator commands, [`LINK_SEND_LIMIT`] in all | at the first, `stop`/`resume`/`report` are refused as busy; at the second the station drops the message and reports it |
+//! | console commands, HTTP → station | [`base_console::COMMAND_QUEUE`], then the operator queue | `stop`/`resume`/`report` answered 503 busy; `abort` waits up to [`base_console::COMMAND_TIMEOUT`] |
+//! | console snapshots → viewers | one `watch` slot; [`base_console::MAX_VIEWERS`] streams | a slow viewer skips to the latest; the extra viewer gets 503 |
 //! | control-socket connections | [`operator::MAX_CONTROL_CONNECTIONS`] | the extra connection gets one error line and is closed |
 //! | one operator line | [`operator::MAX_OPERATOR_LINE`] bytes | answered with an error, discarded up to its newline |
 
 pub mod console;
+mod feed;
 pub mod link;
 pub mod operator;
 pub mod transport;
@@ -36,16 +40,15 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
 
+use base_console::{ConsoleConfig, ConsoleError};
 use base_core::coordinator::{
-    Coordinator, CoordinatorConfig, MissionEvent, MissionSummary, OperatorCommand, PlanTicket,
-    ResumeError,
+    Coordinator, CoordinatorConfig, MissionSummary, OperatorCommand, PlanTicket, ResumeError,
 };
 use base_core::journal::{CorruptPolicy, Journal, JournalError};
 use base_core::load::LoadError;
-use base_core::monitor::{Feed, MonitorSink, VIEW_PERIOD_MS};
+use base_core::monitor::{Level, MonitorSink, describe_output};
 use base_core::plan::{Plan, PlanError, TeamPlanner};
-use base_core::station::{BaseLink, LINK_SEND_LIMIT, LinkNote, Output, Station, WINDOW};
-use shared_msgs::Message;
+use base_core::station::{BaseLink, Output, Station, WINDOW};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::nvstore::{FileStore, next_session};
 use tokio::sync::mpsc;
@@ -91,10 +94,11 @@ pub struct RunConfig {
     pub status_interval: Option<Duration>,
     /// Read operator commands from stdin.
     pub stdin: bool,
-    /// Consumers of the mission's monitor (`base_core::monitor`), e.g. a
-    /// recorder: one [`Feed`] sees every station output and, every
-    /// [`VIEW_PERIOD_MS`], the team view. A sink that fails is logged and the
-    /// mission goes on without the feed. None: no monitor at all.
+    /// Serve the live web console ([`base_console`]).
+    pub console: Option<ConsoleConfig>,
+    /// More consumers of the mission's monitor (e.g. a recorder), fed with
+    /// the console's sink from one [`Feed`]; a sink that fails is logged
+    /// once and dropped, and the mission goes on.
     pub sinks: Vec<Box<dyn MonitorSink + Send>>,
 }
 
@@ -112,7 +116,11 @@ impl std::fmt::Debug for RunConfig {
             .field("coordinator", &self.coordinator)
             .field("status_interval", &self.status_interval)
             .field("stdin", &self.stdin)
-            .field("sinks", &self.sinks.len())
+            .field("console", &self.console)
+            .field(
+                "sinks",
+                &self.sinks.iter().map(|s| s.name()).collect::<Vec<_>>(),
+            )
             .finish()
     }
 }
@@ -156,6 +164,8 @@ pub enum RunError {
     Control(#[from] operator::ControlSocketError),
     #[error("cannot start the tokio runtime: {0}")]
     Runtime(std::io::Error),
+    #[error(transparent)]
+    Console(#[from] ConsoleError),
 }
 
 /// The station's clock: monotonic, on the Unix-epoch scale.
@@ -189,6 +199,9 @@ type PlanTask = tokio::task::JoinHandle<(
     Result<Plan, PlanError>,
     f64,
 )>;
+
+/// Console notes (accepted commands) queued toward the station task.
+const NOTE_QUEUE: usize = 16;
 
 /// Runs a mission to its end on a new tokio runtime.
 pub fn run_blocking(cfg: RunConfig) -> Result<MissionSummary, RunError> {
@@ -328,23 +341,20 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
     }
     drop(in_tx);
     let mut station = Station::new(coord, links);
-    // The operator's model, only if someone consumes it.
-    let sinks = std::mem::take(&mut cfg.sinks);
-    let mut feed = (!sinks.is_empty()).then(|| {
-        let mut f = Feed::new(&mission, VIEW_PERIOD_MS);
-        for s in sinks {
-            f.add(s);
-        }
-        f
-    });
-    let mut view_tick = tokio::time::interval(Duration::from_millis(VIEW_PERIOD_MS));
-    view_tick.set_missed_tick_behavior(tokio::time::MissedTickBehavior::Delay);
+    let mut viewers =
+        feed::Viewers::start(&mission, cfg.console.take(), std::mem::take(&mut cfg.sinks))?;
 
     // Operator input.
     let status_text = Arc::new(Mutex::new(String::new()));
     let (op_tx, mut op_rx) = mpsc::channel::<OperatorCommand>(operator::OPERATOR_QUEUE);
-    let gate =
-        operator::OperatorGate::new(op_tx, handles.iter().map(|h| h.pending.clone()).collect());
+    let gate = operator::OperatorGate::new(
+        op_tx,
+        handles.iter().map(|h| h.pending.clone()).collect(),
+        Arc::new(station.coordinator().mission().graph.clone()),
+    );
+    if viewers.has_console() {
+        viewers.set_gate(gate.clone());
+    }
     if let Some(path) = &cfg.control {
         let listener = operator::bind_control(path)?;
         tracing::info!(socket = %path.display(), "control socket open");
@@ -374,9 +384,7 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
     loop {
         // Perform the station's effects in order: journal before send.
         while let Some(out) = station.poll_output() {
-            if let Some(f) = feed.as_mut() {
-                f.handle_output(clock.now(), &out);
-            }
+            viewers.output(clock.now(), &out);
             match out {
                 Output::Journal(r) => {
                     if let Some(j) = journal.as_mut() {
@@ -395,7 +403,7 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
                     None => tracing::error!("a plan was asked for while one is running"),
                 },
                 Output::Complete(summary) => done = Some(summary),
-                other => log_output(station.coordinator(), &handles, &other),
+                other => log_output(station.coordinator(), &other),
             }
         }
         let now = clock.now();
@@ -413,13 +421,13 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 None => {
                     tracing::error!("every link task ended");
                     links_open = false;
-                    station.handle_operator(clock.now(), OperatorCommand::Abort);
+                    operate(&mut station, clock.now(), OperatorCommand::Abort);
                 }
             },
             cmd = op_rx.recv(), if operator_open => match cmd {
                 Some(c) => {
                     tracing::info!(command = ?c, "operator");
-                    station.handle_operator(clock.now(), c);
+                    operate(&mut station, clock.now(), c);
                 }
                 None => operator_open = false,
             },
@@ -433,9 +441,7 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 match r {
                     Ok((p, ticket, outcome, ms)) => {
                         planner = Some(p);
-                        if let Some(f) = feed.as_mut() {
-                            f.monitor_mut().handle_decision(clock.now(), ms);
-                        }
+                        viewers.decision(clock.now(), ms);
                         if let Err(e) = station.handle_plan(clock.now(), ticket, outcome) {
                             tracing::error!("{e}");
                         }
@@ -443,19 +449,12 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
                     Err(e) => {
                         // The planner panicked: the mission cannot go on without it.
                         tracing::error!(error = %e, "the planner failed");
-                        station.handle_operator(clock.now(), OperatorCommand::Abort);
+                        operate(&mut station, clock.now(), OperatorCommand::Abort);
                     }
                 }
             },
             () = sleep_until_opt(deadline) => station.poll(clock.now()),
-            _ = view_tick.tick(), if feed.is_some() => {
-                let now = clock.now();
-                let r = feed.as_mut().map(|f| f.handle_view(now, station.view(now), station.coordinator().belief()));
-                if let Some(Err(e)) = r {
-                    tracing::error!("{e}; the mission goes on without its monitor sinks");
-                    feed = None;
-                }
-            },
+            ev = viewers.next() => viewers.handle(clock.now(), ev, &station),
             _ = async {
                 match status_tick.as_mut() {
                     Some(t) => t.tick().await,
@@ -478,10 +477,8 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
         let now = clock.now();
         transmit(&mut station, &handles, now, &mut frame);
         while let Some(out) = station.poll_output() {
-            if let Some(f) = feed.as_mut() {
-                f.handle_output(clock.now(), &out);
-            }
-            log_output(station.coordinator(), &handles, &out);
+            viewers.output(clock.now(), &out);
+            log_output(station.coordinator(), &out);
         }
         tokio::select! {
             m = in_rx.recv(), if links_open => match m {
@@ -491,12 +488,7 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
             () = tokio::time::sleep(Duration::from_millis(20)) => station.poll(clock.now()),
         }
     }
-    if let Some(f) = feed.as_mut() {
-        let now = clock.now();
-        if let Err(e) = f.finish(now, station.view(now), station.coordinator().belief()) {
-            tracing::error!("{e}");
-        }
-    }
+    viewers.finish(clock.now(), &station);
     Ok(summary)
 }
 
@@ -507,6 +499,14 @@ struct LinkHandle {
     tx: mpsc::Sender<link::ToLink>,
     /// Reliable messages not yet acknowledged (for the operator's busy gate).
     pending: Arc<AtomicUsize>,
+}
+
+/// Hands an operator command to the station; a refusal (a report naming an
+/// edge not in the graph, which the parser already refuses) is logged.
+fn operate(station: &mut Station, now: u64, command: OperatorCommand) {
+    if let Err(e) = station.handle_operator(now, command) {
+        tracing::error!("operator command refused: {e}");
+    }
 }
 
 /// Feeds received bytes to the station; tells a UDP link what was accepted.
@@ -557,113 +557,22 @@ async fn sleep_until_opt(deadline: Option<tokio::time::Instant>) {
     }
 }
 
-fn log_output(coord: &Coordinator, handles: &[LinkHandle], out: &Output) {
-    let name = |a: shared_msgs::AgentId| {
-        handles
-            .iter()
-            .find(|h| h.agent == a)
-            .map(|h| h.name.clone())
-            .unwrap_or_else(|| a.to_string())
-    };
-    match out {
-        Output::Received { agent, message } => match message {
-            Message::Hello(h) => {
-                tracing::info!(agent = %name(*agent), boot = h.boot, state = ?h.state, "hello")
-            }
-            Message::MacroResult(r) => tracing::info!(
-                agent = %name(*agent),
-                command = %r.command,
-                outcome = ?r.outcome,
-                node = %r.final_node,
-                observations = r.observations.len(),
-                "result"
-            ),
-            _ => {}
-        },
-        Output::Sent { agent, message } => {
-            tracing::debug!(agent = %name(*agent), tag = ?message.tag(), "send")
-        }
-        Output::Replanned { epoch, plan } => tracing::info!(
-            epoch = %epoch,
-            expected_makespan_s = ?plan.expected_makespan_s,
-            actions = ?plan.actions,
-            "replanned"
-        ),
-        Output::Mission(ev) => log_event(coord, ev),
-        Output::Link { agent, note } => log_note(&name(*agent), *agent, note),
-        Output::Refused { agent, error } => tracing::error!(agent = %name(*agent), "{error}"),
-        Output::Journal(_) | Output::Plan(_) | Output::Complete(_) => {}
-    }
-}
-
-fn log_note(name: &str, agent: shared_msgs::AgentId, note: &LinkNote) {
-    match note {
-        LinkNote::State(s) => tracing::info!(agent = %name, link = %s, "link state"),
-        LinkNote::Restarted { session } => {
-            tracing::info!(agent = %name, session, "agent restarted")
-        }
-        LinkNote::Unexpected(tag) => {
-            tracing::warn!(agent = %name, tag = ?tag, "unexpected message from the agent ignored")
-        }
-        LinkNote::AuthFailures { total } => tracing::error!(
-            agent = %name,
-            rejected = total,
-            "frames from {name} fail authentication: wrong key?"
-        ),
-        LinkNote::Misaddressed { total } => tracing::error!(
-            agent = %name,
-            rejected = total,
-            "frames on the {name} link are addressed from another agent id (expected agent {agent}): wrong --link?"
-        ),
-        LinkNote::StaleSession { .. } => {
-            tracing::warn!(agent = %name, "frames from an older session of {name} refused")
-        }
-        LinkNote::Dropped { tag, why } => tracing::error!(
-            agent = %name,
-            tag = ?tag,
-            limit = LINK_SEND_LIMIT,
-            "message dropped: {why}"
-        ),
-    }
-}
-fn log_event(coord: &Coordinator, ev: &MissionEvent) {
+/// Logs a station output with the text the console and the recordings show
+/// (`base_core::monitor::describe_output`), at its level.
+fn log_output(coord: &Coordinator, out: &Output) {
     let name = |a: shared_msgs::AgentId| {
         coord
             .agent_name(a)
             .map(str::to_string)
             .unwrap_or_else(|| a.to_string())
     };
-    match ev {
-        MissionEvent::AgentFinished { agent, reason } => {
-            tracing::info!(agent = %name(*agent), reason = %reason, "agent finished")
-        }
-        MissionEvent::AgentAbsent { agent } => tracing::warn!(
-            agent = %name(*agent),
-            "link lost beyond the timeout: planning without it"
-        ),
-        MissionEvent::AgentReturned { agent } => {
-            tracing::info!(agent = %name(*agent), "agent back")
-        }
-        MissionEvent::EdgeBlocked { agent, edge } => {
-            tracing::warn!(agent = %name(*agent), edge = %edge, "macro-action failed: edge marked blocked")
-        }
-        MissionEvent::StaleResult { agent, command } => {
-            tracing::info!(agent = %name(*agent), command = %command, "stale result ignored")
-        }
-        MissionEvent::DuplicateResult { agent, command } => {
-            tracing::debug!(agent = %name(*agent), command = %command, "duplicate result ignored")
-        }
-        MissionEvent::InvalidResult { agent, command } => tracing::warn!(
-            agent = %name(*agent),
-            command = %command,
-            "result named nodes or edges not in the graph; those parts were dropped"
-        ),
-        MissionEvent::PathTruncated { agent, command } => tracing::debug!(
-            agent = %name(*agent),
-            command = %command,
-            "path cut at a node boundary; the replan continues it"
-        ),
-        MissionEvent::Stopped => tracing::warn!("mission stopped by the operator"),
-        MissionEvent::Resumed => tracing::info!("mission resumed"),
+    let Some((level, text)) = describe_output(&coord.mission().graph, &name, out) else {
+        return;
+    };
+    match level {
+        Level::Debug => tracing::debug!("{text}"),
+        Level::Info => tracing::info!("{text}"),
+        Level::Warn => tracing::warn!("{text}"),
+        Level::Error => tracing::error!("{text}"),
     }
 }

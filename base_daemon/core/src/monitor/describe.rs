@@ -199,5 +199,13 @@ pub fn describe_event(
         ),
         MissionEvent::Stopped => (Warn, "mission stopped by the operator".to_string()),
         MissionEvent::Resumed => (Info, "mission resumed".to_string()),
+        MissionEvent::OperatorObserved { edge, traversable } => (
+            Warn,
+            format!(
+                "operator report: edge {} (e{edge}) is {}; taken into the belief",
+                g.edge_label(*edge),
+                if *traversable { "open" } else { "BLOCKED" }
+            ),
+        ),
     }
 }

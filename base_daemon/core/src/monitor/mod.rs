@@ -31,7 +31,7 @@ use shared_msgs::geo::LocalFrame;
 use shared_msgs::{AgentId, EdgeId, MacroKind, Message};
 
 use crate::belief::{Belief, EdgeState};
-use crate::coordinator::{Coordinator, LinkStatus, Phase};
+use crate::coordinator::{Coordinator, LinkStatus, MissionEvent, Phase};
 use crate::graph::Mission;
 use crate::plan::{Plan, PlannedAction};
 use crate::station::{Output, TeamView};
@@ -417,6 +417,13 @@ impl Monitor {
                         v.by = Some(robot.clone());
                         v.t_ms = Some(now);
                     }
+                }
+            }
+            Output::Mission(MissionEvent::OperatorObserved { edge, .. }) => {
+                if let Some(v) = self.edges.get_mut(edge.0 as usize) {
+                    v.source = Source::Operator;
+                    v.by = None;
+                    v.t_ms = Some(now);
                 }
             }
             Output::Replanned { epoch, plan } => {
