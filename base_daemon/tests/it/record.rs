@@ -219,9 +219,14 @@ fn the_daemon_records_a_mission_and_its_journal_exports_to_the_same_channels() {
     );
 }
 
-/// A harness mission with a stop and a resume, its journal written to a file
-/// and its mission to files that load back to the same fingerprint.
-fn harness_journal(dir: &Path) -> (PathBuf, PathBuf, Vec<Record>, base_core::graph::Mission) {
+/// A harness mission with a stop and a resume (and, with `report`, the
+/// operator reporting the uncertain edge C-D blocked after it), its journal
+/// written to a file and its mission to files that load back to the same
+/// fingerprint.
+fn harness_journal_with(
+    dir: &Path,
+    report: bool,
+) -> (PathBuf, PathBuf, Vec<Record>, base_core::graph::Mission) {
     let m = fig7_mission();
     let mission_path = write_mission(dir, &m, "baseline");
     let m = base_core::load::load_any(&mission_path).unwrap();
@@ -233,6 +238,12 @@ fn harness_journal(dir: &Path) -> (PathBuf, PathBuf, Vec<Record>, base_core::gra
     h.operator(OperatorCommand::Stop);
     h.now += 1000;
     h.operator(OperatorCommand::Resume);
+    if report {
+        h.operator(OperatorCommand::Observe {
+            edge: shared_msgs::EdgeId(2),
+            traversable: false,
+        });
+    }
     assert!(h.run(1000), "the mission completes");
     let journal = dir.join("mission.journal");
     let (mut j, _) = Journal::open(&journal).unwrap();
@@ -240,6 +251,38 @@ fn harness_journal(dir: &Path) -> (PathBuf, PathBuf, Vec<Record>, base_core::gra
         j.append(r).unwrap();
     }
     (journal, mission_path, h.journal.clone(), m)
+}
+
+fn harness_journal(dir: &Path) -> (PathBuf, PathBuf, Vec<Record>, base_core::graph::Mission) {
+    harness_journal_with(dir, false)
+}
+
+#[test]
+fn an_operator_edge_report_in_a_journal_shows_in_the_log_and_the_belief() {
+    let Some(py) = python_mcap() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let (journal, mission_path, records, _) = harness_journal_with(dir.path(), true);
+    assert!(records.iter().any(|r| matches!(
+        r,
+        Record::Operator {
+            command: OperatorCommand::Observe { .. },
+            ..
+        }
+    )));
+    let out = dir.path().join("report.mcap");
+    let o = export(&journal, &mission_path, &out);
+    assert!(o.status.success(), "{}", text(&o));
+    let s = py.summarize(&out);
+    channels(&s);
+    let log = log_lines(&s);
+    assert!(
+        log.iter()
+            .any(|l| l == "operator report: edge C-D (e2) is BLOCKED; taken into the belief"),
+        "{log:#?}"
+    );
+    let edge = &s["samples"]["/map/belief"]["last"]["properties"][2];
+    assert_eq!(edge["state"], "blocked", "{edge}");
+    assert_eq!(edge["source"], "operator", "{edge}");
 }
 
 #[test]
