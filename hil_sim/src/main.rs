@@ -72,10 +72,10 @@ enum Cmd {
         /// (default: as fast as it can, or 1 with --console).
         #[arg(long)]
         time_scale: Option<f64>,
-        /// Serve the base station's live web console at ADDR (e.g.
+        /// Serve the base station's live web console at ADDR (alone:
         /// 127.0.0.1:8080; port 0 picks one), paced by --time-scale. Off
         /// loopback it needs --console-token.
-        #[arg(long, value_name = "ADDR")]
+        #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8080")]
         console: Option<std::net::SocketAddr>,
         /// Tokens of the console (TOML: `read = "..."`, `command = "..."`).
         #[arg(long, value_name = "FILE")]
@@ -87,8 +87,6 @@ enum Cmd {
     },
 }
 
-/// The shipped Fig. 1 demo scenario: relative to the working directory (the repo
-/// root, as the README runs it), else to this crate's source tree.
 /// How a lockstep run is watched live.
 #[derive(Default)]
 struct LiveOptions {
@@ -98,6 +96,8 @@ struct LiveOptions {
     linger_s: f64,
 }
 
+/// The shipped Fig. 1 demo scenario: relative to the working directory (the repo
+/// root, as the README runs it), else to this crate's source tree.
 fn default_scenario() -> PathBuf {
     let here = PathBuf::from("examples/fig1/demo.toml");
     if here.exists() {

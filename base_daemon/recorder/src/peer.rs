@@ -82,3 +82,34 @@ impl PythonMcap {
         })
     }
 }
+
+/// The channels (topic, schema name) a recording of a mission with these
+/// robots must have, sorted: what the tests expect the reader to list,
+/// written out independently of the recorder's own tables.
+pub fn expected_channels<S: AsRef<str>>(robots: &[S]) -> Vec<(String, String)> {
+    let mut v = Vec::new();
+    for n in robots {
+        let n = n.as_ref();
+        v.push((
+            format!("/robots/{n}/fix"),
+            "foxglove.LocationFix".to_string(),
+        ));
+        v.push((
+            format!("/robots/{n}/pose"),
+            "foxglove.PoseInFrame".to_string(),
+        ));
+        v.push((format!("/links/{n}"), "outrider.LinkStats".to_string()));
+    }
+    for (t, s) in [
+        ("/map/graph", "foxglove.GeoJSON"),
+        ("/map/belief", "foxglove.GeoJSON"),
+        ("/plan", "outrider.Plan"),
+        ("/sense", "outrider.Sense"),
+        ("/log", "foxglove.Log"),
+        ("/planner", "outrider.Planner"),
+    ] {
+        v.push((t.to_string(), s.to_string()));
+    }
+    v.sort();
+    v
+}

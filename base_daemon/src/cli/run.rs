@@ -101,8 +101,8 @@ pub struct Args {
     /// Do not read operator commands from stdin.
     #[arg(long)]
     pub no_stdin: bool,
-    /// Serve the live web console on this address (e.g. 127.0.0.1:8080).
-    #[arg(long, value_name = "ADDR")]
+    /// Serve the live web console on this address (alone: 127.0.0.1:8080).
+    #[arg(long, value_name = "ADDR", num_args = 0..=1, default_missing_value = "127.0.0.1:8080")]
     pub console: Option<SocketAddr>,
     /// The console's tokens (TOML: `read = "..."` and/or `command = "..."`);
     /// required when --console is not a loopback address.

@@ -70,33 +70,12 @@ fn channels(summary: &Value) -> BTreeMap<String, (String, u64)> {
         .collect()
 }
 
-fn expected_topics(names: &[&str]) -> Vec<(String, &'static str)> {
-    let mut v = Vec::new();
-    for n in names {
-        v.push((format!("/robots/{n}/fix"), "foxglove.LocationFix"));
-        v.push((format!("/robots/{n}/pose"), "foxglove.PoseInFrame"));
-        v.push((format!("/links/{n}"), "outrider.LinkStats"));
-    }
-    for (t, s) in [
-        ("/map/graph", "foxglove.GeoJSON"),
-        ("/map/belief", "foxglove.GeoJSON"),
-        ("/plan", "outrider.Plan"),
-        ("/sense", "outrider.Sense"),
-        ("/log", "foxglove.Log"),
-        ("/planner", "outrider.Planner"),
-    ] {
-        v.push((t.to_string(), s));
-    }
-    v.sort();
-    v
-}
-
 fn assert_topics(ch: &BTreeMap<String, (String, u64)>, names: &[&str]) {
-    let got: Vec<(String, &str)> = ch
+    let got: Vec<(String, String)> = ch
         .iter()
-        .map(|(t, (s, _))| (t.clone(), s.as_str()))
+        .map(|(t, (s, _))| (t.clone(), s.clone()))
         .collect();
-    assert_eq!(got, expected_topics(names));
+    assert_eq!(got, base_recorder::peer::expected_channels(names));
 }
 
 fn count(ch: &BTreeMap<String, (String, u64)>, topic: &str) -> u64 {

@@ -33,27 +33,6 @@ fn topic<'a>(summary: &'a Value, topic: &str) -> &'a Value {
         .unwrap_or_else(|| panic!("no channel {topic}: {summary:#}"))
 }
 
-fn expected(names: &[String]) -> Vec<(String, String)> {
-    let mut v: Vec<(String, String)> = Vec::new();
-    for n in names {
-        v.push((format!("/robots/{n}/fix"), "foxglove.LocationFix".into()));
-        v.push((format!("/robots/{n}/pose"), "foxglove.PoseInFrame".into()));
-        v.push((format!("/links/{n}"), "outrider.LinkStats".into()));
-    }
-    for (t, s) in [
-        ("/map/graph", "foxglove.GeoJSON"),
-        ("/map/belief", "foxglove.GeoJSON"),
-        ("/plan", "outrider.Plan"),
-        ("/sense", "outrider.Sense"),
-        ("/log", "foxglove.Log"),
-        ("/planner", "outrider.Planner"),
-    ] {
-        v.push((t.into(), s.into()));
-    }
-    v.sort();
-    v
-}
-
 fn channel_list(summary: &Value) -> Vec<(String, String)> {
     let mut v: Vec<(String, String)> = summary["channels"]
         .as_array()
@@ -99,7 +78,10 @@ fn a_lockstep_recording_reads_back_in_the_python_reader() {
     let s = py.summarize(&file);
     assert_eq!(s["indexed"], true, "{s:#}");
     let names: Vec<String> = m.agents.iter().map(|a| a.id.clone()).collect();
-    assert_eq!(channel_list(&s), expected(&names));
+    assert_eq!(
+        channel_list(&s),
+        base_recorder::peer::expected_channels(&names)
+    );
     for c in s["channels"].as_array().unwrap() {
         let t = &c["topic"];
         assert_eq!(c["message_encoding"], "json", "{t}");
@@ -220,7 +202,10 @@ fn a_killed_recording_keeps_its_completed_chunks() {
         .map(|a| a.id.clone())
         .collect();
     // Every channel was registered before the first message.
-    assert_eq!(channel_list(&s), expected(&names));
+    assert_eq!(
+        channel_list(&s),
+        base_recorder::peer::expected_channels(&names)
+    );
     assert!(s["messages"].as_u64().unwrap() > 1000, "{}", s["messages"]);
     for c in s["channels"].as_array().unwrap() {
         assert_eq!(c["monotonic"], true, "{c}");
