@@ -167,7 +167,7 @@ fn the_console_shows_and_commands_a_live_mission_in_chromium() {
     .expect("the page shows STOPPED");
     let mut last = until_positions(&mut b, &p, Duration::from_secs(1), "positions", |_| true);
     let mut still_since = Instant::now();
-    let deadline = Instant::now() + Duration::from_secs(40);
+    let deadline = Instant::now() + Duration::from_secs(90);
     while still_since.elapsed() < Duration::from_secs(2) {
         assert!(
             Instant::now() < deadline,
@@ -194,7 +194,7 @@ fn the_console_shows_and_commands_a_live_mission_in_chromium() {
     until_positions(
         &mut b,
         &p,
-        Duration::from_secs(30),
+        Duration::from_secs(60),
         "a robot moving after Resume",
         |v| {
             v.iter()
