@@ -142,6 +142,18 @@ pub fn table(report: &DemoReport, timings: &[Timing]) -> String {
             r.decisions
         );
     }
+    for r in report
+        .runs
+        .iter()
+        .filter(|r| r.outcome == lockstep::TIMED_OUT)
+    {
+        let _ = writeln!(
+            s,
+            "{}: TIMED OUT: the mission had not ended when the simulation cap of {:.0} s stopped it (--max-sim-s)",
+            planner_title(&r.planner),
+            r.sim_time_s
+        );
+    }
     let _ = writeln!(
         s,
         "\nsimulated robots (driven distance, time to goal, final distance to goal):"

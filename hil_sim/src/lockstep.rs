@@ -202,11 +202,16 @@ pub struct AgentReport {
     pub commands: u32,
 }
 
+/// [`RunReport::outcome`] of a run that hit `max_sim_s` before the mission ended.
+pub const TIMED_OUT: &str = "TimedOut";
+
 /// The result of one run.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct RunReport {
     pub planner: String,
     pub complete: bool,
+    /// The mission's outcome (`Completed`, `Aborted`, `PlannerFailed(..)`),
+    /// or [`TIMED_OUT`] when the simulation cap stopped the run first.
     pub outcome: String,
     /// Time until the last robot reached its goal, s.
     pub makespan_s: Option<f64>,
@@ -706,7 +711,12 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     let report = RunReport {
         planner: planner_name.clone(),
         complete,
-        outcome: format!("{:?}", summary.outcome),
+        // A run stopped by the simulation cap did not end: say so.
+        outcome: if ended {
+            format!("{:?}", summary.outcome)
+        } else {
+            TIMED_OUT.to_string()
+        },
         makespan_s: summary.makespan_s.filter(|_| complete).map(round3),
         sim_time_s: round3(end_s),
         epochs: summary.epochs,

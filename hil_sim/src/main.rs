@@ -34,7 +34,8 @@ struct Common {
     /// Output folder for report.json, timing.json and demo.svg.
     #[arg(long, default_value = "outrider-demo")]
     out: PathBuf,
-    /// Give up after this much simulated time, seconds.
+    /// Give up after this much simulated time, seconds (the run then
+    /// reports outcome TimedOut and the program exits 3).
     #[arg(long, default_value_t = 3600.0)]
     max_sim_s: f64,
     /// Record the run as MCAP (opens in Foxglove or Lichtblick as it is:

@@ -1,7 +1,9 @@
 //! The `hil_sim` integration tests, one test binary: the real binaries over
 //! pseudo-terminal serial links, the onboard sense test in the simulated
-//! world, and recordings read back by the Python MCAP reader.
+//! world, recordings read back by the Python MCAP reader, and the
+//! simulation cap.
 
+mod cap;
 mod processes;
 mod record;
 mod sense_in_world;
