@@ -62,8 +62,7 @@ pub fn edge_by_name(graph: &Graph, name: &str) -> Result<usize, String> {
 
 /// The name `A-B` of edge `e`.
 pub fn edge_name(graph: &Graph, e: usize) -> String {
-    let edge = &graph.edges[e];
-    format!("{}-{}", graph.node(edge.a).name, graph.node(edge.b).name)
+    graph.edge_label(shared_msgs::EdgeId(e as u16))
 }
 
 impl Setup {

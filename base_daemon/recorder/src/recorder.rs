@@ -256,19 +256,12 @@ impl McapRecorder {
 
     fn plan(&mut self, p: &PlanRecord) -> Result<(), RecordError> {
         let t = self.stamp(self.ch.plan, p.t_ms);
-        let robots: Vec<String> = self.map.robots.iter().map(|r| r.name.clone()).collect();
         let actions = p
             .actions
             .iter()
-            .enumerate()
-            .map(|(i, a)| {
-                // The monitor writes `name: action`, in mission order.
-                let robot = robots.get(i).map_or("", String::as_str);
-                let action = a
-                    .strip_prefix(robot)
-                    .and_then(|s| s.strip_prefix(": "))
-                    .unwrap_or(a);
-                message::PlanAction { robot, action }
+            .map(|a| message::PlanAction {
+                robot: &a.robot,
+                action: &a.action,
             })
             .collect();
         let msg = message::PlanMsg {

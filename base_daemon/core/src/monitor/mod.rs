@@ -203,8 +203,16 @@ pub struct PlanRecord {
     pub t_ms: u64,
     pub epoch: u32,
     pub expected_makespan_s: Option<f64>,
-    /// One line per robot: `name: action`.
-    pub actions: Vec<String>,
+    /// One per robot, in mission order.
+    pub actions: Vec<PlanLine>,
+}
+
+/// One robot's part of a plan, in words.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct PlanLine {
+    pub robot: String,
+    /// e.g. `go to goal A→B→G`, `sense B-C via A→B`, `wait ≤ 30.0 s`.
+    pub action: String,
 }
 
 /// What happened, in order, for recorders.
@@ -462,7 +470,10 @@ impl Monitor {
                     }
                     .to_string(),
                 };
-                format!("{}: {what}", self.name(Coordinator::agent_id(i)))
+                PlanLine {
+                    robot: self.name(Coordinator::agent_id(i)),
+                    action: what,
+                }
             })
             .collect();
         PlanRecord {
