@@ -177,6 +177,32 @@ pub fn table(report: &DemoReport, timings: &[Timing]) -> String {
             );
         }
     }
+    let _ = writeln!(
+        s,
+        "\nplanned against realised (speeds: nominal = the mission's, learned = from the robots' results):"
+    );
+    for r in &report.runs {
+        let _ = writeln!(
+            s,
+            "  {:<18} {} speeds: expected makespan at the first decision {}, realised {}",
+            planner_title(&r.planner),
+            r.speeds,
+            r.expected_makespan_s
+                .map_or("-".into(), |e| format!("{e:.1} s")),
+            r.makespan_s.map_or("-".into(), |m| format!("{m:.1} s")),
+        );
+        for a in &r.agents {
+            let _ = writeln!(
+                s,
+                "  {:<18} {:<8} nominal {:.3} m/s, effective {:.3} m/s ({:.0}%)",
+                "",
+                a.id,
+                a.nominal_speed_mps,
+                a.effective_speed_mps,
+                100.0 * a.effective_speed_mps / a.nominal_speed_mps.max(1e-9)
+            );
+        }
+    }
     s
 }
 

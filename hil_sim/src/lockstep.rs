@@ -24,6 +24,7 @@ use base_core::monitor::{
 };
 use base_core::plan::PlanError;
 use base_core::planner;
+use base_core::speeds::SpeedModel;
 use base_core::station::{BaseLink, Output, Station};
 use serde::Serialize;
 use shared_msgs::fault::{FaultConfig, FaultyChannel};
@@ -70,6 +71,8 @@ pub struct RunSettings {
     /// Operator commands from outside the run (the live console), taken
     /// every tick, as the daemon takes its control socket's.
     pub operator: Option<Box<dyn OperatorInbox + Send>>,
+    /// The speeds the base plans with (`base_core::speeds`).
+    pub speeds: SpeedModel,
 }
 
 /// A source of operator commands for a run (e.g. the live console's queue).
@@ -86,6 +89,7 @@ impl Default for RunSettings {
             sinks: Vec::new(),
             time_scale: None,
             operator: None,
+            speeds: SpeedModel::default(),
         }
     }
 }
@@ -98,6 +102,7 @@ impl std::fmt::Debug for RunSettings {
             .field("sinks", &self.sinks.len())
             .field("time_scale", &self.time_scale)
             .field("operator", &self.operator.is_some())
+            .field("speeds", &self.speeds)
             .finish()
     }
 }
@@ -200,6 +205,11 @@ pub struct AgentReport {
     /// Where it waited or held, and for how long (s).
     pub waits: Vec<((f64, f64), f64)>,
     pub commands: u32,
+    /// The mission's `speed_mps`.
+    pub nominal_speed_mps: f64,
+    /// Its effective speed as the base learned it from its results
+    /// (`base_core::speeds`; the nominal one if it never completed a drive).
+    pub effective_speed_mps: f64,
 }
 
 /// [`RunReport::outcome`] of a run that hit `max_sim_s` before the mission ended.
@@ -215,6 +225,10 @@ pub struct RunReport {
     pub outcome: String,
     /// Time until the last robot reached its goal, s.
     pub makespan_s: Option<f64>,
+    /// The speeds the base planned with: `nominal` or `learned`.
+    pub speeds: SpeedModel,
+    /// The planner's expected makespan at its first decision, s (if it gives one).
+    pub expected_makespan_s: Option<f64>,
     pub sim_time_s: f64,
     pub epochs: u32,
     pub decisions: u32,
@@ -414,6 +428,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
         sinks,
         time_scale,
         mut operator,
+        speeds,
     } = settings;
     let m = &setup.loaded.mission;
     // The operator's model, only if someone consumes it.
@@ -432,6 +447,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     let mut team_planner = planner::by_name(&planner_name, &psettings)?;
     let ccfg = CoordinatorConfig {
         wait_for_hello: true,
+        speeds,
         ..CoordinatorConfig::default()
     };
     let coord = Coordinator::new(m.clone(), team_planner.name(), ccfg, 0);
@@ -705,6 +721,8 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
                 .filter(|w| w.1 >= 0.5)
                 .map(|(p, s)| ((round3(p.0), round3(p.1)), round3(*s)))
                 .collect(),
+            nominal_speed_mps: s.speed.nominal_mps(),
+            effective_speed_mps: round3(s.speed.speed_mps()),
             commands: s.commands,
         });
     }
@@ -718,6 +736,8 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             TIMED_OUT.to_string()
         },
         makespan_s: summary.makespan_s.filter(|_| complete).map(round3),
+        speeds,
+        expected_makespan_s: summary.first_expected_makespan_s.map(round3),
         sim_time_s: round3(end_s),
         epochs: summary.epochs,
         decisions: plan_ms.len() as u32,

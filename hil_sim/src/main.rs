@@ -3,11 +3,13 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use base_core::monitor::MissionMap;
+use base_core::speeds::SpeedModel;
 use base_recorder::McapRecorder;
 use clap::{Parser, Subcommand};
 use hil_sim::console::LiveConsole;
 use hil_sim::lockstep::{LockstepError, RunSettings};
-use hil_sim::{demo, setup::Setup};
+use hil_sim::demo;
+use hil_sim::setup::{CAP_FACTOR, Setup};
 
 #[derive(Parser)]
 #[command(
@@ -35,9 +37,16 @@ struct Common {
     #[arg(long, default_value = "outrider-demo")]
     out: PathBuf,
     /// Give up after this much simulated time, seconds (the run then
-    /// reports outcome TimedOut and the program exits 3).
-    #[arg(long, default_value_t = 3600.0)]
-    max_sim_s: f64,
+    /// reports outcome TimedOut and the program exits 3). Default: 4× the
+    /// longest agent's route time at its nominal speed (its guaranteed route,
+    /// or the optimistic one if it has none), at least 300 s.
+    #[arg(long)]
+    max_sim_s: Option<f64>,
+    /// Speeds the base plans with: `learned` (each robot's effective speed,
+    /// learned from its results, starting from the mission's `speed_mps`) or
+    /// `nominal` (the mission's `speed_mps` throughout).
+    #[arg(long, default_value = "learned")]
+    speeds: SpeedModel,
     /// Record the run as MCAP (opens in Foxglove or Lichtblick as it is:
     /// robots on the map, poses, graph and belief, plans, sense results, log,
     /// link and planner figures). With several planners the first one's run
@@ -186,9 +195,11 @@ fn main() -> ExitCode {
             consoles.push(c);
         }
         settings.time_scale = live.time_scale;
+        settings.speeds = common.speeds;
         Ok(())
     };
-    let (report, timings) = match demo::run(&setup, &planners, common.max_sim_s, &mut attach, |m| {
+    let cap_s = sim_cap(&common, &setup);
+    let (report, timings) = match demo::run(&setup, &planners, cap_s, &mut attach, |m| {
         eprintln!("{m}")
     }) {
         Ok(r) => r,
@@ -229,6 +240,17 @@ fn main() -> ExitCode {
     }
 }
 
+/// The simulation cap: `--max-sim-s`, or the mission's default (said on stderr).
+fn sim_cap(common: &Common, setup: &Setup) -> f64 {
+    common.max_sim_s.unwrap_or_else(|| {
+        let cap = setup.default_cap_s();
+        eprintln!(
+            "simulation cap {cap:.0} s ({CAP_FACTOR}x the longest route time; --max-sim-s to change)"
+        );
+        cap
+    })
+}
+
 fn load_setup(common: &Common) -> Result<Setup, ExitCode> {
     let scenario = common
         .scenario
@@ -249,10 +271,11 @@ fn run_processes(common: &Common, planner: String, time_scale: f64) -> ExitCode 
     };
     let settings = ProcessSettings {
         planner,
-        max_sim_s: common.max_sim_s,
+        max_sim_s: sim_cap(common, &setup),
         time_scale,
         log_dir: common.out.join("logs"),
         record: common.record.clone(),
+        speeds: common.speeds,
     };
     eprintln!(
         "running {} with the real base_daemon and agent_fw over pty serial links (time scale {time_scale}) ...",

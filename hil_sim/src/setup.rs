@@ -30,6 +30,12 @@ pub enum SetupError {
     TooManyAgents { mission: String, count: usize },
 }
 
+/// The default simulation cap as a multiple of the mission's longest route
+/// time ([`Setup::default_cap_s`]).
+pub const CAP_FACTOR: f64 = 4.0;
+/// The shortest default simulation cap, seconds (boot, links, first plan).
+pub const CAP_FLOOR_S: f64 = 300.0;
+
 /// A ready-to-run setup.
 #[derive(Clone, Debug)]
 pub struct Setup {
@@ -163,6 +169,22 @@ impl Setup {
 
     pub fn graph(&self) -> &Graph {
         &self.loaded.mission.graph
+    }
+
+    /// The default simulation cap, seconds: [`CAP_FACTOR`] × the longest
+    /// agent's route at its nominal speed (the guaranteed route where there is
+    /// one, the optimistic one otherwise), and at least [`CAP_FLOOR_S`]. A run
+    /// that needs more has gone wrong; a cap of a fixed hour would either cut
+    /// a long mission short or let a short one spin for an hour.
+    pub fn default_cap_s(&self) -> f64 {
+        let m = &self.loaded.mission;
+        let longest_s = m
+            .agents
+            .iter()
+            .zip(m.route_bounds())
+            .filter_map(|(a, b)| Some(b.guaranteed_m.or(b.optimistic_m)? / a.speed_mps))
+            .fold(0.0, f64::max);
+        (CAP_FACTOR * longest_s).max(CAP_FLOOR_S)
     }
 
     /// Names of the blocked edges of this run.

@@ -193,6 +193,31 @@ pub struct Mission {
     pub planner: PlannerSettings,
 }
 
+/// An agent's route lengths before anything is sensed.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RouteBounds {
+    /// Shortest route over edges known open (`p_blocked` 0), if there is one.
+    pub guaranteed_m: Option<f64>,
+    /// Shortest route if every edge is open (`None`: unreachable in any weather).
+    pub optimistic_m: Option<f64>,
+}
+
+impl Mission {
+    /// Each agent's [`RouteBounds`], in mission order.
+    pub fn route_bounds(&self) -> Vec<RouteBounds> {
+        use crate::paths::{dijkstra, lengths_where};
+        let g = &self.graph;
+        self.agents
+            .iter()
+            .map(|a| RouteBounds {
+                guaranteed_m: dijkstra(g, a.start, lengths_where(g, |e| !g.edge(e).is_uncertain()))
+                    .distance(a.goal),
+                optimistic_m: dijkstra(g, a.start, lengths_where(g, |_| true)).distance(a.goal),
+            })
+            .collect()
+    }
+}
+
 /// How an operator names an edge (in [`Graph::find_edge`]'s errors).
 pub const EDGE_NAME_USAGE: &str = "`A B` or `A-B` by its two nodes, or `e<N>` by its index";
 

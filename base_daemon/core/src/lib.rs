@@ -9,6 +9,7 @@
 //! - [`plan`]: the planning vocabulary (requests, planned actions, the `TeamPlanner` trait).
 //! - [`planner`]: the concrete team planners and `by_name`.
 //! - [`sim`]: weather sampling and the abstract team simulator.
+//! - [`speeds`]: each agent's effective speed, learned from its results.
 //! - [`eval`]: offline evaluation of planners over sampled weathers.
 //! - [`coordinator`]: the mission owner (rounds, interrupts, replans, durable records).
 //! - [`station`]: the sans-IO base station: every link session and the coordinator.
@@ -25,4 +26,5 @@ pub mod paths;
 pub mod plan;
 pub mod planner;
 pub mod sim;
+pub mod speeds;
 pub mod station;

@@ -15,6 +15,7 @@ use crate::runtime::{self, LinkSpec, OPERATOR_HELP, RunConfig};
 use base_core::coordinator::{CoordinatorConfig, MissionOutcome};
 use base_core::load::bounds::{FloatRange, float_flag};
 use base_core::monitor::{MissionMap, MonitorSink};
+use base_core::speeds::SpeedModel;
 use base_recorder::McapRecorder;
 
 /// Valid `--link-timeout-s`, seconds (a day at most).
@@ -89,6 +90,11 @@ pub struct Args {
     /// Planner overriding the mission's (collab, baseline, exact).
     #[arg(long)]
     pub planner: Option<String>,
+    /// Speeds the team is planned with: `learned` (each agent's effective
+    /// speed, learned from its results, starting from the mission's) or
+    /// `nominal` (the mission's `speed_mps` throughout).
+    #[arg(long, default_value = "learned")]
+    pub speeds: SpeedModel,
     /// Seconds a lost agent is waited for before the others are replanned without it.
     #[arg(long, default_value_t = 20.0, value_parser = float_flag(LINK_TIMEOUT_S))]
     pub link_timeout_s: f64,
@@ -202,6 +208,7 @@ pub fn main(args: Args) -> ExitCode {
         coordinator: CoordinatorConfig {
             link_timeout_ms: secs(args.link_timeout_s).map_or(0, millis),
             abandon_after_ms: secs(args.abandon_after_s).map(millis),
+            speeds: args.speeds,
             ..CoordinatorConfig::default()
         },
         status_interval: secs(args.status_interval_s),

@@ -14,7 +14,6 @@ use std::process::ExitCode;
 
 use base_core::graph::Mission;
 use base_core::load;
-use base_core::paths::{dijkstra, lengths_where};
 
 /// Unknown edges listed one per line before the list is cut short.
 pub const MAX_LISTED_UNKNOWN: usize = 20;
@@ -85,14 +84,12 @@ pub fn summary(m: &Mission) -> (String, Vec<String>) {
         }
     }
     let _ = writeln!(out, "agents:");
-    for a in &m.agents {
-        let known = dijkstra(g, a.start, lengths_where(g, |e| !g.edge(e).is_uncertain()));
-        let optimistic = dijkstra(g, a.start, lengths_where(g, |_| true));
-        let route = match known.distance(a.goal) {
+    for (a, bounds) in m.agents.iter().zip(m.route_bounds()) {
+        let route = match bounds.guaranteed_m {
             Some(d) => format!("guaranteed route {d:.1} m"),
             None => "no guaranteed route".to_string(),
         };
-        let opt = match optimistic.distance(a.goal) {
+        let opt = match bounds.optimistic_m {
             Some(d) => format!("optimistic {d:.1} m"),
             None => {
                 problems.push(format!(

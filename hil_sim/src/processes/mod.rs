@@ -30,6 +30,7 @@ use std::time::{Duration, Instant};
 
 use base_core::coordinator::{Coordinator, CoordinatorConfig, MissionOutcome, MissionSummary};
 use base_core::journal::Journal;
+use base_core::speeds::{SpeedEstimate, SpeedModel};
 use shared_msgs::geo::LocalFrame;
 
 use crate::demo::DemoReport;
@@ -106,6 +107,8 @@ pub struct ProcessSettings {
     pub log_dir: PathBuf,
     /// The daemon records the mission here (`base_daemon run --record`).
     pub record: Option<PathBuf>,
+    /// The speeds the daemon plans with (`base_daemon run --speeds`).
+    pub speeds: SpeedModel,
 }
 
 /// The result of a process run.
@@ -232,6 +235,8 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         "--no-stdin",
         "--status-interval-s",
         "0",
+        "--speeds",
+        settings.speeds.name(),
     ]
     .iter()
     .map(|s| s.to_string())
@@ -450,6 +455,10 @@ fn build_report(
             let st = r.hw.vehicle.state;
             let d = (st.x - r.goal.0).hypot(st.y - r.goal.1);
             let trajectory = r.trajectory.report(now, (st.x, st.y));
+            let speed = s.map_or_else(
+                || SpeedEstimate::new(setup.loaded.mission.agents.get(i).map_or(0.0, |a| a.speed_mps)),
+                |s| s.speed,
+            );
             AgentReport {
                 id: r.name.clone(),
                 graph_distance_m: s.map_or(0.0, |s| round3(s.graph_distance_m)),
@@ -469,6 +478,8 @@ fn build_report(
                 trajectory,
                 waits: Vec::new(),
                 commands: s.map_or(r.commands, |s| s.commands),
+                nominal_speed_mps: speed.nominal_mps(),
+                effective_speed_mps: round3(speed.speed_mps()),
             }
         })
         .collect();
@@ -485,6 +496,10 @@ fn build_report(
         complete,
         outcome: summary.map_or_else(|| "NoJournal".into(), |s| format!("{:?}", s.outcome)),
         makespan_s: summary.and_then(|s| s.makespan_s).map(round3),
+        speeds: settings.speeds,
+        expected_makespan_s: summary
+            .and_then(|s| s.first_expected_makespan_s)
+            .map(round3),
         sim_time_s: round3(now as f64 / 1000.0),
         epochs: summary.map_or(0, |s| s.epochs),
         decisions: 0,

@@ -14,6 +14,7 @@ use super::summary::MissionSummary;
 use crate::belief::Belief;
 use crate::graph::Graph;
 use crate::plan::{AgentView, Plan, PlanError, PlanRequest, TeamPlanner};
+use crate::speeds::SpeedModel;
 
 /// Tunables of the coordinator.
 #[derive(Clone, Debug, PartialEq)]
@@ -27,6 +28,8 @@ pub struct CoordinatorConfig {
     pub wait_for_hello: bool,
     /// Consecutive failures that name no edge before an agent is finished as failed.
     pub max_consecutive_failures: u32,
+    /// The speeds plans are made with: the mission's, or each agent's learned one.
+    pub speeds: SpeedModel,
 }
 
 impl Default for CoordinatorConfig {
@@ -36,6 +39,7 @@ impl Default for CoordinatorConfig {
             abandon_after_ms: Some(600_000),
             wait_for_hello: true,
             max_consecutive_failures: 3,
+            speeds: SpeedModel::default(),
         }
     }
 }

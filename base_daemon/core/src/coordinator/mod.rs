@@ -337,6 +337,7 @@ impl Coordinator {
                 finish: a.finished,
                 finished_at_s: a.finished_ms.map(secs),
                 commands: a.commands,
+                speed: a.speed,
             })
             .collect();
         let makespan_s = st
@@ -359,6 +360,7 @@ impl Coordinator {
             outcome,
             agents,
             makespan_s,
+            first_expected_makespan_s: st.first_expected_makespan_ms.map(|m| m as f64 / 1000.0),
             epochs: st.epoch.0,
             stale_results: self.stale_results,
             duplicate_results: self.duplicate_results,

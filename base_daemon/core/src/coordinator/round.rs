@@ -123,7 +123,7 @@ impl Coordinator {
             .iter()
             .zip(&self.state.agents)
             .map(|(spec, a)| AgentView {
-                spec: spec.clone(),
+                spec: self.config.speeds.planned(spec, &a.speed),
                 at: a.node,
                 finished: a.finished.is_some() || a.absent || a.current.is_some(),
             })

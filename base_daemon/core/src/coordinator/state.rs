@@ -18,6 +18,7 @@ use super::record::{FinishReason, OperatorCommand, Record};
 use super::to_wire::driven_length;
 use crate::belief::Belief;
 use crate::graph::Mission;
+use crate::speeds::SpeedEstimate;
 
 /// One agent's durable state.
 #[derive(Clone, Debug)]
@@ -36,6 +37,8 @@ pub struct AgentRecord {
     pub commands: u32,
     /// Consecutive failures that named no edge.
     pub failures: u32,
+    /// Its effective speed, from its accepted results.
+    pub speed: SpeedEstimate,
 }
 
 /// The durable state of a mission.
@@ -55,6 +58,8 @@ pub struct MissionState {
     pub start_ms: Option<u64>,
     pub plan_ms: u64,
     pub expected_makespan_ms: Option<u64>,
+    /// The planner's expected makespan at the first decision.
+    pub first_expected_makespan_ms: Option<u64>,
 }
 
 /// Read-only access to a [`MissionState`]; [`Journaled::apply`] is the one
@@ -87,6 +92,7 @@ impl Journaled {
                     driven_dm: 0,
                     commands: 0,
                     failures: 0,
+                    speed: SpeedEstimate::new(a.speed_mps),
                 })
                 .collect(),
             epoch: Epoch(0),
@@ -100,6 +106,7 @@ impl Journaled {
             start_ms: None,
             plan_ms: now_ms,
             expected_makespan_ms: None,
+            first_expected_makespan_ms: None,
         })
     }
 
@@ -142,7 +149,10 @@ impl MissionState {
                 self.phase = Phase::Executing;
                 self.dirty = false;
                 self.plan_ms = *now_ms;
-                self.start_ms.get_or_insert(*now_ms);
+                if self.start_ms.is_none() {
+                    self.start_ms = Some(*now_ms);
+                    self.first_expected_makespan_ms = *expected_makespan_ms;
+                }
                 self.expected_makespan_ms = *expected_makespan_ms;
                 for (agent, action) in commands {
                     self.next_command = self.next_command.max(action.command.0.saturating_add(1));
@@ -252,7 +262,15 @@ impl MissionState {
             return;
         };
         if let Some(o) = a.current.take_if(|o| o.command == res.command) {
-            a.graph_distance_m += driven_length(graph, &o, res.final_node);
+            let covered_m = driven_length(graph, &o, res.final_node);
+            a.graph_distance_m += covered_m;
+            // Only a macro that went as commanded shows the vehicle's pace.
+            if matches!(res.outcome, Outcome::Succeeded | Outcome::Interrupted)
+                && res.failure.is_none()
+            {
+                let moving_ms = res.elapsed_ms.saturating_sub(res.waited_ms);
+                a.speed.observe(covered_m, f64::from(moving_ms) / 1000.0);
+            }
         }
         if graph.nodes.get(res.final_node.0 as usize).is_some() {
             a.node = res.final_node;

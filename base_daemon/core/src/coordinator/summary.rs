@@ -7,6 +7,7 @@ use shared_msgs::{AgentId, NodeId};
 
 use super::record::FinishReason;
 use crate::belief::Belief;
+use crate::speeds::SpeedEstimate;
 
 /// How the mission ended.
 #[derive(Clone, Debug, PartialEq)]
@@ -33,6 +34,8 @@ pub struct AgentSummary {
     /// Mission time at which it finished, seconds since the first plan.
     pub finished_at_s: Option<f64>,
     pub commands: u32,
+    /// Its effective speed, learned from its results (`crate::speeds`).
+    pub speed: SpeedEstimate,
 }
 
 /// The whole mission.
@@ -45,6 +48,9 @@ pub struct MissionSummary {
     /// Time from the first plan until the last agent reached its goal, seconds
     /// (`None` if no agent did).
     pub makespan_s: Option<f64>,
+    /// The planner's expected makespan at the first decision, seconds (if it
+    /// gave one): what the mission was expected to take.
+    pub first_expected_makespan_s: Option<f64>,
     pub epochs: u32,
     pub stale_results: u32,
     pub duplicate_results: u32,
@@ -105,7 +111,20 @@ impl fmt::Display for MissionSummary {
             if let Some(t) = a.finished_at_s {
                 write!(f, ", finished at {t:.1} s")?;
             }
+            if a.speed.samples() > 0 {
+                write!(
+                    f,
+                    ", effective speed {:.3} m/s ({:.0}% of {:.3}, from {} results)",
+                    a.speed.speed_mps(),
+                    a.speed.factor() * 100.0,
+                    a.speed.nominal_mps(),
+                    a.speed.samples()
+                )?;
+            }
             writeln!(f)?;
+        }
+        if let Some(e) = self.first_expected_makespan_s {
+            writeln!(f, "  expected makespan at the first decision: {e:.1} s")?;
         }
         writeln!(
             f,

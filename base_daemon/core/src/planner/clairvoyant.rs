@@ -1,21 +1,35 @@
 //! The omniscient lower bound: every agent drives its shortest path in the
 //! true weather. No policy that has to discover the weather can beat it on
-//! any trial; evaluation builds one per trial from that trial's weather.
+//! any trial; evaluation builds one per trial from that trial's weather (and,
+//! when agents do not drive at their planned speeds, from their true pace:
+//! the bound then takes each agent's fastest route in true time).
 
 use super::route::weather_cost;
 use crate::paths::dijkstra;
 use crate::plan::{Plan, PlanError, PlanRequest, PlannedAction, TeamPlanner};
-use crate::sim::Weather;
+use crate::sim::{TruePace, Weather};
 
 /// The `clairvoyant` planner for one weather.
 #[derive(Clone, Debug)]
 pub struct Clairvoyant {
     weather: Weather,
+    pace: Option<TruePace>,
 }
 
 impl Clairvoyant {
     pub fn new(weather: Weather) -> Self {
-        Clairvoyant { weather }
+        Clairvoyant {
+            weather,
+            pace: None,
+        }
+    }
+
+    /// The bound when agents drive at `pace` × their planned speeds.
+    pub fn with_pace(weather: Weather, pace: TruePace) -> Self {
+        Clairvoyant {
+            weather,
+            pace: Some(pace),
+        }
     }
 }
 
@@ -28,17 +42,21 @@ impl TeamPlanner for Clairvoyant {
         let actions = req
             .agents
             .iter()
-            .map(|a| {
+            .enumerate()
+            .map(|(i, a)| {
                 if a.finished {
                     return PlannedAction::Idle {
                         goal_unreachable: false,
                     };
                 }
-                let tree = dijkstra(
-                    req.graph,
-                    a.spec.goal,
-                    weather_cost(req.graph, &self.weather.blocked),
-                );
+                // Edge costs in metres at the agent's planned speed: the
+                // length divided by its true pace on that edge.
+                let open = weather_cost(req.graph, &self.weather.blocked);
+                let pace = self.pace.as_ref();
+                let tree = dijkstra(req.graph, a.spec.goal, |e| {
+                    let len = open(e)?;
+                    Some(pace.map_or(len, |p| len / p.factor(i, e.0 as usize)))
+                });
                 makespan = makespan.max(tree.dist(a.at) / a.spec.speed_mps);
                 match tree.path_from(a.at) {
                     Some(path) if path.len() > 1 => PlannedAction::GoToGoal { path },

@@ -15,6 +15,7 @@ use std::time::{Duration, Instant};
 
 use shared_msgs::{EdgeId, NodeId};
 
+use super::pace::TruePace;
 use super::weather::Weather;
 use crate::belief::{Belief, EdgeState};
 use crate::graph::{AgentSpec, Graph};
@@ -183,6 +184,9 @@ pub struct TeamSim<'a> {
     /// Decisions (steps) so far.
     pub decisions: usize,
     limits: SimLimits,
+    /// How much faster or slower than planned each agent drives each edge
+    /// (`None`: exactly as planned, as in a planner's rollouts).
+    pace: Option<TruePace>,
 }
 
 impl<'a> TeamSim<'a> {
@@ -240,11 +244,18 @@ impl<'a> TeamSim<'a> {
             now_s,
             decisions: 0,
             limits,
+            pace: None,
         };
         for i in 0..sim.agents.len() {
             sim.reveal(sim.agents[i].at);
         }
         sim
+    }
+
+    /// Agents drive at `pace` × their planned speed (`eval`'s true speeds).
+    pub fn with_pace(mut self, pace: TruePace) -> Self {
+        self.pace = Some(pace);
+        self
     }
 
     pub fn graph(&self) -> &'a Graph {
@@ -420,7 +431,8 @@ impl<'a> TeamSim<'a> {
                         a.pc = 0;
                         return Advance::Done;
                     };
-                    let dt = self.graph.edge(e).length_m / a.spec.speed_mps;
+                    let factor = self.pace.as_ref().map_or(1.0, |p| p.factor(i, e.0 as usize));
+                    let dt = self.graph.edge(e).length_m / (a.spec.speed_mps * factor);
                     let a = &mut self.agents[i];
                     a.motion = Motion::Moving {
                         edge: e,
