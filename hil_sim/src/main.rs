@@ -7,8 +7,8 @@ use base_core::speeds::SpeedModel;
 use base_recorder::McapRecorder;
 use clap::{Parser, Subcommand};
 use hil_sim::console::LiveConsole;
-use hil_sim::lockstep::{LockstepError, RunSettings};
 use hil_sim::demo;
+use hil_sim::lockstep::{LockstepError, RunSettings};
 use hil_sim::setup::{CAP_FACTOR, Setup};
 
 #[derive(Parser)]
@@ -199,15 +199,14 @@ fn main() -> ExitCode {
         Ok(())
     };
     let cap_s = sim_cap(&common, &setup);
-    let (report, timings) = match demo::run(&setup, &planners, cap_s, &mut attach, |m| {
-        eprintln!("{m}")
-    }) {
-        Ok(r) => r,
-        Err(e) => {
-            eprintln!("hil_sim: {e}");
-            return ExitCode::FAILURE;
-        }
-    };
+    let (report, timings) =
+        match demo::run(&setup, &planners, cap_s, &mut attach, |m| eprintln!("{m}")) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("hil_sim: {e}");
+                return ExitCode::FAILURE;
+            }
+        };
     if let Some(c) = consoles.last()
         && live.linger_s > 0.0
     {

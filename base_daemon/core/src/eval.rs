@@ -19,7 +19,11 @@ use crate::load::bounds::{IntRange, OutOfRange};
 use crate::plan::{PlanError, TeamPlanner};
 use crate::planner::clairvoyant::Clairvoyant;
 use crate::planner::{self};
-use crate::sim::{SimError, SimLimits, TeamSim, Weather, derive_seed, rng, sample_good};
+use crate::sim::{PaceModel, SimError, SimLimits, TeamSim, Weather, derive_seed, rng, sample_good};
+use crate::speeds::SpeedModel;
+
+/// The index of the seed stream a trial's true pace is drawn from.
+pub const PACE_STREAM: u64 = 0x7061_6365; // "pace"
 
 /// Bad weathers drawn in a row before a trial gives up.
 pub const MAX_BAD_WEATHERS: usize = 100_000;
@@ -63,6 +67,13 @@ pub struct EvalConfig {
     pub rollouts: Option<u32>,
     /// Worker threads (0 = one per core).
     pub threads: usize,
+    /// How fast agents really drive (`None`: at their planned speeds). Each
+    /// trial draws its factors from a seed derived from the trial's, so
+    /// every planner meets the same ones.
+    pub pace: Option<PaceModel>,
+    /// The speeds planners are shown: the mission's, or each agent's learned
+    /// one (from the trial's completed drives, as the coordinator learns it).
+    pub speeds: SpeedModel,
 }
 
 impl EvalConfig {
@@ -83,6 +94,9 @@ impl EvalConfig {
         }
         if let Some(b) = self.budget_ms {
             PlannerSettings::BUDGET_MS.check("budget_ms", b)?;
+        }
+        if let Some(p) = &self.pace {
+            p.validate()?;
         }
         Ok(())
     }
@@ -175,6 +189,8 @@ pub fn evaluate(
         budget_ms,
         rollouts: None,
         threads: 0,
+        pace: None,
+        speeds: SpeedModel::Nominal,
     };
     evaluate_with(mission, &config, progress)
 }
@@ -238,6 +254,13 @@ fn run_trial(
             tries: MAX_BAD_WEATHERS,
         })?;
     let weather: Weather = good.weather;
+    // Drawn from a stream of its own, so the weathers do not depend on it.
+    let pace = config.pace.as_ref().filter(|p| !p.is_exact()).map(|p| {
+        p.draw(
+            graph.edges.len(),
+            &mut rng(derive_seed(trial_seed, PACE_STREAM)),
+        )
+    });
     let limits = SimLimits::for_problem(graph, &mission.agents);
     let mut runs = Vec::with_capacity(slots.len());
     for (slot, name) in slots.iter_mut().zip(&config.planners) {
@@ -248,18 +271,26 @@ fn run_trial(
                 p.as_mut()
             }
             Slot::Clairvoyant => {
-                clair = Clairvoyant::new(weather.clone());
+                clair = match &pace {
+                    Some(p) => Clairvoyant::with_pace(weather.clone(), p.clone()),
+                    None => Clairvoyant::new(weather.clone()),
+                };
                 &mut clair
             }
         };
         let mut sim = TeamSim::new(graph, &weather, &mission.agents, limits);
+        if let Some(p) = &pace {
+            sim = sim.with_pace(p.clone());
+        }
         let mut plan_ms = Vec::new();
-        sim.run(planner, |d: Duration| plan_ms.push(d.as_secs_f64() * 1e3))
-            .map_err(|source| EvalError::Sim {
-                trial,
-                planner: name.clone(),
-                source,
-            })?;
+        sim.run_with(planner, config.speeds, |d: Duration| {
+            plan_ms.push(d.as_secs_f64() * 1e3)
+        })
+        .map_err(|source| EvalError::Sim {
+            trial,
+            planner: name.clone(),
+            source,
+        })?;
         let makespan = sim.makespan_s();
         runs.push(Run {
             makespan,

@@ -192,7 +192,10 @@ mod tests {
         assert!(e.observe(50.0, 50.0 / 0.2175));
         let one = e.speed_mps();
         // (25 + 50) / (100 + 229.885) = 0.22735…
-        assert!((one - 75.0 / (100.0 + 50.0 / 0.2175)).abs() < 1e-12, "{one}");
+        assert!(
+            (one - 75.0 / (100.0 + 50.0 / 0.2175)).abs() < 1e-12,
+            "{one}"
+        );
         assert!(one < 0.25 && one > 0.2175);
         for _ in 0..20 {
             e.observe(50.0, 50.0 / 0.2175);

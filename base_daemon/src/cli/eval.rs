@@ -12,9 +12,11 @@ use std::path::PathBuf;
 use std::process::ExitCode;
 
 use base_core::eval::{EvalConfig, EvalReport, evaluate_with};
-use base_core::graph::PlannerSettings;
+use base_core::graph::{Mission, PlannerSettings};
 use base_core::load;
 use base_core::load::bounds::int_flag;
+use base_core::sim::PaceModel;
+use base_core::speeds::SpeedModel;
 
 /// Trials from which on a progress bar is drawn.
 pub const PROGRESS_MIN_TRIALS: usize = 20;
@@ -53,6 +55,53 @@ pub struct Args {
     /// Print the JSON report instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Speeds the planners are shown: `nominal` (the mission's `speed_mps`)
+    /// or `learned` (each agent's effective speed, learned from its drives in
+    /// the trial, as the coordinator learns it).
+    #[arg(long, default_value = "nominal")]
+    pub speeds: SpeedModel,
+    /// An agent's true speed as a fraction of its `speed_mps` (the planners
+    /// are not told), e.g. `husky=0.87`; repeat per agent. Others: 1.
+    #[arg(long = "true-speed", value_name = "AGENT=FACTOR", value_parser = agent_factor)]
+    pub true_speed: Vec<(String, f64)>,
+    /// Per-edge noise of the true speeds: the standard deviation of the log
+    /// of each traversal's speed factor, 0 to 1 (0.1: about ±10%).
+    #[arg(long, default_value_t = 0.0)]
+    pub speed_noise: f64,
+}
+
+/// `AGENT=FACTOR`.
+fn agent_factor(s: &str) -> Result<(String, f64), String> {
+    let (agent, factor) = s
+        .split_once('=')
+        .ok_or_else(|| format!("`{s}`: expected AGENT=FACTOR, e.g. husky=0.87"))?;
+    let factor: f64 = factor
+        .trim()
+        .parse()
+        .map_err(|_| format!("`{s}`: the factor `{factor}` is not a number"))?;
+    Ok((agent.trim().to_string(), factor))
+}
+
+/// The true pace the flags describe (`None`: agents drive as planned), or
+/// the error naming an agent the mission does not have.
+fn pace_model(args: &Args, mission: &Mission) -> Result<Option<PaceModel>, String> {
+    let mut model = PaceModel::exact(mission.agents.len());
+    model.edge_noise = args.speed_noise;
+    for (agent, factor) in &args.true_speed {
+        let i = mission
+            .agents
+            .iter()
+            .position(|a| &a.id == agent)
+            .ok_or_else(|| {
+                let known: Vec<&str> = mission.agents.iter().map(|a| a.id.as_str()).collect();
+                format!(
+                    "--true-speed: the mission has no agent `{agent}` (agents: {})",
+                    known.join(", ")
+                )
+            })?;
+        model.agent_factor[i] = *factor;
+    }
+    Ok((!model.is_exact()).then_some(model))
 }
 
 pub fn main(args: Args) -> ExitCode {
@@ -79,6 +128,13 @@ pub fn main(args: Args) -> ExitCode {
         .collect();
     // In range (checked by the parsers), so both fit a usize.
     let trials = usize::try_from(args.trials).unwrap_or(usize::MAX);
+    let pace = match pace_model(&args, &mission) {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("eval: {e}");
+            return ExitCode::from(1);
+        }
+    };
     let config = EvalConfig {
         planners,
         trials,
@@ -86,6 +142,8 @@ pub fn main(args: Args) -> ExitCode {
         budget_ms: args.budget_ms,
         rollouts: args.rollouts,
         threads: args.threads as usize,
+        pace,
+        speeds: args.speeds,
     };
     if let Err(e) = config.validate() {
         eprintln!("eval: {e}");

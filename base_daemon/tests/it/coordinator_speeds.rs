@@ -37,7 +37,12 @@ fn run(model: SpeedModel, fraction: f64) -> Harness {
         speeds: model,
         ..sim_config()
     };
-    let mut h = Harness::new(m.clone(), Box::new(Baseline), Weather::all_open(&m.graph), config);
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(Baseline),
+        Weather::all_open(&m.graph),
+        config,
+    );
     for a in &mut h.agents {
         a.speed *= fraction;
     }
@@ -65,7 +70,10 @@ fn a_slow_agent_is_planned_with_its_learned_speed() {
     let h = run(SpeedModel::Learned, 0.5);
     let speeds = planned_speeds(&h);
     assert!(speeds.len() >= 2, "a is planned twice: {speeds:?}");
-    assert_eq!(speeds[0], 2.0, "the first plan knows only the mission's speed");
+    assert_eq!(
+        speeds[0], 2.0,
+        "the first plan knows only the mission's speed"
+    );
     // After 70.7 m at 1 m/s: (25 + 70.7) / (25/2 + 70.7) = 1.150 m/s.
     let d = 50.0_f64.hypot(50.0);
     let expect = (PRIOR_M + d) / (PRIOR_M / 2.0 + d / 1.0);

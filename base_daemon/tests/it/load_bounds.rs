@@ -211,3 +211,46 @@ fn ctp_cost_beyond_the_range_is_refused() {
     let out = daemon(&["validate", ctp.to_str().unwrap()]);
     assert_refused(&out, &["huge.graph:2", "cost", "1e300"]);
 }
+
+#[test]
+fn eval_speed_flags_are_checked() {
+    let dir = tempfile::tempdir().unwrap();
+    let m = mission_with_planner(dir.path(), "rollouts = 8");
+    let m = m.to_str().unwrap();
+    let base = [
+        "eval",
+        "--mission",
+        m,
+        "--planners",
+        "baseline",
+        "--trials",
+        "2",
+    ];
+    let with = |extra: &[&str]| {
+        let mut args = base.to_vec();
+        args.extend_from_slice(extra);
+        daemon(&args)
+    };
+    let out = with(&["--true-speed", "nobody=0.5"]);
+    assert_refused(
+        &out,
+        &["--true-speed: the mission has no agent `nobody` (agents: "],
+    );
+    let out = with(&["--true-speed", "jackal"]);
+    assert_refused_with(&out, 2, &["`jackal`: expected AGENT=FACTOR"]);
+    let out = with(&["--true-speed", "jackal=fast"]);
+    assert_refused_with(&out, 2, &["the factor `fast` is not a number"]);
+    let out = with(&["--speed-noise", "3"]);
+    assert_refused(
+        &out,
+        &["speed noise = 3.0 is out of range (valid: [0.0, 1.0])"],
+    );
+    let out = with(&["--speeds", "fast"]);
+    assert_refused_with(
+        &out,
+        2,
+        &["unknown speed model `fast` (known: nominal, learned)"],
+    );
+    let out = with(&["--speeds", "learned", "--true-speed", "jackal=0.5"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+}

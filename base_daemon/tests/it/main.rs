@@ -3,8 +3,8 @@
 mod coordinator_interrupts;
 mod coordinator_planners;
 mod coordinator_replay;
-mod coordinator_speeds;
 mod coordinator_report;
+mod coordinator_speeds;
 mod coordinator_to_wire;
 mod journal_recovery;
 mod load_bounds;

@@ -14,6 +14,8 @@ fn config(planners: &[&str], trials: usize, seed: u64) -> EvalConfig {
         budget_ms: Some(60_000),
         rollouts: Some(8),
         threads: 2,
+        pace: None,
+        speeds: base_core::speeds::SpeedModel::Nominal,
     }
 }
 
@@ -206,4 +208,91 @@ fn json_report_has_the_documented_shape() {
         blocked_trial["makespan"]["clairvoyant"],
         serde_json::json!(10.0)
     );
+}
+
+mod speeds {
+    //! Agents that do not drive at their planned speeds (`EvalConfig::pace`),
+    //! planned with the mission's speeds or with learned ones.
+    use super::*;
+    use base_core::sim::PaceModel;
+    use base_core::speeds::SpeedModel;
+
+    fn run(
+        m: &base_core::graph::Mission,
+        pace: Option<PaceModel>,
+        speeds: SpeedModel,
+    ) -> EvalReport {
+        let mut c = config(&["collab", "baseline", "clairvoyant"], 30, 3);
+        c.pace = pace;
+        c.speeds = speeds;
+        evaluate_with(m, &c, |_| {}).unwrap()
+    }
+
+    fn slow_scout() -> PaceModel {
+        PaceModel {
+            agent_factor: vec![0.4, 1.0, 0.8],
+            edge_noise: 0.15,
+        }
+    }
+
+    #[test]
+    fn learning_changes_nothing_when_agents_drive_as_planned() {
+        for seed in 0..3 {
+            let mut m = random_mission(20, 3, 0.5, seed);
+            m.planner.rollouts = 8;
+            let n = timeless(run(&m, None, SpeedModel::Nominal));
+            let l = timeless(run(&m, None, SpeedModel::Learned));
+            assert_eq!(n, l, "mission {seed}");
+        }
+    }
+
+    #[test]
+    fn slower_agents_move_the_bound_up_on_the_same_weathers() {
+        for seed in 0..3 {
+            let mut m = random_mission(20, 3, 0.5, seed);
+            m.planner.rollouts = 8;
+            let exact = run(&m, None, SpeedModel::Nominal);
+            for model in [SpeedModel::Nominal, SpeedModel::Learned] {
+                // (Not a per-trial bound here: under the interrupt rule, noisy
+                // edge times let a planner that waits beat the clairvoyant's
+                // replans on some trials; the true bound is issue #13's.)
+                let everyone_slower = PaceModel {
+                    agent_factor: vec![0.4, 0.9, 0.8],
+                    edge_noise: 0.0,
+                };
+                let slow = run(&m, Some(everyone_slower), model);
+                for (e, s) in exact.per_trial.iter().zip(&slow.per_trial) {
+                    // Same weathers: the pace has a seed stream of its own.
+                    assert_eq!(e.blocked, s.blocked);
+                }
+                // Every agent is slower on every edge: the bound moves up.
+                let bound = |r: &EvalReport| r.planners[2].mean_makespan;
+                assert!(bound(&slow) > bound(&exact), "mission {seed}, {model}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_pace_is_drawn_from_the_seed() {
+        let mut m = random_mission(20, 3, 0.5, 4);
+        m.planner.rollouts = 8;
+        let a = timeless(run(&m, Some(slow_scout()), SpeedModel::Learned));
+        let b = timeless(run(&m, Some(slow_scout()), SpeedModel::Learned));
+        assert_eq!(a, b);
+    }
+
+    #[test]
+    fn a_factor_out_of_range_is_refused_by_name() {
+        let m = random_mission(8, 2, 0.5, 1);
+        let mut c = config(&["baseline"], 2, 1);
+        c.pace = Some(PaceModel {
+            agent_factor: vec![1.0, 0.0],
+            edge_noise: 0.0,
+        });
+        let e = evaluate_with(&m, &c, |_| {}).unwrap_err().to_string();
+        assert_eq!(
+            e,
+            "speed factor of agent 2 = 0.0 is out of range (valid: [0.05, 10.0])"
+        );
+    }
 }

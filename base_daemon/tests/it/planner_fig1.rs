@@ -69,6 +69,8 @@ fn collab_beats_baseline_on_fig1() {
         budget_ms: Some(60_000),
         rollouts: Some(16),
         threads: 2,
+        pace: None,
+        speeds: base_core::speeds::SpeedModel::Nominal,
     };
     let r = evaluate_with(&m, &config, |_| {}).unwrap();
     let (c, b) = (&r.planners[0], &r.planners[1]);

@@ -21,6 +21,8 @@ fn sums(nodes: usize, rollouts: u32) -> (f64, f64, f64) {
         budget_ms: Some(600_000),
         rollouts: Some(rollouts),
         threads: 2,
+        pace: None,
+        speeds: base_core::speeds::SpeedModel::Nominal,
     };
     let mut sum = [0.0; 3];
     for k in 0..10 {

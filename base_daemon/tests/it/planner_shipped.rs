@@ -16,6 +16,8 @@ fn run(m: &Mission, trials: usize) -> EvalReport {
         budget_ms: Some(600_000),
         rollouts: Some(16),
         threads: 2,
+        pace: None,
+        speeds: base_core::speeds::SpeedModel::Nominal,
     };
     evaluate_with(m, &config, |_| {}).unwrap()
 }

@@ -456,7 +456,16 @@ fn build_report(
             let d = (st.x - r.goal.0).hypot(st.y - r.goal.1);
             let trajectory = r.trajectory.report(now, (st.x, st.y));
             let speed = s.map_or_else(
-                || SpeedEstimate::new(setup.loaded.mission.agents.get(i).map_or(0.0, |a| a.speed_mps)),
+                || {
+                    SpeedEstimate::new(
+                        setup
+                            .loaded
+                            .mission
+                            .agents
+                            .get(i)
+                            .map_or(0.0, |a| a.speed_mps),
+                    )
+                },
                 |s| s.speed,
             );
             AgentReport {
@@ -534,6 +543,7 @@ mod tests {
                 time_scale: scale,
                 log_dir: std::env::temp_dir().join("never-created"),
                 record: None,
+                speeds: SpeedModel::Learned,
             };
             assert!(
                 matches!(run(&setup, &s), Err(ProcessError::TimeScale(_))),

@@ -12,6 +12,7 @@
 use rand_core::Rng;
 
 use super::weather::uniform;
+use crate::load::bounds::{FloatRange, OutOfRange};
 
 /// Largest per-edge noise (the standard deviation of the log factor).
 pub const MAX_EDGE_NOISE: f64 = 1.0;
@@ -35,6 +36,17 @@ impl PaceModel {
             agent_factor: vec![1.0; agents],
             edge_noise: 0.0,
         }
+    }
+
+    /// Checks every factor against [`FACTOR_RANGE`] and the noise against
+    /// [`MAX_EDGE_NOISE`]; the error names the one out of range.
+    pub fn validate(&self) -> Result<(), OutOfRange> {
+        let factors = FloatRange::closed(FACTOR_RANGE.0, FACTOR_RANGE.1);
+        for (i, &f) in self.agent_factor.iter().enumerate() {
+            factors.check(&format!("speed factor of agent {}", i + 1), f)?;
+        }
+        FloatRange::closed(0.0, MAX_EDGE_NOISE).check("speed noise", self.edge_noise)?;
+        Ok(())
     }
 
     /// True when it changes nothing.

@@ -21,6 +21,7 @@ use crate::belief::{Belief, EdgeState};
 use crate::graph::{AgentSpec, Graph};
 use crate::paths::edge_between;
 use crate::plan::{AgentView, PlanError, PlanRequest, PlannedAction, TeamPlanner};
+use crate::speeds::{SpeedEstimate, SpeedModel};
 
 /// Guards against planners that never finish.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -308,10 +309,36 @@ impl<'a> TeamSim<'a> {
     pub fn run(
         &mut self,
         planner: &mut dyn TeamPlanner,
+        on_decision: impl FnMut(Duration),
+    ) -> Result<(), SimError> {
+        self.run_with(planner, SpeedModel::Nominal, on_decision)
+    }
+
+    /// [`TeamSim::run`] with the speeds `model` shows the planner: with
+    /// `Learned`, each agent's [`SpeedEstimate`], fed after every decision
+    /// with the graph length it drove and the time it spent moving, as the
+    /// coordinator feeds it from each result.
+    pub fn run_with(
+        &mut self,
+        planner: &mut dyn TeamPlanner,
+        model: SpeedModel,
         mut on_decision: impl FnMut(Duration),
     ) -> Result<(), SimError> {
+        let mut estimates: Vec<SpeedEstimate> = self
+            .agents
+            .iter()
+            .map(|a| SpeedEstimate::new(a.spec.speed_mps))
+            .collect();
         while !self.all_done() {
-            let views = self.views();
+            let mut views = self.views();
+            for (v, e) in views.iter_mut().zip(&estimates) {
+                v.spec = model.planned(&v.spec, e);
+            }
+            let before: Vec<(f64, f64)> = self
+                .agents
+                .iter()
+                .map(|a| (a.distance_m, a.moving_s))
+                .collect();
             let req = PlanRequest {
                 graph: self.graph,
                 belief: &self.belief,
@@ -322,6 +349,9 @@ impl<'a> TeamSim<'a> {
             let plan = planner.plan(&req)?;
             on_decision(t0.elapsed());
             self.step(&plan.actions)?;
+            for ((a, (d0, m0)), e) in self.agents.iter().zip(before).zip(&mut estimates) {
+                e.observe(a.distance_m - d0, a.moving_s - m0);
+            }
         }
         Ok(())
     }
@@ -431,7 +461,10 @@ impl<'a> TeamSim<'a> {
                         a.pc = 0;
                         return Advance::Done;
                     };
-                    let factor = self.pace.as_ref().map_or(1.0, |p| p.factor(i, e.0 as usize));
+                    let factor = self
+                        .pace
+                        .as_ref()
+                        .map_or(1.0, |p| p.factor(i, e.0 as usize));
                     let dt = self.graph.edge(e).length_m / (a.spec.speed_mps * factor);
                     let a = &mut self.agents[i];
                     a.motion = Motion::Moving {
