@@ -40,6 +40,29 @@ impl Edge {
     pub fn is_uncertain(&self) -> bool {
         self.p_blocked > 0.0
     }
+
+    /// The point `dist_m` along the polyline from end `from` (ENU metres),
+    /// or `None` past the far end.
+    pub fn point_along(&self, from: NodeId, dist_m: f64) -> Option<(f64, f64)> {
+        let mut pts: Vec<(f64, f64)> = self.polyline.clone();
+        if self.a != from {
+            pts.reverse();
+        }
+        let mut left = dist_m;
+        for w in pts.windows(2) {
+            let (a, b) = (w[0], w[1]);
+            let len = (b.0 - a.0).hypot(b.1 - a.1);
+            if !len.is_finite() || len <= 0.0 {
+                continue;
+            }
+            if left <= len {
+                let k = left / len;
+                return Some((a.0 + k * (b.0 - a.0), a.1 + k * (b.1 - a.1)));
+            }
+            left -= len;
+        }
+        None
+    }
 }
 
 /// The navigation graph with adjacency lists.

@@ -29,15 +29,21 @@
 //!
 //! - [`recorder`]: [`McapRecorder`], the [`base_core::monitor::MonitorSink`].
 //! - [`export`]: a journal after the fact, through the coordinator's replay.
+//! - [`geojson`]: the GIS export (RFC 7946 GeoJSON for QGIS and geojson.io):
+//!   [`GeoJsonSink`], on the same feed as the recorder.
 //! - [`schema`]: the JSON Schemas and their names.
 //! - [`message`]: the payloads and the map's GeoJSON.
 //! - [`peer`]: test support, the official Python reader as a peer.
 
 pub mod export;
+pub mod geojson;
 pub mod message;
 pub mod peer;
 pub mod recorder;
 pub mod schema;
+#[cfg(test)]
+mod testkit;
 
 pub use export::{ExportError, Exported, export};
+pub use geojson::{GeoJsonError, GeoJsonSink, GisExport};
 pub use recorder::{CHUNK_BYTES, CHUNK_PERIOD_MS, McapRecorder, RecordError, SYNC_PERIOD_MS};

@@ -224,32 +224,14 @@ fn toward_point(graph: &Graph, frame: &LocalFrame, e: EdgeId, n: NodeId) -> GeoP
     let Some(edge) = graph.edges.get(e.0 as usize) else {
         return GeoPoint::default();
     };
-    let far = || {
-        graph
+    match edge.point_along(n, SENSE_REACH_M) {
+        Some(p) => frame.to_geo(Enu::new(p.0 as f32, p.1 as f32)),
+        None => graph
             .nodes
             .get(edge.other(n).0 as usize)
             .map(|x| x.geo)
-            .unwrap_or_default()
-    };
-    let mut pts: Vec<(f64, f64)> = edge.polyline.clone();
-    if edge.a != n {
-        pts.reverse();
+            .unwrap_or_default(),
     }
-    let mut left = SENSE_REACH_M;
-    for w in pts.windows(2) {
-        let (a, b) = (w[0], w[1]);
-        let len = (b.0 - a.0).hypot(b.1 - a.1);
-        if !len.is_finite() || len <= 0.0 {
-            continue;
-        }
-        if left <= len {
-            let k = left / len;
-            let p = (a.0 + k * (b.0 - a.0), a.1 + k * (b.1 - a.1));
-            return frame.to_geo(Enu::new(p.0 as f32, p.1 as f32));
-        }
-        left -= len;
-    }
-    far()
 }
 
 fn seconds_to_ms(s: f64) -> u32 {
