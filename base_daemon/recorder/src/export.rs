@@ -1,5 +1,6 @@
 //! A journal after the fact, as a recording (`base_daemon journal export`):
-//! the same channels as a live recording, from the records alone.
+//! the same channels as a live recording, from the records alone; and/or as
+//! a GIS export (`crate::geojson`, on the same feed).
 //!
 //! The state between two records is the coordinator's own: every record goes
 //! through `base_core::coordinator::Replay`, and what the monitor is shown
@@ -11,7 +12,8 @@
 //!
 //! What a journal does not hold is not invented: there is no telemetry, so
 //! each robot is placed at its last known node (heading along its last move)
-//! as results arrive; no link statistics (no `/links/NAME` messages); no
+//! as results arrive (so a GeoJSON track runs node to node, at the results'
+//! times); no link statistics (no `/links/NAME` messages); no
 //! decision times (`/planner` carries `decision_ms: null`). Times are the
 //! records' own (`now_ms`; a record without one takes the previous time).
 
@@ -27,10 +29,26 @@ use base_core::station::{Output, TeamView};
 use shared_msgs::geo::Enu;
 use shared_msgs::{
     AgentId, EstimatorHealth, Interrupt, MacroAction, MacroKind, Message, NodeId, Outcome,
-    PrimitiveKind, Telemetry,
+    PrimitiveKind, Telemetry, VehicleClass,
 };
 
+use crate::geojson::GeoJsonSink;
 use crate::recorder::{McapRecorder, RecordError};
+
+/// What the GeoJSON export of a journal says its tracks are.
+pub const JOURNAL_TRACKS: &str = "journal: nodes at result times";
+
+/// What an export writes: at least one of the two files.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Outputs<'a> {
+    /// The MCAP recording.
+    pub mcap: Option<&'a Path>,
+    /// The GIS export (`crate::geojson`; the journal's clock is the
+    /// daemon's, Unix-epoch ms, so it carries ISO-8601 times).
+    pub geojson: Option<&'a Path>,
+    /// Per robot, its vehicle class (for the GeoJSON; missing ones are `other`).
+    pub vehicles: &'a [VehicleClass],
+}
 
 /// What an export wrote.
 #[derive(Clone, Debug, PartialEq, Eq)]
@@ -43,6 +61,8 @@ pub struct Exported {
 pub enum ExportError {
     #[error("the journal holds no records")]
     Empty,
+    #[error("nothing to write: give an MCAP or a GeoJSON output")]
+    NoOutput,
     /// The journal is not this mission's, or names an agent it lacks: the
     /// records before it (`exported`) are in the recording, if one was made.
     #[error("{source}")]
@@ -52,7 +72,8 @@ pub enum ExportError {
     },
     #[error(transparent)]
     Record(#[from] RecordError),
-    #[error("recording: {0}")]
+    /// Writing an output failed (the error names the file).
+    #[error("{0}")]
     Write(std::io::Error),
 }
 
@@ -303,6 +324,23 @@ fn outputs(
 /// record the replay refuses ends the recording there (it is finished and
 /// complete up to that record) and is returned as the error.
 pub fn export(mission: &Mission, records: &[Record], out: &Path) -> Result<Exported, ExportError> {
+    let outs = Outputs {
+        mcap: Some(out),
+        ..Outputs::default()
+    };
+    export_to(mission, records, &outs)
+}
+
+/// Writes `records` (a journal of `mission`) to each of `outs`, as
+/// [`export`] does: nothing is created for a journal of another mission.
+pub fn export_to(
+    mission: &Mission,
+    records: &[Record],
+    outs: &Outputs<'_>,
+) -> Result<Exported, ExportError> {
+    if outs.mcap.is_none() && outs.geojson.is_none() {
+        return Err(ExportError::NoOutput);
+    }
     let first = records.first().ok_or(ExportError::Empty)?;
     let mut replay = Replay::new(mission.clone());
     let mut flags = agent_flags(&replay, mission.agents.len());
@@ -311,9 +349,16 @@ pub fn export(mission: &Mission, records: &[Record], out: &Path) -> Result<Expor
         source,
     })?;
     let mut t = record_ms(first).unwrap_or(0);
-    let recorder = McapRecorder::create(out, &MissionMap::new(mission))?;
     let mut feed = Feed::new(mission, VIEW_PERIOD_MS);
-    feed.add(Box::new(recorder));
+    if let Some(out) = outs.mcap {
+        let recorder = McapRecorder::create(out, &MissionMap::new(mission))?;
+        feed.add(Box::new(recorder));
+    }
+    if let Some(out) = outs.geojson {
+        let sink = GeoJsonSink::create(out, mission, outs.vehicles, true)
+            .with_track_source(JOURNAL_TRACKS);
+        feed.add(Box::new(sink));
+    }
     let mut place = Placement {
         node: mission.agents.iter().map(|a| a.start).collect(),
         heading: vec![0.0; mission.agents.len()],

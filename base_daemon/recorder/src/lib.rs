@@ -44,6 +44,6 @@ pub mod schema;
 #[cfg(test)]
 mod testkit;
 
-pub use export::{ExportError, Exported, export};
+pub use export::{ExportError, Exported, Outputs, export, export_to};
 pub use geojson::{GeoJsonError, GeoJsonSink, GisExport};
 pub use recorder::{CHUNK_BYTES, CHUNK_PERIOD_MS, McapRecorder, RecordError, SYNC_PERIOD_MS};

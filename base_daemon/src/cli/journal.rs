@@ -1,8 +1,10 @@
 //! `base_daemon journal …`: tools for a mission's journal after the fact.
 //! `journal export JOURNAL --mission MISSION --mcap OUT` writes it as an MCAP
 //! recording (`base_recorder::export`: the same channels as `run --record`,
-//! robots placed at their nodes as results arrive). The journal is only read:
-//! it is never truncated or repaired here, whatever it holds.
+//! robots placed at their nodes as results arrive); `--geojson FILE` (with
+//! or instead of `--mcap`) as a GIS export (`base_recorder::geojson`, on the
+//! same replay). The journal is only read: it is never truncated or repaired
+//! here, whatever it holds.
 //!
 //! Exit status: 0 exported (a torn last record, as a crash leaves it, is
 //! dropped with a warning); 1 nothing exported (the mission does not load,
@@ -24,12 +26,20 @@ pub struct Args {
 
 #[derive(clap::Subcommand, Debug)]
 pub enum Cmd {
-    /// Convert a journal to an MCAP recording (Foxglove / Lichtblick).
+    /// Convert a journal to an MCAP recording (Foxglove / Lichtblick) and/or
+    /// GeoJSON (QGIS, geojson.io).
     #[command(after_help = "\
 The journal holds decisions, not telemetry: each robot is shown at its last known node
 (moving when a result names a new one); plans, commands, interrupts, results and their
 sense observations, operator commands and finishes go to the channels `run --record`
 writes, at the times the journal gives. The journal is only read.
+
+--geojson writes one RFC 7946 FeatureCollection (WGS84 [lon, lat]), each feature with a
+`kind`: `edge` (final belief: state, source prior/robot/operator, p_blocked), `node`,
+`route` (the driven node sequence along the edges, arrival_s, makespan_s), `track`,
+`wait`, `sense` (at the probe point, result open/blocked). Without telemetry a track runs
+node to node at the results' times (`source` says so). Times: `*_s` are seconds from
+the journal's first record; `coordTimes`, `start`, `time` are ISO-8601 UTC.
 
 Exit status: 0 exported, 1 nothing exported (error named), 3 the journal is damaged:
 the records before the damage were exported.")]
@@ -44,8 +54,11 @@ pub struct ExportArgs {
     #[arg(long)]
     pub mission: PathBuf,
     /// The recording to write (replaced if it exists).
-    #[arg(long, value_name = "OUT.mcap")]
-    pub mcap: PathBuf,
+    #[arg(long, value_name = "OUT.mcap", required_unless_present = "geojson")]
+    pub mcap: Option<PathBuf>,
+    /// The GIS export to write (GeoJSON, replaced atomically if it exists).
+    #[arg(long, value_name = "FILE.geojson")]
+    pub geojson: Option<PathBuf>,
 }
 
 /// Why an export did not happen, or happened only in part.
@@ -68,13 +81,13 @@ pub enum JournalCliError {
     /// Some records were exported, then the journal is damaged.
     #[error(
         "journal {} is damaged at record {record} (byte offset {offset}): {why}. The {exported} \
-         records before it were exported to {}; the rest of the journal was not read",
-        journal.display(),
-        out.display()
+         records before it were exported to {out}; the rest of the journal was not read",
+        journal.display()
     )]
     Damaged {
         journal: PathBuf,
-        out: PathBuf,
+        /// The outputs written, in words.
+        out: String,
         record: usize,
         offset: u64,
         why: String,
@@ -119,9 +132,14 @@ fn read_journal(path: &Path) -> Result<Recovered, JournalCliError> {
 
 /// Runs `journal export`; the line to print on success.
 pub fn export(a: &ExportArgs) -> Result<String, JournalCliError> {
-    let mission = base_core::load::load_any(&a.mission)?;
+    let (mission, vehicles) = load_mission(&a.mission)?;
     let rec = read_journal(&a.journal)?;
-    let done = base_recorder::export(&mission, &rec.records, &a.mcap).map_err(|source| {
+    let outs = base_recorder::Outputs {
+        mcap: a.mcap.as_deref(),
+        geojson: a.geojson.as_deref(),
+        vehicles: &vehicles,
+    };
+    let done = base_recorder::export_to(&mission, &rec.records, &outs).map_err(|source| {
         JournalCliError::Export {
             path: a.journal.clone(),
             source,
@@ -130,7 +148,7 @@ pub fn export(a: &ExportArgs) -> Result<String, JournalCliError> {
     match rec.tail {
         Tail::CorruptDropped { offset, why, .. } => Err(JournalCliError::Damaged {
             journal: a.journal.clone(),
-            out: a.mcap.clone(),
+            out: outputs(a, false).join(" and "),
             record: rec.records.len() + 1,
             offset,
             why,
@@ -152,11 +170,33 @@ pub fn export(a: &ExportArgs) -> Result<String, JournalCliError> {
     }
 }
 
+/// The mission and, for a mission file, each robot's vehicle class.
+fn load_mission(
+    path: &Path,
+) -> Result<(base_core::graph::Mission, Vec<shared_msgs::VehicleClass>), JournalCliError> {
+    if path.extension().is_some_and(|e| e == "toml") {
+        let full = base_core::load::load_mission_full(path)?;
+        return Ok((full.mission, full.vehicles));
+    }
+    Ok((base_core::load::load_any(path)?, Vec::new()))
+}
+
+/// The outputs asked for (with their sizes once written, if `sized`).
+fn outputs(a: &ExportArgs, sized: bool) -> Vec<String> {
+    [&a.mcap, &a.geojson]
+        .into_iter()
+        .flatten()
+        .map(|p| match std::fs::metadata(p) {
+            Ok(m) if sized => format!("{} ({} bytes)", p.display(), m.len()),
+            _ => p.display().to_string(),
+        })
+        .collect()
+}
+
 fn summary(a: &ExportArgs, records: usize) -> String {
-    let size = std::fs::metadata(&a.mcap).map_or(0, |m| m.len());
     format!(
-        "exported {records} records of {} to {} ({size} bytes)",
+        "exported {records} records of {} to {}",
         a.journal.display(),
-        a.mcap.display()
+        outputs(a, true).join(" and ")
     )
 }

@@ -2,7 +2,8 @@
 //! reader (`tests/peers/mcap_check.py`, gated by `base_recorder::peer`):
 //! `base_daemon run --record` over pty links, and `base_daemon journal
 //! export` of that run's journal and of a harness mission with operator
-//! commands; and the export's clear errors (unreadable, corrupt and foreign
+//! commands; its GIS export (`--geojson`, read back with the `geojson`
+//! crate); and the export's clear errors (unreadable, corrupt and foreign
 //! journals, an unwritable output), which never change the journal.
 
 use std::collections::BTreeMap;
@@ -23,15 +24,20 @@ use crate::support::harness::{Harness, sim_config};
 use crate::support::scripted_agent::AgentThread;
 
 fn export(journal: &Path, mission: &Path, out: &Path) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_base_daemon"))
-        .args(["journal", "export"])
+    export_to(journal, mission, &[("--mcap", out)])
+}
+
+/// `journal export` with outputs as `(flag, file)` pairs.
+fn export_to(journal: &Path, mission: &Path, outs: &[(&str, &Path)]) -> Output {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_base_daemon"));
+    c.args(["journal", "export"])
         .arg(journal)
         .arg("--mission")
-        .arg(mission)
-        .arg("--mcap")
-        .arg(out)
-        .output()
-        .expect("run base_daemon journal export")
+        .arg(mission);
+    for (flag, file) in outs {
+        c.arg(flag).arg(file);
+    }
+    c.output().expect("run base_daemon journal export")
 }
 
 fn text(o: &Output) -> String {
@@ -408,4 +414,137 @@ fn journal_export_errors_name_the_problem_and_leave_the_journal_alone() {
         "{}",
         text(&o)
     );
+}
+
+/// A feature's `kind` and its positions (`[lon, lat]`).
+fn feature_points(f: &geojson::Feature) -> (String, Vec<[f64; 2]>) {
+    use geojson::GeometryValue;
+    let kind = f
+        .property("kind")
+        .and_then(Value::as_str)
+        .unwrap_or("")
+        .to_string();
+    let pts = match f.geometry.as_ref().map(|g| &g.value) {
+        Some(GeometryValue::Point { coordinates }) => vec![[coordinates[0], coordinates[1]]],
+        Some(GeometryValue::LineString { coordinates }) => {
+            coordinates.iter().map(|p| [p[0], p[1]]).collect()
+        }
+        _ => Vec::new(),
+    };
+    (kind, pts)
+}
+
+#[test]
+fn a_journal_exports_to_geojson_alone_or_beside_the_mcap() {
+    let dir = tempfile::tempdir().unwrap();
+    let (journal, mission_path, records, m) = harness_journal(dir.path());
+    let gj = dir.path().join("export.geojson");
+    let o = export_to(&journal, &mission_path, &[("--geojson", &gj)]);
+    assert!(o.status.success(), "{}", text(&o));
+    assert!(
+        String::from_utf8_lossy(&o.stdout).contains("export.geojson"),
+        "{}",
+        text(&o)
+    );
+    let fc: geojson::FeatureCollection = std::fs::read_to_string(&gj).unwrap().parse().unwrap();
+    let kinds: Vec<(String, Vec<[f64; 2]>)> = fc.features.iter().map(feature_points).collect();
+    let count = |k: &str| kinds.iter().filter(|(x, _)| x == k).count();
+    assert_eq!(count("edge"), m.graph.edges.len());
+    assert_eq!(count("node"), m.graph.nodes.len());
+    assert_eq!(count("sense") as u64, observations(&records));
+    assert_eq!(count("track"), m.agents.len());
+    assert_eq!(count("route"), m.agents.len());
+    let near = |p: [f64; 2], n: shared_msgs::NodeId| {
+        let g = m.graph.node(n).geo;
+        (p[0] - g.lon_deg()).abs() < 1e-6 && (p[1] - g.lat_deg()).abs() < 1e-6
+    };
+    for (f, (kind, pts)) in fc.features.iter().zip(&kinds) {
+        let robot = f.property("robot").and_then(Value::as_str);
+        let Some(i) = robot.and_then(|r| m.agents.iter().position(|a| a.id == r)) else {
+            continue;
+        };
+        let (start, goal) = (m.agents[i].start, m.agents[i].goal);
+        match kind.as_str() {
+            // Node to node, from the start to the goal, at the results' times.
+            "track" => {
+                assert!(
+                    near(pts[0], start) && near(*pts.last().unwrap(), goal),
+                    "{pts:?}"
+                );
+                assert_eq!(
+                    f.property("source"),
+                    Some(&Value::from("journal: nodes at result times"))
+                );
+                let times = f.property("times_s").unwrap().as_array().unwrap();
+                assert_eq!(times.len(), pts.len());
+                let t: Vec<f64> = times.iter().map(|t| t.as_f64().unwrap()).collect();
+                assert!(t.windows(2).all(|w| w[0] < w[1]), "{t:?}");
+                let iso = f.property("coordTimes").unwrap().as_array().unwrap();
+                assert_eq!(iso.len(), pts.len());
+                assert!(iso[0].as_str().unwrap().ends_with('Z'), "{iso:?}");
+            }
+            "route" => {
+                assert!(
+                    near(pts[0], start) && near(*pts.last().unwrap(), goal),
+                    "{pts:?}"
+                );
+                let nodes = f.property("nodes").unwrap().as_array().unwrap();
+                assert_eq!(nodes[0], m.graph.node(start).name.as_str());
+                assert_eq!(*nodes.last().unwrap(), m.graph.node(goal).name.as_str());
+                assert_eq!(f.property("finish"), Some(&Value::from("at goal")));
+                assert!(f.property("makespan_s").unwrap().as_f64().unwrap() > 0.0);
+            }
+            _ => {}
+        }
+    }
+    // The blocked edge C-D: sensed blocked by a robot, and so in the final belief.
+    let edge = fc
+        .features
+        .iter()
+        .find(|f| {
+            f.property("kind") == Some(&Value::from("edge"))
+                && f.property("index") == Some(&Value::from(2))
+        })
+        .unwrap();
+    assert_eq!(edge.property("state"), Some(&Value::from("blocked")));
+    assert_eq!(edge.property("source"), Some(&Value::from("robot")));
+    assert_eq!(edge.property("edge"), Some(&Value::from("C-D")));
+    let sensed: Vec<&geojson::Feature> = fc
+        .features
+        .iter()
+        .filter(|f| {
+            f.property("kind") == Some(&Value::from("sense"))
+                && f.property("edge") == Some(&Value::from("C-D"))
+        })
+        .collect();
+    assert!(!sensed.is_empty());
+    assert!(
+        sensed
+            .iter()
+            .all(|f| f.property("result") == Some(&Value::from("blocked")))
+    );
+
+    // Both outputs at once; and neither is a usage error.
+    let mcap = dir.path().join("both.mcap");
+    let both = dir.path().join("both.geojson");
+    let o = export_to(
+        &journal,
+        &mission_path,
+        &[("--mcap", &mcap), ("--geojson", &both)],
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    assert_eq!(
+        std::fs::read(&both).unwrap(),
+        std::fs::read(&gj).unwrap(),
+        "the same export"
+    );
+    assert!(std::fs::read(&mcap).unwrap().starts_with(b"\x89MCAP"));
+    let o = export_to(&journal, &mission_path, &[]);
+    assert_eq!(o.status.code(), Some(2), "{}", text(&o));
+    assert!(text(&o).contains("--mcap"), "{}", text(&o));
+    // An unwritable GeoJSON output: named, exit 1, no file.
+    let bad = dir.path().join("no/such/dir/out.geojson");
+    let o = export_to(&journal, &mission_path, &[("--geojson", &bad)]);
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    assert!(text(&o).contains("no/such/dir/out.geojson"), "{}", text(&o));
 }
