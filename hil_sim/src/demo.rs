@@ -230,7 +230,7 @@ pub fn write_outputs(
                         .collect(),
                     goal: goal_of(&a.id),
                     driven: a.trajectory.clone(),
-                    waits: a.waits.clone(),
+                    waits: a.waits.iter().map(|w| (w.at, w.duration_s)).collect(),
                 })
                 .collect(),
         })

@@ -9,11 +9,13 @@
 //! - [`console`]: the live web console of a lockstep run (`run --console`).
 //! - [`processes`]: the real `base_daemon` and `agent_fw` binaries in the loop (`run --processes`).
 //! - [`demo`]: the README's main job (Table I, report.json, SVG).
+//! - [`gis`]: `--export-geojson`, each run as GeoJSON with its ground truth.
 //! - [`svg`]: SVG plots of runs.
 //! - [`noise`]: seeded noise streams.
 //! - [`scenario`]: scenario files (weather, obstacles, radio, fault timeline).
 pub mod console;
 pub mod demo;
+pub mod gis;
 pub mod hardware;
 pub mod lockstep;
 pub mod noise;

@@ -176,6 +176,35 @@ impl Track {
     }
 }
 
+/// Where a robot waited or held, from when and for how long.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct WaitSpan {
+    /// Simulated seconds since the start of the run.
+    pub start_s: f64,
+    /// True position, ENU metres.
+    pub at: (f64, f64),
+    pub duration_s: f64,
+}
+
+/// `report.json` keeps its `[[x, y], seconds]` pairs (the start is for the
+/// GIS export).
+impl Serialize for WaitSpan {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        (self.at, self.duration_s).serialize(s)
+    }
+}
+
+impl WaitSpan {
+    /// The wait from `since` to `now` (ms) at `at`.
+    fn between(since: u64, now: u64, at: (f64, f64)) -> WaitSpan {
+        WaitSpan {
+            start_s: since as f64 / 1000.0,
+            at,
+            duration_s: now.saturating_sub(since) as f64 / 1000.0,
+        }
+    }
+}
+
 /// One robot's part of the report.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct AgentReport {
@@ -198,7 +227,7 @@ pub struct AgentReport {
     /// Driven trajectory, every `TRACE_PERIOD_MS` and at the end of the run.
     pub trajectory: Vec<TrackPoint>,
     /// Where it waited or held, and for how long (s).
-    pub waits: Vec<((f64, f64), f64)>,
+    pub waits: Vec<WaitSpan>,
     pub commands: u32,
 }
 
@@ -267,7 +296,7 @@ struct Robot {
     goal: (f64, f64),
     route: Vec<NodeId>,
     trajectory: Track,
-    waits: Vec<((f64, f64), f64)>,
+    waits: Vec<WaitSpan>,
     wait_since: Option<u64>,
     rebooted: Vec<bool>,
 }
@@ -555,7 +584,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             match (waiting, r.wait_since) {
                 (true, None) => r.wait_since = Some(now),
                 (false, Some(since)) => {
-                    r.waits.push(((st.x, st.y), (now - since) as f64 / 1000.0));
+                    r.waits.push(WaitSpan::between(since, now, (st.x, st.y)));
                     r.wait_since = None;
                 }
                 _ => {}
@@ -670,7 +699,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     for (r, s) in robots.iter_mut().zip(&summary.agents) {
         if let Some(since) = r.wait_since.take() {
             let st = r.hw.vehicle.state;
-            r.waits.push(((st.x, st.y), (now - since) as f64 / 1000.0));
+            r.waits.push(WaitSpan::between(since, now, (st.x, st.y)));
         }
         let st = r.hw.vehicle.state;
         for c in [&r.up, &r.down] {
@@ -702,8 +731,12 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             waits: r
                 .waits
                 .iter()
-                .filter(|w| w.1 >= 0.5)
-                .map(|(p, s)| ((round3(p.0), round3(p.1)), round3(*s)))
+                .filter(|w| w.duration_s >= 0.5)
+                .map(|w| WaitSpan {
+                    start_s: round3(w.start_s),
+                    at: (round3(w.at.0), round3(w.at.1)),
+                    duration_s: round3(w.duration_s),
+                })
                 .collect(),
             commands: s.commands,
         });

@@ -6,6 +6,7 @@ use base_core::monitor::MissionMap;
 use base_recorder::McapRecorder;
 use clap::{Parser, Subcommand};
 use hil_sim::console::LiveConsole;
+use hil_sim::gis::GisExports;
 use hil_sim::lockstep::{LockstepError, RunSettings};
 use hil_sim::{demo, setup::Setup};
 
@@ -45,6 +46,14 @@ struct Common {
     /// the daemon records it (`base_daemon run --record`).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Write the run as GeoJSON (RFC 7946, WGS84; opens in QGIS and
+    /// geojson.io): each robot's true track (`times_s` per vertex, mission
+    /// seconds), waits, sense results at their probe points, the final belief
+    /// of every edge, the driven routes along the edges, the nodes; `planner`
+    /// on every feature. With several planners the first one's run goes to
+    /// FILE and each other's to FILE-<planner>.geojson. Lockstep only.
+    #[arg(long, value_name = "FILE.geojson")]
+    export_geojson: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -125,6 +134,12 @@ fn main() -> ExitCode {
                 );
                 return ExitCode::from(2);
             }
+            if common.export_geojson.is_some() {
+                eprintln!(
+                    "hil_sim: --export-geojson exports a lockstep run; with --processes export the daemon's journal (base_daemon journal export --geojson)"
+                );
+                return ExitCode::from(2);
+            }
             let scale = time_scale.unwrap_or(hil_sim::processes::DEFAULT_TIME_SCALE);
             return run_processes(&common, planner, scale);
         }
@@ -167,7 +182,11 @@ fn main() -> ExitCode {
     let mut recordings = Vec::new();
     let mut consoles: Vec<LiveConsole> = Vec::new();
     let mission = &setup.loaded.mission;
+    let mut gis = common.export_geojson.as_deref().map(GisExports::new);
     let mut attach = |i: usize, planner: &str, settings: &mut RunSettings| {
+        if let Some(g) = gis.as_mut() {
+            g.attach(&setup, i, planner, settings);
+        }
         if let Some(file) = &common.record {
             let path = demo::recording_path(file, i, planner);
             let rec =
@@ -213,6 +232,11 @@ fn main() -> ExitCode {
     for r in &recordings {
         println!("recorded {}", r.display());
     }
+    // A failed export is reported once the run's own outputs are written.
+    let exported = gis.as_ref().map(|g| g.write(&setup, &report));
+    for f in exported.iter().flat_map(|r| r.iter().flatten()) {
+        println!("exported {}", f.display());
+    }
     println!("{}", demo::table(&report, &timings));
     if let Err(e) = demo::write_outputs(&common.out, &setup, &report, &timings) {
         eprintln!("hil_sim: writing {}: {e}", common.out.display());
@@ -222,6 +246,10 @@ fn main() -> ExitCode {
         "wrote {}/report.json, timing.json, demo.svg",
         common.out.display()
     );
+    if let Some(Err(e)) = exported {
+        eprintln!("hil_sim: {e}");
+        return ExitCode::FAILURE;
+    }
     if report.runs.iter().all(|r| r.complete) {
         ExitCode::SUCCESS
     } else {

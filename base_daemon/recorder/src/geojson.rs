@@ -359,8 +359,10 @@ pub fn write(path: &Path, export: &GisExport) -> Result<(), GeoJsonError> {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
+    // A temporary file is private (0600) by default; the export is not.
     let mut tmp = tempfile::Builder::new()
         .prefix(".geojson-")
+        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644))
         .tempfile_in(dir)
         .map_err(err)?;
     tmp.write_all(&text).map_err(err)?;

@@ -1,9 +1,10 @@
 //! The `hil_sim` integration tests, one test binary: the real binaries over
 //! pseudo-terminal serial links, the onboard sense test in the simulated
-//! world, recordings read back by the Python MCAP reader, and the
-//! simulation cap.
+//! world, recordings read back by the Python MCAP reader, the GeoJSON
+//! export, and the simulation cap.
 
 mod cap;
+mod gis;
 mod processes;
 mod record;
 mod sense_in_world;
