@@ -54,28 +54,17 @@ use serde_json::json;
 use shared_msgs::geo::LocalFrame;
 use shared_msgs::{GeoPoint, NodeId, VehicleClass};
 
-/// A GeoJSON file that could not be written.
+/// A GeoJSON file that could not be written (it names the file).
 #[derive(Debug, thiserror::Error)]
-pub enum GeoJsonError {
-    #[error("GeoJSON {}: cannot write: {source}", path.display())]
-    Write {
-        path: PathBuf,
-        source: std::io::Error,
-    },
-    #[error("GeoJSON {}: does not serialise: {source}", path.display())]
-    Encode {
-        path: PathBuf,
-        source: serde_json::Error,
-    },
+#[error("GeoJSON {}: cannot write: {source}", path.display())]
+pub struct GeoJsonError {
+    pub path: PathBuf,
+    pub source: std::io::Error,
 }
 
 impl From<GeoJsonError> for std::io::Error {
     fn from(e: GeoJsonError) -> Self {
-        let kind = match &e {
-            GeoJsonError::Write { source, .. } => source.kind(),
-            GeoJsonError::Encode { .. } => std::io::ErrorKind::Other,
-        };
-        std::io::Error::new(kind, e)
+        std::io::Error::new(e.source.kind(), e)
     }
 }
 
@@ -346,15 +335,12 @@ pub fn feature_collection(export: &GisExport) -> FeatureCollection {
 /// Writes the export to `path` atomically (a temporary file in the same
 /// directory, synced, renamed over `path`).
 pub fn write(path: &Path, export: &GisExport) -> Result<(), GeoJsonError> {
-    let err = |source| GeoJsonError::Write {
+    let err = |source| GeoJsonError {
         path: path.into(),
         source,
     };
-    let text =
-        serde_json::to_vec(&feature_collection(export)).map_err(|source| GeoJsonError::Encode {
-            path: path.into(),
-            source,
-        })?;
+    let text = serde_json::to_vec(&feature_collection(export))
+        .map_err(|e| err(std::io::Error::other(e)))?;
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
@@ -763,14 +749,8 @@ mod tests {
             }
         }
         for f in fc.features.iter().filter(|f| kind(f) == "track") {
-            let times: Vec<f64> = f
-                .property("times_s")
-                .unwrap()
-                .as_array()
-                .unwrap()
-                .iter()
-                .map(|t| t.as_f64().unwrap())
-                .collect();
+            let times: Vec<f64> =
+                serde_json::from_value(f.property("times_s").unwrap().clone()).unwrap();
             assert_eq!(times.len(), positions(f).len());
             assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
             assert!(
@@ -857,7 +837,7 @@ mod tests {
         sink.finish(1_000, &monitor).unwrap();
         let e = handle.take().unwrap();
         let err = write(&path, &e).unwrap_err();
-        assert!(matches!(err, GeoJsonError::Write { .. }));
+        assert_eq!(err.source.kind(), std::io::ErrorKind::NotFound);
         assert!(err.to_string().contains("no/such/dir/out.geojson"), "{err}");
         // Over an existing file: replaced whole, no temporary file left.
         let ok = dir.path().join("out.geojson");

@@ -103,14 +103,8 @@ fn a_lockstep_run_exports_its_ground_truth_as_geojson() {
         assert_eq!(track.property("source"), Some(&json!(TRUTH_TRACKS)));
         let vehicle = setup.loaded.vehicles[i].name();
         assert_eq!(track.property("vehicle"), Some(&json!(vehicle)));
-        let times: Vec<f64> = track
-            .property("times_s")
-            .unwrap()
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|t| t.as_f64().unwrap())
-            .collect();
+        let times: Vec<f64> =
+            serde_json::from_value(track.property("times_s").unwrap().clone()).unwrap();
         assert_eq!(times.len(), positions(track).len());
         assert!(times.windows(2).all(|w| w[0] < w[1]), "{times:?}");
         assert_eq!(times.last().copied(), Some(with.sim_time_s));
