@@ -184,8 +184,8 @@ pub fn assert_mission_consistent(setup: &Setup, report: &RunReport) {
 pub fn wait_near(a: &AgentReport, at: (f64, f64), radius: f64) -> f64 {
     a.waits
         .iter()
-        .filter(|((x, y), _)| (x - at.0).hypot(y - at.1) <= radius)
-        .map(|(_, s)| *s)
+        .filter(|w| (w.at.0 - at.0).hypot(w.at.1 - at.1) <= radius)
+        .map(|w| w.duration_s)
         .sum()
 }
 
