@@ -45,6 +45,10 @@ struct Common {
     /// the daemon records it (`base_daemon run --record`).
     #[arg(long, value_name = "FILE.mcap")]
     record: Option<PathBuf>,
+    /// Refuse a mission that loads with any warning (an ignored feature or
+    /// property, a parallel edge, a snapped polyline end); without it each is logged.
+    #[arg(long)]
+    strict: bool,
 }
 
 #[derive(Subcommand)]
@@ -156,7 +160,12 @@ fn main() -> ExitCode {
         .scenario
         .clone()
         .or_else(|| common.mission.is_none().then(default_scenario));
-    let setup = match Setup::load(scenario.as_deref(), common.mission.as_deref(), common.seed) {
+    let setup = match Setup::load_checked(
+        scenario.as_deref(),
+        common.mission.as_deref(),
+        common.seed,
+        common.strict,
+    ) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("hil_sim: {e}");
@@ -234,7 +243,13 @@ fn load_setup(common: &Common) -> Result<Setup, ExitCode> {
         .scenario
         .clone()
         .or_else(|| (common.mission.is_none()).then(|| PathBuf::from("examples/fig1/demo.toml")));
-    Setup::load(scenario.as_deref(), common.mission.as_deref(), common.seed).map_err(|e| {
+    Setup::load_checked(
+        scenario.as_deref(),
+        common.mission.as_deref(),
+        common.seed,
+        common.strict,
+    )
+    .map_err(|e| {
         eprintln!("hil_sim: {e}");
         ExitCode::FAILURE
     })

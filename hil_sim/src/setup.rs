@@ -16,6 +16,8 @@ pub enum SetupError {
     Scenario(#[from] ScenarioError),
     #[error(transparent)]
     Mission(#[from] load::LoadError),
+    #[error(transparent)]
+    Strict(#[from] load::StrictError),
     #[error("{scenario}: blocked edge `{name}`: {why}")]
     BlockedEdge {
         scenario: String,
@@ -86,6 +88,20 @@ impl Setup {
             sc.seed = s;
         }
         Self::from_scenario(sc)
+    }
+
+    /// [`Setup::load`] as a program starts: the mission's loader warnings are
+    /// logged once each ([`load::report_warnings`]), or under `strict` refuse
+    /// the setup, naming them.
+    pub fn load_checked(
+        scenario: Option<&Path>,
+        mission: Option<&Path>,
+        seed: Option<u64>,
+        strict: bool,
+    ) -> Result<Setup, SetupError> {
+        let setup = Self::load(scenario, mission, seed)?;
+        load::report_warnings(&setup.loaded.warnings, strict)?;
+        Ok(setup)
     }
 
     pub fn from_scenario(sc: Scenario) -> Result<Setup, SetupError> {

@@ -6,6 +6,8 @@
 //! [`EvalConfig::THREADS`], [`PlannerSettings::ROLLOUTS`],
 //! [`PlannerSettings::BUDGET_MS`]) when the command line is parsed, before
 //! anything is loaded or allocated; out-of-range values are usage errors (exit 2).
+//! The input's loader warnings are logged once at start; with `--strict` any
+//! of them is an error (exit 1, as for an invalid file).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -53,12 +55,16 @@ pub struct Args {
     /// Print the JSON report instead of the table.
     #[arg(long)]
     pub json: bool,
+    /// Refuse an input that loads with any warning (an ignored feature or
+    /// property, a parallel edge, a snapped polyline end).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 pub fn main(args: Args) -> ExitCode {
     let loaded = match (&args.mission, &args.ctp) {
-        (Some(m), _) => load::load_mission(m),
-        (None, Some(c)) => load::load_ctp(c),
+        (Some(m), _) => load::load_mission_checked(m),
+        (None, Some(c)) => load::load_ctp_checked(c),
         (None, None) => {
             eprintln!("eval: give --mission M.toml or --ctp FILE.graph");
             return ExitCode::from(2);
@@ -71,6 +77,11 @@ pub fn main(args: Args) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if let Err(e) = load::report_warnings(&mission.warnings, args.strict) {
+        eprintln!("eval: {e}");
+        return ExitCode::from(1);
+    }
+    let mission = mission.value;
     let planners: Vec<String> = args
         .planners
         .iter()

@@ -2,6 +2,9 @@
 //! [`crate::runtime`]). Prints status lines while running and the Table-I
 //! summary at the end.
 //!
+//! The mission's loader warnings (`base_core::load::Warning`) are logged once
+//! at start; with `--strict` any of them is a setup error.
+//!
 //! Exit status: 0 the mission completed, 1 a setup error (named), 2 a usage
 //! error (e.g. a numeric flag outside its range, see the constants below), 3
 //! the operator aborted, 4 the planner failed.
@@ -57,7 +60,8 @@ address it needs no token; on any other address it refuses to start without
 `read = \"TOKEN\"` (may watch) and/or `command = \"TOKEN\"` (may also command); open
 http://ADDR/?token=TOKEN. Console commands go through the same path as the control socket.
 
-Exit status: 0 completed, 1 setup error, 3 aborted, 4 planner failed."
+Exit status: 0 completed, 1 setup error (with --strict: also a warning loading the mission),
+3 aborted, 4 planner failed."
     )
 }
 
@@ -111,6 +115,10 @@ pub struct Args {
     /// Record the mission as MCAP (Foxglove / Lichtblick) in this file.
     #[arg(long, value_name = "FILE.mcap")]
     pub record: Option<PathBuf>,
+    /// Refuse to start when loading the mission gives any warning (an ignored
+    /// feature or property, a parallel edge, a snapped polyline end).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// Moves an existing recording at `path` aside (to `STEM.1.EXT`, or the
@@ -174,14 +182,22 @@ pub fn main(args: Args) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    let mission = match base_core::load::load_any_checked(&args.mission) {
+        Ok(m) => m,
+        Err(e) => {
+            eprintln!("base_daemon run: {e}");
+            return ExitCode::from(1);
+        }
+    };
+    if let Err(e) = base_core::load::report_warnings(&mission.warnings, args.strict) {
+        eprintln!("base_daemon run: {e}");
+        return ExitCode::from(1);
+    }
     let mut sinks: Vec<Box<dyn MonitorSink + Send>> = Vec::new();
     if let Some(path) = &args.record {
-        let recorder = base_core::load::load_any(&args.mission)
-            .map_err(|e| e.to_string())
-            .and_then(|m| {
-                keep_previous(path)?;
-                McapRecorder::create(path, &MissionMap::new(&m)).map_err(|e| e.to_string())
-            });
+        let recorder = keep_previous(path).and_then(|()| {
+            McapRecorder::create(path, &MissionMap::new(&mission.value)).map_err(|e| e.to_string())
+        });
         match recorder {
             Ok(r) => sinks.push(Box::new(r)),
             Err(e) => {

@@ -7,6 +7,9 @@
 //! Exit 0 when the file is valid, 1 with the loader's message (file, line or
 //! feature, what is wrong) when not. A goal unreachable even with every edge
 //! open also makes the mission invalid: no weather can make it feasible.
+//! What the loaders ignored or changed (`base_core::load::Warning`) is printed
+//! on stderr, one `warning: …` line each; the file stays valid unless
+//! `--strict`, which makes any warning an error (exit 1).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -23,16 +26,30 @@ pub const MAX_LISTED_UNKNOWN: usize = 20;
 pub struct Args {
     /// Mission file (`.toml`) or CTP benchmark (`.graph`).
     pub file: PathBuf,
+    /// Treat every warning (an ignored feature or property, a parallel edge,
+    /// a snapped polyline end) as an error.
+    #[arg(long)]
+    pub strict: bool,
 }
 
 pub fn main(args: Args) -> ExitCode {
-    let mission = match load::load_any(&args.file) {
+    let mission = match load::load_any_checked(&args.file) {
         Ok(m) => m,
         Err(e) => {
             eprintln!("invalid: {e}");
             return ExitCode::from(1);
         }
     };
+    if args.strict && !mission.warnings.is_empty() {
+        for w in &mission.warnings {
+            eprintln!("invalid: {w} (--strict)");
+        }
+        return ExitCode::from(1);
+    }
+    for w in &mission.warnings {
+        eprintln!("warning: {w}");
+    }
+    let mission = mission.value;
     let (text, problems) = summary(&mission);
     print!("{text}");
     if problems.is_empty() {

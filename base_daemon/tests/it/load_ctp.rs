@@ -233,3 +233,16 @@ mod no_panic {
         }
     }
 }
+
+#[test]
+fn a_second_edge_between_two_nodes_is_kept_with_a_warning() {
+    let text = "p 3 3\ne 1 2 0.5 7\ne 2 3 1.0 4\ne 2 1 1.0 9\n";
+    let loaded = base_core::load::parse_ctp_checked(text, "d.graph").unwrap();
+    assert_eq!(loaded.value.graph.edges.len(), 3);
+    let texts: Vec<String> = loaded.warnings.iter().map(|w| w.to_string()).collect();
+    assert_eq!(
+        texts,
+        ["d.graph:4: a second edge between `1` and `2` (the first is line 2); both are kept"]
+    );
+    assert_eq!(loaded.warnings[0].location, Location::Line(4));
+}

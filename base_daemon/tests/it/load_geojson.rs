@@ -203,7 +203,7 @@ fn numeric_ids_and_single_part_multilinestring() {
         json!({"type": "Feature", "properties": {"from": 1, "to": 2},
         "geometry": {"type": "MultiLineString", "coordinates": [ab_coords()]}}),
     );
-    // Other geometries are ignored.
+    // Other geometries are ignored (with a warning, see below).
     f.push(json!({"type": "Feature", "properties": {},
         "geometry": {"type": "Polygon", "coordinates": [[[-71.09, 42.36], [-71.08, 42.36], [-71.08, 42.37], [-71.09, 42.36]]]}}));
     let g = parse_geojson(&fc(f), "n.geojson").unwrap();
@@ -402,4 +402,150 @@ mod no_panic {
             }
         }
     }
+}
+
+// ------------------------------------------------------------------ warnings
+
+use base_core::load::warning::FeatureRole;
+use base_core::load::{Warning, WarningKind, parse_geojson_checked};
+
+fn warnings_of(text: &str) -> Vec<Warning> {
+    parse_geojson_checked(text, "w.geojson")
+        .unwrap_or_else(|e| panic!("{e}"))
+        .warnings
+}
+
+#[test]
+fn a_polygon_feature_is_ignored_with_a_warning() {
+    let mut f = three_nodes();
+    f.push(line(json!({"from": "A", "to": "B"}), ab_coords()));
+    f.push(json!({"type": "Feature", "id": "pond", "properties": {},
+        "geometry": {"type": "Polygon", "coordinates": [[[-71.09, 42.36], [-71.08, 42.36], [-71.08, 42.37], [-71.09, 42.36]]]}}));
+    let loaded = parse_geojson_checked(&fc(f), "w.geojson").unwrap();
+    assert_eq!(loaded.value.edges.len(), 1);
+    assert_eq!(
+        loaded.warnings,
+        vec![Warning {
+            origin: "w.geojson".into(),
+            location: Location::Feature {
+                index: 4,
+                id: Some("pond".into())
+            },
+            kind: WarningKind::IgnoredFeature {
+                geometry: "Polygon".into()
+            },
+        }]
+    );
+    assert_eq!(
+        loaded.warnings[0].to_string(),
+        "w.geojson: feature #4 (`pond`): ignored a feature with Polygon \
+         (only Point nodes and LineString edges are read)"
+    );
+}
+
+#[test]
+fn unknown_properties_on_nodes_and_edges_are_reported_once_each() {
+    let mut f = three_nodes();
+    f[1] = json!({"type": "Feature", "properties": {"node": "B", "elevation": 12, "role": "a label"},
+                  "geometry": {"type": "Point", "coordinates": [-71.09, 42.36 + 10.0 * TEN_M_DEG]}});
+    // A misspelt p_blocked: the edge is read as known open, which the user should hear of.
+    f.push(line(
+        json!({"from": "A", "to": "B", "p_blokced": 0.5, "name": "a label"}),
+        ab_coords(),
+    ));
+    let w = warnings_of(&fc(f));
+    let kinds: Vec<_> = w.iter().map(|w| (&w.location, &w.kind)).collect();
+    assert_eq!(
+        kinds,
+        [
+            (
+                &Location::Feature {
+                    index: 1,
+                    id: Some("B".into())
+                },
+                &WarningKind::UnknownProperty {
+                    property: "elevation".into(),
+                    role: FeatureRole::Node
+                }
+            ),
+            (
+                &Location::Feature {
+                    index: 3,
+                    id: Some("A-B".into())
+                },
+                &WarningKind::UnknownProperty {
+                    property: "p_blokced".into(),
+                    role: FeatureRole::Edge
+                }
+            ),
+        ]
+    );
+    assert_eq!(
+        w[1].to_string(),
+        "w.geojson: feature #3 (`A-B`): ignored unknown property `p_blokced` on an edge feature"
+    );
+}
+
+#[test]
+fn a_second_edge_between_the_same_nodes_is_kept_with_a_warning() {
+    let mut f = three_nodes();
+    f.push(line(json!({"from": "A", "to": "B"}), ab_coords()));
+    f.push(line(
+        json!({"from": "B", "to": "C"}),
+        json!([
+            [-71.09, 42.36 + 10.0 * TEN_M_DEG],
+            [-71.09, 42.36 + 20.0 * TEN_M_DEG]
+        ]),
+    ));
+    // Drawn the other way round: still the same pair.
+    f.push(line(
+        json!({"from": "B", "to": "A", "p_blocked": 0.3}),
+        ab_coords(),
+    ));
+    let loaded = parse_geojson_checked(&fc(f), "w.geojson").unwrap();
+    assert_eq!(loaded.value.edges.len(), 3);
+    assert_eq!(loaded.warnings.len(), 1, "{:?}", loaded.warnings);
+    assert_eq!(
+        loaded.warnings[0].to_string(),
+        "w.geojson: feature #5 (`B-A`): a second edge between `A` and `B` \
+         (the first is feature #3 (`A-B`)); both are kept"
+    );
+}
+
+#[test]
+fn a_snapped_polyline_end_reports_its_distance() {
+    // The start 2 m south of A, the end exactly on B.
+    let off = 2.0 / M_PER_DEG_LAT_45;
+    let coords = json!([[-71.09, 42.36 - off], [-71.09, 42.36 + 10.0 * TEN_M_DEG]]);
+    let w = warnings_of(&with_edge(json!({"from": "A", "to": "B"}), coords));
+    assert_eq!(w.len(), 1, "{w:?}");
+    let WarningKind::SnappedEnd {
+        end,
+        node,
+        distance_m,
+    } = &w[0].kind
+    else {
+        panic!("{w:?}");
+    };
+    assert_eq!((*end, node.as_str()), ("start", "A"));
+    assert!((distance_m - 2.0).abs() < 0.02, "{distance_m}");
+    assert_eq!(
+        w[0].to_string(),
+        format!(
+            "w.geojson: feature #3 (`A-B`): polyline start snapped {distance_m:.2} m onto node `A`"
+        )
+    );
+    assert!(w[0].to_string().contains("snapped 2.0"), "{}", w[0]);
+}
+
+#[test]
+fn a_well_formed_graph_has_no_warnings() {
+    // Documented defaults (no p_blocked, a reversed line, numeric strings, no
+    // datum) and annotation properties are not warnings.
+    let mut f = three_nodes();
+    f.push(line(
+        json!({"from": "B", "to": "A", "length_m": "100", "name": "road", "description": "gravel"}),
+        ab_coords(),
+    ));
+    assert_eq!(warnings_of(&fc(f)), []);
 }

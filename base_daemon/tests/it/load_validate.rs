@@ -12,9 +12,15 @@ fn fig1() -> PathBuf {
 }
 
 fn validate(path: &Path) -> Output {
+    validate_with(path, &[])
+}
+
+fn validate_with(path: &Path, flags: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_base_daemon"))
         .arg("validate")
+        .args(flags)
         .arg(path)
+        .env_remove("RUST_LOG")
         .output()
         .expect("run base_daemon")
 }
@@ -137,4 +143,103 @@ fn unreadable_and_unsupported_files_exit_1() {
     let out = validate(Path::new("m.yaml"));
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("m.yaml"));
+}
+
+/// The fig1 mission in `dir`, its graph with one Polygon feature added (the
+/// 19th feature, #18); returns the mission path and the warning's text.
+fn fig1_with_a_polygon(dir: &Path) -> (PathBuf, String) {
+    let src = crate::load_common::fig1_dir();
+    let mut graph: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(src.join("fig1.geojson")).unwrap()).unwrap();
+    let features = graph["features"].as_array_mut().unwrap();
+    assert_eq!(features.len(), 18);
+    features.push(serde_json::json!({"type": "Feature", "properties": {"name": "pond"},
+        "geometry": {"type": "Polygon", "coordinates": [[[-71.1015, 42.3569], [-71.1014, 42.3569], [-71.1014, 42.3570], [-71.1015, 42.3569]]]}}));
+    std::fs::write(dir.join("fig1.geojson"), graph.to_string()).unwrap();
+    std::fs::copy(src.join("fig1.toml"), dir.join("fig1.toml")).unwrap();
+    let warning = format!(
+        "{}: feature #18: ignored a feature with Polygon (only Point nodes and LineString edges are read)",
+        dir.join("fig1.geojson").display()
+    );
+    (dir.join("fig1.toml"), warning)
+}
+
+#[test]
+fn validate_prints_each_warning_and_exits_0() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mission, warning) = fig1_with_a_polygon(dir.path());
+    let out = validate(&mission);
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stderr), format!("warning: {warning}\n"));
+    assert!(stdout.trim_end().ends_with("valid"), "{stdout}");
+    assert!(!stdout.contains("warning"), "{stdout}");
+}
+
+#[test]
+fn validate_strict_exits_1_naming_the_warning() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mission, warning) = fig1_with_a_polygon(dir.path());
+    let out = validate_with(&mission, &["--strict"]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stdout));
+    assert_eq!(
+        text(&out.stderr),
+        format!("invalid: {warning} (--strict)\n")
+    );
+    assert_eq!(text(&out.stdout), "");
+    // The shipped example has none, so --strict accepts it.
+    let out = validate_with(&fig1(), &["--strict"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stderr), "");
+}
+
+/// Every mission (a `.toml` with a `graph` key) and graph under `examples/`.
+fn shipped_inputs() -> Vec<PathBuf> {
+    let root = crate::load_common::fig1_dir().join("..");
+    let mut found = Vec::new();
+    for sub in ["fig1", "scenarios"] {
+        for entry in std::fs::read_dir(root.join(sub)).unwrap() {
+            let p = entry.unwrap().path();
+            let is_mission = p.extension().is_some_and(|e| e == "toml")
+                && std::fs::read_to_string(&p)
+                    .unwrap()
+                    .lines()
+                    .any(|l| l.starts_with("graph ="));
+            if is_mission || p.extension().is_some_and(|e| e == "geojson") {
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+#[test]
+fn shipped_examples_load_without_warnings() {
+    let inputs = shipped_inputs();
+    let names: Vec<_> = inputs
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["fig1.geojson", "fig1.toml", "bush_mission.toml"]);
+    for p in &inputs {
+        let warnings = if p.extension().is_some_and(|e| e == "geojson") {
+            base_core::load::load_geojson_checked(p).unwrap().warnings
+        } else {
+            base_core::load::load_mission_full(p).unwrap().warnings
+        };
+        assert_eq!(warnings, [], "{}", p.display());
+    }
+    let mut benchmarks = 0;
+    for size in ["small", "aaai"] {
+        for entry in std::fs::read_dir(crate::load_common::ctp_dir().join(size)).unwrap() {
+            let p = entry.unwrap().path();
+            if p.extension().is_some_and(|e| e == "graph") {
+                let loaded = base_core::load::load_ctp_checked(&p).unwrap();
+                assert_eq!(loaded.warnings, [], "{}", p.display());
+                benchmarks += 1;
+            }
+        }
+    }
+    assert!(benchmarks >= 20, "{benchmarks}");
 }

@@ -14,13 +14,17 @@
 //! [`CIRCLE_RADIUS_M`] around the datum (0°, 0°) at angle 2π(i-1)/N, and its
 //! `geo` is that ENU point converted back to WGS84 through the datum's local
 //! frame. Edge polylines are the two end points. Lengths always come from `cost`.
+//! A second edge between the same two nodes is kept, with a warning
+//! ([`super::warning`]).
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use shared_msgs::geo::LocalFrame;
 use shared_msgs::{GeoPoint, NodeId};
 
 use super::error::{LoadError, Location, Problem};
+use super::warning::{Loaded, Warning, WarningKind};
 use super::{EDGE_LENGTH_M, MAX_EDGES, MAX_NODES, P_BLOCKED, P_OPEN, file_stem, read_text};
 use crate::graph::{AgentSpec, Edge, Graph, Mission, Node, PlannerSettings};
 
@@ -30,10 +34,18 @@ pub const CIRCLE_RADIUS_M: f64 = 100.0;
 /// Parses a CTP benchmark; `origin` (the file name) is used in errors and,
 /// through its stem, as the mission name.
 pub fn parse_ctp(text: &str, origin: &str) -> Result<Mission, LoadError> {
+    parse_ctp_checked(text, origin).map(|l| l.value)
+}
+
+/// [`parse_ctp`] plus the warnings (a second edge between two nodes).
+pub fn parse_ctp_checked(text: &str, origin: &str) -> Result<Loaded<Mission>, LoadError> {
     let err =
         |line: usize, problem: Problem| LoadError::invalid(origin, Location::Line(line), problem);
     let mut header: Option<(usize, usize, usize)> = None; // (line, N, M)
     let mut edges: Vec<(usize, usize, f64, f64)> = Vec::new();
+    let mut warnings = Vec::new();
+    // The line of the first edge between each pair of nodes (lower first).
+    let mut pairs: HashMap<(usize, usize), usize> = HashMap::new();
 
     for (i, raw) in text.lines().enumerate() {
         let line_no = i + 1;
@@ -103,6 +115,20 @@ pub fn parse_ctp(text: &str, origin: &str) -> Result<Mission, LoadError> {
                 if edges.len() >= MAX_EDGES {
                     return Err(err(line_no, too_many("edges", edges.len() + 1, MAX_EDGES)));
                 }
+                match pairs.get(&(u.min(v), u.max(v))) {
+                    Some(&first) => warnings.push(Warning::new(
+                        origin,
+                        Location::Line(line_no),
+                        WarningKind::DuplicateEdge {
+                            a: u.min(v).to_string(),
+                            b: u.max(v).to_string(),
+                            first: Location::Line(first),
+                        },
+                    )),
+                    None => {
+                        pairs.insert((u.min(v), u.max(v)), line_no);
+                    }
+                }
                 edges.push((u, v, p_open, cost));
             }
             Some(other) => {
@@ -132,13 +158,21 @@ pub fn parse_ctp(text: &str, origin: &str) -> Result<Mission, LoadError> {
             },
         ));
     }
-    Ok(build_mission(origin, n, &edges))
+    Ok(Loaded {
+        value: build_mission(origin, n, &edges),
+        warnings,
+    })
 }
 
 /// Reads and parses a CTP benchmark file.
 pub fn load_ctp(path: &Path) -> Result<Mission, LoadError> {
+    load_ctp_checked(path).map(|l| l.value)
+}
+
+/// [`load_ctp`] plus the warnings.
+pub fn load_ctp_checked(path: &Path) -> Result<Loaded<Mission>, LoadError> {
     let text = read_text(path, shared_msgs::files::MAX_GRAPH_FILE)?;
-    parse_ctp(&text, &path.display().to_string())
+    parse_ctp_checked(&text, &path.display().to_string())
 }
 
 fn build_mission(origin: &str, n: usize, edges: &[(usize, usize, f64, f64)]) -> Mission {

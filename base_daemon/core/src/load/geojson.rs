@@ -12,14 +12,18 @@
 //!   Edges are undirected; `EdgeId`s follow file order (edge features only).
 //! - The polyline must start within [`ENDPOINT_TOLERANCE_M`] of `from` and end
 //!   within it of `to`; a line drawn `to` → `from` is reversed. Its end vertices
-//!   are snapped onto the node positions.
+//!   are snapped onto the node positions (a warning when one moves more than
+//!   [`SNAP_REPORT_M`]).
 //! - Length, unless `length_m` is given: the sum over segments of the horizontal
 //!   distance in a local ENU frame anchored at each segment's first vertex
 //!   (`shared_msgs::geo::LocalFrame`: exact WGS84 geodetic → ECEF → ENU), which
 //!   matches the ellipsoidal geodesic to better than 1e-6 for segments of a few
 //!   kilometres.
+//! - Two edges may join the same two nodes (parallel roads); the second gets a
+//!   warning, since it is more often a feature drawn twice.
 //! - Features with other geometries (polygons, multipoints, no geometry) are
-//!   ignored with a `tracing` warning; unknown properties are ignored.
+//!   ignored with a warning; so are properties other than the ones above and
+//!   the [`ANNOTATION_PROPERTIES`] (see [`super::warning`]).
 
 use std::collections::HashMap;
 use std::path::Path;
@@ -29,14 +33,34 @@ use shared_msgs::geo::LocalFrame;
 use shared_msgs::{GeoPoint, NodeId};
 
 use super::error::{LoadError, Location, Problem};
+use super::warning::{FeatureRole, Loaded, Warning, WarningKind};
 use super::{EDGE_LENGTH_M, MAX_EDGES, MAX_NODES, P_BLOCKED, read_text};
 use crate::graph::{Edge, Graph, Node};
 
 /// How far a polyline end may be from its node, metres.
 pub const ENDPOINT_TOLERANCE_M: f64 = 5.0;
 
+/// A polyline end snapped farther than this onto its node is reported, metres
+/// (about the precision of seven decimals of a degree: a line drawn with
+/// snapping on moves by less).
+pub const SNAP_REPORT_M: f64 = 0.01;
+
+/// Properties for people (labels, notes) that any feature may carry: read by
+/// nobody, and not reported as unknown.
+pub const ANNOTATION_PROPERTIES: &[&str] = &["name", "role", "description", "comment"];
+/// The properties a node feature is read for.
+pub const NODE_PROPERTIES: &[&str] = &["node"];
+/// The properties an edge feature is read for.
+pub const EDGE_PROPERTIES: &[&str] = &["from", "to", "p_blocked", "length_m"];
+
 /// Parses a GeoJSON graph; `origin` (the file name) is used in errors.
 pub fn parse_geojson(text: &str, origin: &str) -> Result<Graph, LoadError> {
+    parse_geojson_checked(text, origin).map(|l| l.value)
+}
+
+/// [`parse_geojson`] plus the warnings: ignored features and properties,
+/// parallel edges, snapped polyline ends.
+pub fn parse_geojson_checked(text: &str, origin: &str) -> Result<Loaded<Graph>, LoadError> {
     let fc = match text.parse::<GeoJson>() {
         Ok(GeoJson::FeatureCollection(fc)) => fc,
         Ok(other) => {
@@ -54,6 +78,7 @@ pub fn parse_geojson(text: &str, origin: &str) -> Result<Graph, LoadError> {
     };
 
     // Pass 1: nodes, in file order.
+    let mut warnings: Vec<Warning> = Vec::new();
     let mut raw_nodes: Vec<(String, f64, f64)> = Vec::new(); // (name, lat, lon)
     let mut ids: HashMap<String, NodeId> = HashMap::new();
     for (index, f) in fc.features.iter().enumerate() {
@@ -92,6 +117,9 @@ pub fn parse_geojson(text: &str, origin: &str) -> Result<Graph, LoadError> {
             ));
         }
         let (lat, lon) = position(coordinates).map_err(|p| feat_err(origin, at(), p))?;
+        unknown_properties(f, FeatureRole::Node, NODE_PROPERTIES, &mut |kind| {
+            warnings.push(Warning::new(origin, at(), kind));
+        });
         ids.insert(name.clone(), NodeId(raw_nodes.len() as u16));
         raw_nodes.push((name, lat, lon));
     }
@@ -122,6 +150,8 @@ pub fn parse_geojson(text: &str, origin: &str) -> Result<Graph, LoadError> {
 
     // Pass 2: edges, in file order.
     let mut edges: Vec<Edge> = Vec::new();
+    // The first edge feature between each pair of nodes (lower id first).
+    let mut pairs: HashMap<(NodeId, NodeId), Location> = HashMap::new();
     for (index, f) in fc.features.iter().enumerate() {
         let line = match f.geometry.as_ref().map(|g| &g.value) {
             Some(GeometryValue::Point { .. }) => continue,
@@ -140,11 +170,12 @@ pub fn parse_geojson(text: &str, origin: &str) -> Result<Graph, LoadError> {
                 }
             },
             other => {
-                let kind = other.map_or("no geometry", |g| g.type_name());
-                tracing::warn!(
-                    "{origin}{}: ignoring feature with {kind}",
-                    feature_loc(index, f)
-                );
+                let geometry = other.map_or("no geometry".into(), |g| g.type_name().to_string());
+                warnings.push(Warning::new(
+                    origin,
+                    feature_loc(index, f),
+                    WarningKind::IgnoredFeature { geometry },
+                ));
                 continue;
             }
         };
@@ -159,19 +190,62 @@ pub fn parse_geojson(text: &str, origin: &str) -> Result<Graph, LoadError> {
                 },
             ));
         }
-        let edge = parse_edge(f, line, &nodes, &ids, &raw_nodes, &frame)
-            .map_err(|p| feat_err(origin, feature_loc(index, f), p))?;
+        let at = feature_loc(index, f);
+        let mut warn = |kind| warnings.push(Warning::new(origin, at.clone(), kind));
+        let edge = parse_edge(f, line, &nodes, &ids, &raw_nodes, &frame, &mut warn)
+            .map_err(|p| feat_err(origin, at.clone(), p))?;
+        unknown_properties(f, FeatureRole::Edge, EDGE_PROPERTIES, &mut warn);
+        let key = (edge.a.min(edge.b), edge.a.max(edge.b));
+        match pairs.get(&key) {
+            Some(first) => warn(WarningKind::DuplicateEdge {
+                a: nodes[key.0.0 as usize].name.clone(),
+                b: nodes[key.1.0 as usize].name.clone(),
+                first: first.clone(),
+            }),
+            None => {
+                pairs.insert(key, at.clone());
+            }
+        }
         edges.push(edge);
     }
-    Ok(Graph::new(datum, nodes, edges))
+    Ok(Loaded {
+        value: Graph::new(datum, nodes, edges),
+        warnings,
+    })
 }
 
 /// Reads and parses a GeoJSON graph file.
 pub fn load_geojson(path: &Path) -> Result<Graph, LoadError> {
-    let text = read_text(path, shared_msgs::files::MAX_GRAPH_FILE)?;
-    parse_geojson(&text, &path.display().to_string())
+    load_geojson_checked(path).map(|l| l.value)
 }
 
+/// [`load_geojson`] plus the warnings (see [`parse_geojson_checked`]).
+pub fn load_geojson_checked(path: &Path) -> Result<Loaded<Graph>, LoadError> {
+    let text = read_text(path, shared_msgs::files::MAX_GRAPH_FILE)?;
+    parse_geojson_checked(&text, &path.display().to_string())
+}
+
+/// Reports each property of `f` that is neither in `known` nor an annotation.
+fn unknown_properties(
+    f: &Feature,
+    role: FeatureRole,
+    known: &[&str],
+    warn: &mut impl FnMut(WarningKind),
+) {
+    let Some(props) = f.properties.as_ref() else {
+        return;
+    };
+    for key in props.keys() {
+        if !known.contains(&key.as_str()) && !ANNOTATION_PROPERTIES.contains(&key.as_str()) {
+            warn(WarningKind::UnknownProperty {
+                property: key.clone(),
+                role,
+            });
+        }
+    }
+}
+
+/// One edge feature; `warn` hears of the ends it snaps.
 fn parse_edge(
     f: &Feature,
     line: &[Position],
@@ -179,6 +253,7 @@ fn parse_edge(
     ids: &HashMap<String, NodeId>,
     raw: &[(String, f64, f64)],
     frame: &LocalFrame,
+    warn: &mut impl FnMut(WarningKind),
 ) -> Result<Edge, Problem> {
     let empty = JsonObject::new();
     let props = f.properties.as_ref().unwrap_or(&empty);
@@ -238,6 +313,15 @@ fn parse_edge(
         }
     }
     // Snap the ends onto the nodes.
+    for (end, node, d) in [("start", na, d_start), ("end", nb, d_end)] {
+        if d > SNAP_REPORT_M {
+            warn(WarningKind::SnappedEnd {
+                end,
+                node: node.name.clone(),
+                distance_m: d,
+            });
+        }
+    }
     let (ia, ib) = (&raw[a.0 as usize], &raw[b.0 as usize]);
     let last_i = geo.len() - 1;
     geo[0] = (ia.1, ia.2);

@@ -18,7 +18,8 @@
 //! vehicle = "scout"          # optional: scout | heavy | other (default other)
 //! ```
 //!
-//! Unknown keys are errors. Errors carry the line of the offending key; errors
+//! Unknown keys are errors (so a mission has no warnings of its own; those of
+//! its graph file are in [`LoadedMission::warnings`]). Errors carry the line of the offending key; errors
 //! inside the graph file are wrapped with the line of the `graph` key. Numbers
 //! are read as TOML integers or floats and checked against their ranges (the
 //! constants on [`PlannerSettings`] and [`AgentSpec`]) before any is used, so
@@ -33,6 +34,7 @@ use toml::Spanned;
 
 use super::bounds::IntRange;
 use super::error::{LoadError, Location, Problem};
+use super::warning::{Loaded, Warning};
 use super::{file_stem, read_text};
 use crate::graph::{AgentSpec, Graph, Mission, PlannerSettings};
 
@@ -51,6 +53,8 @@ pub struct LoadedMission {
     pub vehicles: Vec<VehicleClass>,
     /// The graph file, resolved against the mission's directory.
     pub graph_path: PathBuf,
+    /// What the loaders ignored or changed (see [`super::warning`]).
+    pub warnings: Vec<Warning>,
 }
 
 #[derive(Deserialize)]
@@ -97,7 +101,15 @@ pub fn load_mission(path: &Path) -> Result<Mission, LoadError> {
     load_mission_full(path).map(|m| m.mission)
 }
 
-/// [`load_mission`] plus vehicle kinds and the resolved graph path.
+/// [`load_mission`] plus the warnings of its graph file.
+pub fn load_mission_checked(path: &Path) -> Result<Loaded<Mission>, LoadError> {
+    load_mission_full(path).map(|m| Loaded {
+        value: m.mission,
+        warnings: m.warnings,
+    })
+}
+
+/// [`load_mission`] plus vehicle kinds, the resolved graph path and the warnings.
 pub fn load_mission_full(path: &Path) -> Result<LoadedMission, LoadError> {
     let text = read_text(path, shared_msgs::files::MAX_MISSION_FILE)?;
     let base = path.parent().unwrap_or(Path::new("."));
@@ -126,7 +138,10 @@ pub fn parse_mission_full(
 
     let graph_span = file.graph.span();
     let graph_path = base_dir.join(file.graph.get_ref());
-    let graph = load_graph(&graph_path).map_err(|inner| LoadError::InGraph {
+    let Loaded {
+        value: graph,
+        warnings,
+    } = load_graph(&graph_path).map_err(|inner| LoadError::InGraph {
         file: origin.to_string(),
         at: at(graph_span.clone()),
         inner: Box::new(inner),
@@ -196,14 +211,15 @@ pub fn parse_mission_full(
         },
         vehicles,
         graph_path,
+        warnings,
     })
 }
 
 /// A mission's graph: GeoJSON, or the graph of a CTP benchmark file.
-fn load_graph(path: &Path) -> Result<Graph, LoadError> {
+fn load_graph(path: &Path) -> Result<Loaded<Graph>, LoadError> {
     match path.extension().and_then(|e| e.to_str()) {
-        Some("graph") => super::load_ctp(path).map(|m| m.graph),
-        _ => super::load_geojson(path),
+        Some("graph") => super::ctp::load_ctp_checked(path).map(|l| l.map(|m| m.graph)),
+        _ => super::geojson::load_geojson_checked(path),
     }
 }
 

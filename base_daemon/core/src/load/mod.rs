@@ -4,9 +4,12 @@
 //! - [`geojson`]: the RFC 7946 navigation graph.
 //! - [`mission`]: the mission TOML (graph path, agents, planner settings).
 //! - [`bounds`]: the valid ranges of numbers and the error naming one outside.
+//! - [`warning`]: what a loader accepted but ignored or changed.
 //!
 //! Every function returns a [`LoadError`] naming the file and the line or
-//! feature at fault; none panics on any input. Files are read through
+//! feature at fault; none panics on any input. The `*_checked` functions (and
+//! [`LoadedMission::warnings`]) also return the [`Warning`]s, which name the
+//! file and the place the same way. Files are read through
 //! `shared_msgs::files` with a size cap per kind (mission, graph), and every
 //! number is checked against its documented range before anything is sized
 //! from it.
@@ -16,15 +19,18 @@ pub mod ctp;
 pub mod error;
 pub mod geojson;
 pub mod mission;
+pub mod warning;
 
 use std::path::Path;
 
-pub use self::ctp::{load_ctp, parse_ctp};
+pub use self::ctp::{load_ctp, load_ctp_checked, parse_ctp, parse_ctp_checked};
 pub use self::error::{LoadError, Location, Problem};
-pub use self::geojson::{load_geojson, parse_geojson};
+pub use self::geojson::{load_geojson, load_geojson_checked, parse_geojson, parse_geojson_checked};
 pub use self::mission::{
-    LoadedMission, load_mission, load_mission_full, parse_mission, parse_mission_full,
+    LoadedMission, load_mission, load_mission_checked, load_mission_full, parse_mission,
+    parse_mission_full,
 };
+pub use self::warning::{Loaded, StrictError, Warning, WarningKind, report_warnings};
 
 use crate::graph::Mission;
 
@@ -42,9 +48,14 @@ pub const P_OPEN: bounds::FloatRange = bounds::FloatRange::above(0.0, 1.0);
 
 /// Loads a mission by extension: `.toml` mission, `.graph` CTP benchmark.
 pub fn load_any(path: &Path) -> Result<Mission, LoadError> {
+    load_any_checked(path).map(|l| l.value)
+}
+
+/// [`load_any`] plus the warnings of the files read.
+pub fn load_any_checked(path: &Path) -> Result<Loaded<Mission>, LoadError> {
     match path.extension().and_then(|e| e.to_str()) {
-        Some("graph") => load_ctp(path),
-        Some("toml") => load_mission(path),
+        Some("graph") => load_ctp_checked(path),
+        Some("toml") => load_mission_checked(path),
         _ => Err(LoadError::invalid(
             &path.display().to_string(),
             Location::File,
