@@ -22,7 +22,9 @@ enum Command {
 }
 
 fn main() -> ExitCode {
-    match Command::parse() {
+    let command = outrider_cli::parse::<Command>();
+    outrider_cli::init_tracing();
+    match command {
         Command::Validate(a) => cli::validate::main(a),
         Command::Eval(a) => cli::eval::main(a),
         Command::Run(a) => cli::run::main(a),

@@ -112,7 +112,8 @@ fn default_scenario() -> PathBuf {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = outrider_cli::parse::<Cli>();
+    outrider_cli::init_tracing();
     let (common, planners, live) = match cli.cmd {
         Cmd::Demo { common, planners } => (common, planners, LiveOptions::default()),
         Cmd::Run {

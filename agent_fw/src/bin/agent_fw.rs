@@ -8,7 +8,6 @@
 //! shutdown, 1 on a runtime failure, 2 on a setup error (bad arguments, config,
 //! key file, missing serial port), each with a message naming what is wrong.
 
-use std::io::IsTerminal;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -86,15 +85,8 @@ fn setup(args: Args) -> Result<RunOptions, String> {
 }
 
 fn main() -> ExitCode {
-    tracing_subscriber::fmt()
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::stderr().is_terminal())
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .init();
-    let args = Args::parse();
+    let args = outrider_cli::parse::<Args>();
+    outrider_cli::init_tracing();
     let opts = match setup(args) {
         Ok(o) => o,
         Err(msg) => {

@@ -163,14 +163,6 @@ fn millis(d: Duration) -> u64 {
 }
 
 pub fn main(args: Args) -> ExitCode {
-    let _ = tracing_subscriber::fmt()
-        .with_env_filter(
-            tracing_subscriber::EnvFilter::try_from_default_env()
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
-        )
-        .with_writer(std::io::stderr)
-        .with_ansi(std::io::IsTerminal::is_terminal(&std::io::stderr()))
-        .try_init();
     let console = match args
         .console
         .map(|addr| base_console::ConsoleConfig::new(addr, args.console_token.as_deref()))

@@ -243,3 +243,52 @@ fn shipped_examples_load_without_warnings() {
     }
     assert!(benchmarks >= 20, "{benchmarks}");
 }
+
+fn eval(mission: &Path, flags: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_base_daemon"))
+        .arg("eval")
+        .arg("--mission")
+        .arg(mission)
+        .args([
+            "--planners",
+            "baseline",
+            "--trials",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+        ])
+        .args(flags)
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("run base_daemon")
+}
+
+#[test]
+fn eval_logs_each_warning_once_on_stderr_and_strict_refuses() {
+    let dir = tempfile::tempdir().unwrap();
+    let (mission, warning) = fig1_with_a_polygon(dir.path());
+    let out = eval(&mission, &[]);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    let logged: Vec<&str> = stderr
+        .lines()
+        .filter(|l| l.contains("feature #18"))
+        .collect();
+    assert_eq!(logged.len(), 1, "{stderr}");
+    assert!(
+        logged[0].contains(" WARN ") && logged[0].ends_with(&warning),
+        "{}",
+        logged[0]
+    );
+    // Stdout is the report alone.
+    serde_json::from_str::<serde_json::Value>(stdout.trim()).unwrap();
+
+    let out = eval(&mission, &["--strict"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        text(&out.stderr),
+        format!("eval: --strict: warning: {warning}\n")
+    );
+    assert_eq!(text(&out.stdout), "");
+}

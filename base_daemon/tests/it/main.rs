@@ -1,5 +1,6 @@
 //! The base daemon's and the base core's integration tests: one binary.
 
+mod cli_assets;
 mod coordinator_interrupts;
 mod coordinator_planners;
 mod coordinator_replay;

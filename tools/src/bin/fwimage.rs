@@ -178,7 +178,9 @@ fn run(cli: Cli) -> Result<(), String> {
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = outrider_cli::parse::<Cli>();
+    outrider_cli::init_tracing();
+    match run(cli) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("fwimage: {e}");

@@ -29,7 +29,8 @@ fn run(args: &Args) -> Result<(), linkdump::LinkdumpError> {
 }
 
 fn main() -> ExitCode {
-    let args = Args::parse();
+    let args = outrider_cli::parse::<Args>();
+    outrider_cli::init_tracing();
     match run(&args) {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {

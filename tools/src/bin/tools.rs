@@ -62,6 +62,18 @@ enum Cmd {
         #[arg(long)]
         target: PathBuf,
     },
+    /// Write the shell completions and man pages of every Outrider program into OUT/PROGRAM/.
+    ///
+    /// Runs `PROGRAM --generate all --out-dir OUT/PROGRAM` for base_daemon, hil_sim, agent_fw,
+    /// tools, fwimage and linkdump, as found in --bin-dir (default: this program's directory,
+    /// i.e. the same cargo build: run `cargo build` first).
+    ShellAssets {
+        #[arg(long, value_name = "DIR")]
+        out: PathBuf,
+        /// Where the programs are [default: the directory of this `tools`].
+        #[arg(long, value_name = "DIR")]
+        bin_dir: Option<PathBuf>,
+    },
 }
 
 fn host_triple() -> String {
@@ -169,11 +181,29 @@ fn run(cli: Cli) -> Result<i32, String> {
             println!("{}", serde_json::to_string_pretty(&s).unwrap_or_default());
             Ok(0)
         }
+        Cmd::ShellAssets { out, bin_dir } => {
+            let bin_dir = match bin_dir {
+                Some(d) => d,
+                None => std::env::current_exe()
+                    .map_err(|e| format!("cannot find this program's directory: {e}"))?
+                    .parent()
+                    .map(PathBuf::from)
+                    .unwrap_or_default(),
+            };
+            let dirs = outrider_cli::assets::shell_assets(&bin_dir, outrider_cli::PROGRAMS, &out)
+                .map_err(|e| e.to_string())?;
+            for d in dirs {
+                println!("wrote {}", d.display());
+            }
+            Ok(0)
+        }
     }
 }
 
 fn main() -> ExitCode {
-    match run(Cli::parse()) {
+    let cli = outrider_cli::parse::<Cli>();
+    outrider_cli::init_tracing();
+    match run(cli) {
         Ok(code) => ExitCode::from(code.clamp(0, 255) as u8),
         Err(e) => {
             eprintln!("tools: {e}");
