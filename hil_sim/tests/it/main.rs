@@ -4,6 +4,7 @@
 //! simulation cap.
 
 mod cap;
+mod load_warnings;
 mod processes;
 mod record;
 mod sense_in_world;

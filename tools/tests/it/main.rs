@@ -5,3 +5,4 @@
 mod deploy;
 mod linkdump_cli;
 mod linkdump_lib;
+mod shell_assets;
