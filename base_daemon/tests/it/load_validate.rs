@@ -145,29 +145,21 @@ fn unreadable_and_unsupported_files_exit_1() {
     assert!(text(&out.stderr).contains("m.yaml"));
 }
 
-/// The fig1 mission in `dir`, its graph with one Polygon feature added (the
-/// 19th feature, #18); returns the mission path and the warning's text.
-fn fig1_with_a_polygon(dir: &Path) -> (PathBuf, String) {
-    let src = crate::load_common::fig1_dir();
-    let mut graph: serde_json::Value =
-        serde_json::from_str(&std::fs::read_to_string(src.join("fig1.geojson")).unwrap()).unwrap();
-    let features = graph["features"].as_array_mut().unwrap();
-    assert_eq!(features.len(), 18);
-    features.push(serde_json::json!({"type": "Feature", "properties": {"name": "pond"},
-        "geometry": {"type": "Polygon", "coordinates": [[[-71.1015, 42.3569], [-71.1014, 42.3569], [-71.1014, 42.3570], [-71.1015, 42.3569]]]}}));
-    std::fs::write(dir.join("fig1.geojson"), graph.to_string()).unwrap();
-    std::fs::copy(src.join("fig1.toml"), dir.join("fig1.toml")).unwrap();
+/// The loader-warning fixture shared with hil_sim's tests
+/// (`tests/fixtures/warnings/`): a valid mission whose graph holds a Polygon;
+/// returns the mission and the warning's text.
+fn mission_with_a_polygon() -> (PathBuf, String) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/warnings");
     let warning = format!(
-        "{}: feature #18: ignored a feature with Polygon (only Point nodes and LineString edges are read)",
-        dir.join("fig1.geojson").display()
+        "{}: feature #3: ignored a feature with Polygon (only Point nodes and LineString edges are read)",
+        dir.join("graph.geojson").display()
     );
-    (dir.join("fig1.toml"), warning)
+    (dir.join("mission.toml"), warning)
 }
 
 #[test]
 fn validate_prints_each_warning_and_exits_0() {
-    let dir = tempfile::tempdir().unwrap();
-    let (mission, warning) = fig1_with_a_polygon(dir.path());
+    let (mission, warning) = mission_with_a_polygon();
     let out = validate(&mission);
     let stdout = text(&out.stdout);
     assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
@@ -178,8 +170,7 @@ fn validate_prints_each_warning_and_exits_0() {
 
 #[test]
 fn validate_strict_exits_1_naming_the_warning() {
-    let dir = tempfile::tempdir().unwrap();
-    let (mission, warning) = fig1_with_a_polygon(dir.path());
+    let (mission, warning) = mission_with_a_polygon();
     let out = validate_with(&mission, &["--strict"]);
     assert_eq!(out.status.code(), Some(1), "{}", text(&out.stdout));
     assert_eq!(
@@ -266,20 +257,17 @@ fn eval(mission: &Path, flags: &[&str]) -> Output {
 
 #[test]
 fn eval_logs_each_warning_once_on_stderr_and_strict_refuses() {
-    let dir = tempfile::tempdir().unwrap();
-    let (mission, warning) = fig1_with_a_polygon(dir.path());
+    let (mission, warning) = mission_with_a_polygon();
     let out = eval(&mission, &[]);
     let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
     assert_eq!(out.status.code(), Some(0), "{stderr}");
-    let logged: Vec<&str> = stderr
-        .lines()
-        .filter(|l| l.contains("feature #18"))
-        .collect();
-    assert_eq!(logged.len(), 1, "{stderr}");
+    // Logged once, as a tracing warning.
+    assert_eq!(stderr.matches("feature #3").count(), 1, "{stderr}");
     assert!(
-        logged[0].contains(" WARN ") && logged[0].ends_with(&warning),
-        "{}",
-        logged[0]
+        stderr
+            .lines()
+            .any(|l| l.contains(" WARN ") && l.ends_with(&warning)),
+        "{stderr}"
     );
     // Stdout is the report alone.
     serde_json::from_str::<serde_json::Value>(stdout.trim()).unwrap();
