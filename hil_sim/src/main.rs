@@ -63,6 +63,10 @@ struct Common {
     /// FILE and each other's to FILE-<planner>.geojson. Lockstep only.
     #[arg(long, value_name = "FILE.geojson")]
     export_geojson: Option<PathBuf>,
+    /// Refuse a mission that loads with any warning (an ignored feature or
+    /// property, a parallel edge, a snapped polyline end); without it each is logged.
+    #[arg(long)]
+    strict: bool,
 }
 
 #[derive(Subcommand)]
@@ -126,7 +130,8 @@ fn default_scenario() -> PathBuf {
 }
 
 fn main() -> ExitCode {
-    let cli = Cli::parse();
+    let cli = outrider_cli::parse::<Cli>();
+    outrider_cli::init_tracing();
     let (common, planners, live) = match cli.cmd {
         Cmd::Demo { common, planners } => (common, planners, LiveOptions::default()),
         Cmd::Run {
@@ -180,7 +185,12 @@ fn main() -> ExitCode {
         .scenario
         .clone()
         .or_else(|| common.mission.is_none().then(default_scenario));
-    let setup = match Setup::load(scenario.as_deref(), common.mission.as_deref(), common.seed) {
+    let setup = match Setup::load_checked(
+        scenario.as_deref(),
+        common.mission.as_deref(),
+        common.seed,
+        common.strict,
+    ) {
         Ok(s) => s,
         Err(e) => {
             eprintln!("hil_sim: {e}");
@@ -283,7 +293,13 @@ fn load_setup(common: &Common) -> Result<Setup, ExitCode> {
         .scenario
         .clone()
         .or_else(|| (common.mission.is_none()).then(|| PathBuf::from("examples/fig1/demo.toml")));
-    Setup::load(scenario.as_deref(), common.mission.as_deref(), common.seed).map_err(|e| {
+    Setup::load_checked(
+        scenario.as_deref(),
+        common.mission.as_deref(),
+        common.seed,
+        common.strict,
+    )
+    .map_err(|e| {
         eprintln!("hil_sim: {e}");
         ExitCode::FAILURE
     })

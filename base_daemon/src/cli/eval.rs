@@ -6,6 +6,8 @@
 //! [`EvalConfig::THREADS`], [`PlannerSettings::ROLLOUTS`],
 //! [`PlannerSettings::BUDGET_MS`]) when the command line is parsed, before
 //! anything is loaded or allocated; out-of-range values are usage errors (exit 2).
+//! The input's loader warnings are logged once at start; with `--strict` any
+//! of them is an error (exit 1, as for an invalid file).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -68,6 +70,10 @@ pub struct Args {
     /// of each traversal's speed factor, 0 to 1 (0.1: about ±10%).
     #[arg(long, default_value_t = 0.0)]
     pub speed_noise: f64,
+    /// Refuse an input that loads with any warning (an ignored feature or
+    /// property, a parallel edge, a snapped polyline end).
+    #[arg(long)]
+    pub strict: bool,
 }
 
 /// `AGENT=FACTOR`.
@@ -106,8 +112,8 @@ fn pace_model(args: &Args, mission: &Mission) -> Result<Option<PaceModel>, Strin
 
 pub fn main(args: Args) -> ExitCode {
     let loaded = match (&args.mission, &args.ctp) {
-        (Some(m), _) => load::load_mission(m),
-        (None, Some(c)) => load::load_ctp(c),
+        (Some(m), _) => load::load_mission_checked(m),
+        (None, Some(c)) => load::load_ctp_checked(c),
         (None, None) => {
             eprintln!("eval: give --mission M.toml or --ctp FILE.graph");
             return ExitCode::from(2);
@@ -120,6 +126,11 @@ pub fn main(args: Args) -> ExitCode {
             return ExitCode::from(1);
         }
     };
+    if let Err(e) = load::report_warnings(&mission.warnings, args.strict) {
+        eprintln!("eval: {e}");
+        return ExitCode::from(1);
+    }
+    let mission = mission.value;
     let planners: Vec<String> = args
         .planners
         .iter()

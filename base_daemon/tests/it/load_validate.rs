@@ -12,9 +12,15 @@ fn fig1() -> PathBuf {
 }
 
 fn validate(path: &Path) -> Output {
+    validate_with(path, &[])
+}
+
+fn validate_with(path: &Path, flags: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_base_daemon"))
         .arg("validate")
+        .args(flags)
         .arg(path)
+        .env_remove("RUST_LOG")
         .output()
         .expect("run base_daemon")
 }
@@ -137,4 +143,140 @@ fn unreadable_and_unsupported_files_exit_1() {
     let out = validate(Path::new("m.yaml"));
     assert_eq!(out.status.code(), Some(1));
     assert!(text(&out.stderr).contains("m.yaml"));
+}
+
+/// The loader-warning fixture shared with hil_sim's tests
+/// (`tests/fixtures/warnings/`): a valid mission whose graph holds a Polygon;
+/// returns the mission and the warning's text.
+fn mission_with_a_polygon() -> (PathBuf, String) {
+    let dir = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures/warnings");
+    let warning = format!(
+        "{}: feature #3: ignored a feature with Polygon (only Point nodes and LineString edges are read)",
+        dir.join("graph.geojson").display()
+    );
+    (dir.join("mission.toml"), warning)
+}
+
+#[test]
+fn validate_prints_each_warning_and_exits_0() {
+    let (mission, warning) = mission_with_a_polygon();
+    let out = validate(&mission);
+    let stdout = text(&out.stdout);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stderr), format!("warning: {warning}\n"));
+    assert!(stdout.trim_end().ends_with("valid"), "{stdout}");
+    assert!(!stdout.contains("warning"), "{stdout}");
+}
+
+#[test]
+fn validate_strict_exits_1_naming_the_warning() {
+    let (mission, warning) = mission_with_a_polygon();
+    let out = validate_with(&mission, &["--strict"]);
+    assert_eq!(out.status.code(), Some(1), "{}", text(&out.stdout));
+    assert_eq!(
+        text(&out.stderr),
+        format!("invalid: {warning} (--strict)\n")
+    );
+    assert_eq!(text(&out.stdout), "");
+    // The shipped example has none, so --strict accepts it.
+    let out = validate_with(&fig1(), &["--strict"]);
+    assert_eq!(out.status.code(), Some(0), "{}", text(&out.stderr));
+    assert_eq!(text(&out.stderr), "");
+}
+
+/// Every mission (a `.toml` with a `graph` key) and graph under `examples/`.
+fn shipped_inputs() -> Vec<PathBuf> {
+    let root = crate::load_common::fig1_dir().join("..");
+    let mut found = Vec::new();
+    for sub in ["fig1", "scenarios"] {
+        for entry in std::fs::read_dir(root.join(sub)).unwrap() {
+            let p = entry.unwrap().path();
+            let is_mission = p.extension().is_some_and(|e| e == "toml")
+                && std::fs::read_to_string(&p)
+                    .unwrap()
+                    .lines()
+                    .any(|l| l.starts_with("graph ="));
+            if is_mission || p.extension().is_some_and(|e| e == "geojson") {
+                found.push(p);
+            }
+        }
+    }
+    found.sort();
+    found
+}
+
+#[test]
+fn shipped_examples_load_without_warnings() {
+    let inputs = shipped_inputs();
+    let names: Vec<_> = inputs
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, ["fig1.geojson", "fig1.toml", "bush_mission.toml"]);
+    for p in &inputs {
+        let warnings = if p.extension().is_some_and(|e| e == "geojson") {
+            base_core::load::load_geojson_checked(p).unwrap().warnings
+        } else {
+            base_core::load::load_mission_full(p).unwrap().warnings
+        };
+        assert_eq!(warnings, [], "{}", p.display());
+    }
+    let mut benchmarks = 0;
+    for size in ["small", "aaai"] {
+        for entry in std::fs::read_dir(crate::load_common::ctp_dir().join(size)).unwrap() {
+            let p = entry.unwrap().path();
+            if p.extension().is_some_and(|e| e == "graph") {
+                let loaded = base_core::load::load_ctp_checked(&p).unwrap();
+                assert_eq!(loaded.warnings, [], "{}", p.display());
+                benchmarks += 1;
+            }
+        }
+    }
+    assert!(benchmarks >= 20, "{benchmarks}");
+}
+
+fn eval(mission: &Path, flags: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_base_daemon"))
+        .arg("eval")
+        .arg("--mission")
+        .arg(mission)
+        .args([
+            "--planners",
+            "baseline",
+            "--trials",
+            "1",
+            "--threads",
+            "1",
+            "--json",
+        ])
+        .args(flags)
+        .env_remove("RUST_LOG")
+        .output()
+        .expect("run base_daemon")
+}
+
+#[test]
+fn eval_logs_each_warning_once_on_stderr_and_strict_refuses() {
+    let (mission, warning) = mission_with_a_polygon();
+    let out = eval(&mission, &[]);
+    let (stdout, stderr) = (text(&out.stdout), text(&out.stderr));
+    assert_eq!(out.status.code(), Some(0), "{stderr}");
+    // Logged once, as a tracing warning.
+    assert_eq!(stderr.matches("feature #3").count(), 1, "{stderr}");
+    assert!(
+        stderr
+            .lines()
+            .any(|l| l.contains(" WARN ") && l.ends_with(&warning)),
+        "{stderr}"
+    );
+    // Stdout is the report alone.
+    serde_json::from_str::<serde_json::Value>(stdout.trim()).unwrap();
+
+    let out = eval(&mission, &["--strict"]);
+    assert_eq!(out.status.code(), Some(1));
+    assert_eq!(
+        text(&out.stderr),
+        format!("eval: --strict: warning: {warning}\n")
+    );
+    assert_eq!(text(&out.stdout), "");
 }

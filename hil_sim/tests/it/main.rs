@@ -5,6 +5,7 @@
 
 mod cap;
 mod gis;
+mod load_warnings;
 mod processes;
 mod record;
 mod sense_in_world;
