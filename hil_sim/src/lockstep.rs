@@ -24,7 +24,7 @@ use base_core::monitor::{
 };
 use base_core::plan::PlanError;
 use base_core::planner;
-use base_core::speeds::SpeedModel;
+use base_core::speeds::{SpeedEstimate, SpeedModel, SpeedPrior};
 use base_core::station::{BaseLink, Output, Station};
 use serde::Serialize;
 use shared_msgs::fault::{FaultConfig, FaultyChannel};
@@ -73,6 +73,8 @@ pub struct RunSettings {
     pub operator: Option<Box<dyn OperatorInbox + Send>>,
     /// The speeds the base plans with (`base_core::speeds`).
     pub speeds: SpeedModel,
+    /// Their priors per agent (a speed profile's; none: the nominal speeds).
+    pub speed_priors: Vec<Option<SpeedPrior>>,
 }
 
 /// A source of operator commands for a run (e.g. the live console's queue).
@@ -90,6 +92,7 @@ impl Default for RunSettings {
             time_scale: None,
             operator: None,
             speeds: SpeedModel::default(),
+            speed_priors: Vec::new(),
         }
     }
 }
@@ -103,6 +106,7 @@ impl std::fmt::Debug for RunSettings {
             .field("time_scale", &self.time_scale)
             .field("operator", &self.operator.is_some())
             .field("speeds", &self.speeds)
+            .field("speed_priors", &self.speed_priors)
             .finish()
     }
 }
@@ -237,8 +241,11 @@ pub struct AgentReport {
     /// The mission's `speed_mps`.
     pub nominal_speed_mps: f64,
     /// Its effective speed as the base learned it from its results
-    /// (`base_core::speeds`; the nominal one if it never completed a drive).
+    /// (`base_core::speeds`; the prior if it never completed a drive).
     pub effective_speed_mps: f64,
+    /// The estimate behind it, with its observations (for a speed profile).
+    #[serde(skip)]
+    pub speed: SpeedEstimate,
 }
 
 /// [`RunReport::outcome`] of a run that hit `max_sim_s` before the mission ended.
@@ -458,6 +465,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
         time_scale,
         mut operator,
         speeds,
+        speed_priors,
     } = settings;
     let m = &setup.loaded.mission;
     // The operator's model, only if someone consumes it.
@@ -477,6 +485,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     let ccfg = CoordinatorConfig {
         wait_for_hello: true,
         speeds,
+        speed_priors,
         ..CoordinatorConfig::default()
     };
     let coord = Coordinator::new(m.clone(), team_planner.name(), ccfg, 0);
@@ -756,6 +765,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
                 .collect(),
             nominal_speed_mps: s.speed.nominal_mps(),
             effective_speed_mps: round3(s.speed.speed_mps()),
+            speed: s.speed,
             commands: s.commands,
         });
     }

@@ -4,6 +4,7 @@ use std::process::ExitCode;
 
 use base_core::monitor::MissionMap;
 use base_core::speeds::SpeedModel;
+use base_core::speeds::profile::SpeedProfile;
 use base_recorder::McapRecorder;
 use clap::{Parser, Subcommand};
 use hil_sim::console::LiveConsole;
@@ -48,6 +49,12 @@ struct Common {
     /// `nominal` (the mission's `speed_mps` throughout).
     #[arg(long, default_value = "learned")]
     speeds: SpeedModel,
+    /// Speed profile: each robot's effective speed learned by earlier runs,
+    /// read as the priors of this one (a missing file is empty) and written
+    /// back with this run's drives folded in (every planner's, in lockstep;
+    /// with --processes the daemon updates it).
+    #[arg(long, value_name = "FILE.toml")]
+    speed_profile: Option<PathBuf>,
     /// Record the run as MCAP (opens in Foxglove or Lichtblick as it is:
     /// robots on the map, poses, graph and belief, plans, sense results, log,
     /// link and planner figures). With several planners the first one's run
@@ -197,6 +204,18 @@ fn main() -> ExitCode {
             return ExitCode::FAILURE;
         }
     };
+    let mut profile = match common
+        .speed_profile
+        .as_deref()
+        .map(|p| SpeedProfile::open_for(p, &setup.loaded.mission))
+        .transpose()
+    {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("hil_sim: {e}");
+            return ExitCode::FAILURE;
+        }
+    };
     let map = MissionMap::new(&setup.loaded.mission);
     let mut recordings = Vec::new();
     let mut consoles: Vec<LiveConsole> = Vec::new();
@@ -225,6 +244,9 @@ fn main() -> ExitCode {
         }
         settings.time_scale = live.time_scale;
         settings.speeds = common.speeds;
+        if let Some((_, priors)) = &profile {
+            settings.speed_priors = priors.clone();
+        }
         Ok(())
     };
     let cap_s = sim_cap(&common, &setup);
@@ -251,6 +273,15 @@ fn main() -> ExitCode {
     }
     for r in &recordings {
         println!("recorded {}", r.display());
+    }
+    if let (Some((p, _)), Some(path)) = (profile.as_mut(), &common.speed_profile) {
+        for a in report.runs.iter().flat_map(|r| &r.agents) {
+            p.learn(&a.id, &a.speed);
+        }
+        match p.save(path) {
+            Ok(()) => println!("speed profile updated: {}", path.display()),
+            Err(e) => eprintln!("hil_sim: warning: {e}"),
+        }
     }
     // A failed export is reported once the run's own outputs are written.
     let exported = gis.as_ref().map(|g| g.write(&setup, &report));
@@ -319,6 +350,7 @@ fn run_processes(common: &Common, planner: String, time_scale: f64) -> ExitCode 
         log_dir: common.out.join("logs"),
         record: common.record.clone(),
         speeds: common.speeds,
+        speed_profile: common.speed_profile.clone(),
     };
     eprintln!(
         "running {} with the real base_daemon and agent_fw over pty serial links (time scale {time_scale}) ...",

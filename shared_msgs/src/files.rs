@@ -141,9 +141,58 @@ pub fn read_text_capped(path: &Path, cap: u64) -> Result<String, FileError> {
     })
 }
 
+/// Replaces `path` with `bytes` atomically: a temporary file in the same
+/// directory, written and synced, renamed over `path`, then the directory
+/// synced. A crash leaves the old file or the new one, never a torn one.
+/// The error names the file it is about.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), FileError> {
+    use std::io::Write;
+    let io = |p: &Path| {
+        let p = p.to_path_buf();
+        move |source| FileError::Io { path: p, source }
+    };
+    let dir = match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    };
+    let name = path
+        .file_name()
+        .map_or_else(|| "file".into(), |n| n.to_string_lossy().into_owned());
+    let tmp = dir.join(format!(".{name}.{}.tmp", std::process::id()));
+    let written = std::fs::File::create(&tmp)
+        .and_then(|mut f| {
+            f.write_all(bytes)?;
+            f.sync_all()
+        })
+        .map_err(io(&tmp));
+    if let Err(e) = written.and_then(|()| std::fs::rename(&tmp, path).map_err(io(path))) {
+        let _ = std::fs::remove_file(&tmp);
+        return Err(e);
+    }
+    // The rename is durable once the directory is; a directory that cannot be
+    // opened for syncing (some filesystems) leaves it to the OS.
+    if let Ok(d) = std::fs::File::open(dir) {
+        let _ = d.sync_all();
+    }
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_atomic_write_replaces_the_file_and_leaves_nothing_behind() {
+        let dir = tempfile::tempdir().unwrap();
+        let p = dir.path().join("x.toml");
+        write_atomic(&p, b"one").unwrap();
+        write_atomic(&p, b"two").unwrap();
+        assert_eq!(std::fs::read(&p).unwrap(), b"two");
+        let names: Vec<_> = std::fs::read_dir(dir.path()).unwrap().collect();
+        assert_eq!(names.len(), 1, "no temporary file is left");
+        let e = write_atomic(&dir.path().join("no/such/dir/x"), b"").unwrap_err();
+        assert!(e.to_string().contains("no/such/dir"), "{e}");
+    }
 
     #[test]
     fn device_without_end_is_refused_by_the_cap() {

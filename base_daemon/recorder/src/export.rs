@@ -100,7 +100,7 @@ fn record_ms(r: &Record) -> Option<u64> {
         | Record::Operator { now_ms, .. }
         | Record::PlannerFailed { now_ms, .. }
         | Record::Completed { now_ms } => Some(*now_ms),
-        Record::AgentAt { .. } => None,
+        Record::AgentAt { .. } | Record::SpeedPriors { .. } => None,
     }
 }
 
@@ -294,6 +294,18 @@ fn outputs(
             notes.push((Level::Error, format!("the planner failed: {message}")))
         }
         Record::Completed { .. } => notes.push((Level::Info, "mission complete".to_string())),
+        Record::SpeedPriors { priors } => {
+            for (agent, p) in priors {
+                notes.push((
+                    Level::Info,
+                    format!(
+                        "{} starts from a learned speed of {:.3} m/s",
+                        name(*agent),
+                        p.speed_mps
+                    ),
+                ))
+            }
+        }
         Record::AgentAbsent { .. } | Record::AgentPresent { .. } | Record::AgentFinished { .. } => {
         }
     }

@@ -174,11 +174,15 @@ pub fn export(a: &ExportArgs) -> Result<String, JournalCliError> {
 fn load_mission(
     path: &Path,
 ) -> Result<(base_core::graph::Mission, Vec<shared_msgs::VehicleClass>), JournalCliError> {
+    // The journal is what it is: its mission's warnings are only logged.
     if path.extension().is_some_and(|e| e == "toml") {
         let full = base_core::load::load_mission_full(path)?;
+        let _ = base_core::load::report_warnings(&full.warnings, false);
         return Ok((full.mission, full.vehicles));
     }
-    Ok((base_core::load::load_any(path)?, Vec::new()))
+    let loaded = base_core::load::load_any_checked(path)?;
+    let _ = base_core::load::report_warnings(&loaded.warnings, false);
+    Ok((loaded.value, Vec::new()))
 }
 
 /// The outputs asked for (with their sizes once written, if `sized`).

@@ -19,6 +19,7 @@ use base_core::coordinator::{CoordinatorConfig, MissionOutcome};
 use base_core::load::bounds::{FloatRange, float_flag};
 use base_core::monitor::{MissionMap, MonitorSink};
 use base_core::speeds::SpeedModel;
+use base_core::speeds::profile::SpeedProfile;
 use base_recorder::McapRecorder;
 
 /// Valid `--link-timeout-s`, seconds (a day at most).
@@ -99,6 +100,11 @@ pub struct Args {
     /// `nominal` (the mission's `speed_mps` throughout).
     #[arg(long, default_value = "learned")]
     pub speeds: SpeedModel,
+    /// Speed profile: each robot's effective speed learned by earlier
+    /// missions, read as the priors of this one (a missing file is empty) and
+    /// written back, updated, when the mission ends.
+    #[arg(long, value_name = "FILE.toml")]
+    pub speed_profile: Option<PathBuf>,
     /// Seconds a lost agent is waited for before the others are replanned without it.
     #[arg(long, default_value_t = 20.0, value_parser = float_flag(LINK_TIMEOUT_S))]
     pub link_timeout_s: f64,
@@ -191,6 +197,18 @@ pub fn main(args: Args) -> ExitCode {
         eprintln!("base_daemon run: {e}");
         return ExitCode::from(1);
     }
+    let profile = match args
+        .speed_profile
+        .as_deref()
+        .map(|p| SpeedProfile::open_for(p, &mission.value))
+        .transpose()
+    {
+        Ok(p) => p,
+        Err(e) => {
+            eprintln!("base_daemon run: {e}");
+            return ExitCode::from(1);
+        }
+    };
     let mut sinks: Vec<Box<dyn MonitorSink + Send>> = Vec::new();
     if let Some(path) = &args.record {
         let recorder = keep_previous(path).and_then(|()| {
@@ -217,6 +235,7 @@ pub fn main(args: Args) -> ExitCode {
             link_timeout_ms: secs(args.link_timeout_s).map_or(0, millis),
             abandon_after_ms: secs(args.abandon_after_s).map(millis),
             speeds: args.speeds,
+            speed_priors: profile.as_ref().map_or_else(Vec::new, |p| p.1.clone()),
             ..CoordinatorConfig::default()
         },
         status_interval: secs(args.status_interval_s),
@@ -227,6 +246,15 @@ pub fn main(args: Args) -> ExitCode {
     match runtime::run_blocking(cfg) {
         Ok(summary) => {
             print!("{summary}");
+            if let (Some((mut p, _)), Some(path)) = (profile, &args.speed_profile) {
+                for a in &summary.agents {
+                    p.learn(&a.name, &a.speed);
+                }
+                match p.save(path) {
+                    Ok(()) => println!("speed profile updated: {}", path.display()),
+                    Err(e) => eprintln!("base_daemon run: warning: {e}"),
+                }
+            }
             match summary.outcome {
                 MissionOutcome::Completed => ExitCode::SUCCESS,
                 MissionOutcome::Aborted => ExitCode::from(3),

@@ -152,3 +152,39 @@ fn a_failed_macro_is_no_evidence_of_pace() {
     assert_eq!(a.samples(), 0);
     assert_eq!(a.speed_mps(), 2.0);
 }
+
+#[test]
+fn speed_priors_are_journaled_planned_with_and_kept_on_resume() {
+    use base_core::coordinator::Record;
+    use base_core::speeds::SpeedPrior;
+    let m = diamond();
+    let prior = SpeedPrior {
+        speed_mps: 1.2,
+        weight_m: 400.0,
+    };
+    let config = CoordinatorConfig {
+        speed_priors: vec![Some(prior)],
+        ..sim_config()
+    };
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(Baseline),
+        Weather::all_open(&m.graph),
+        config,
+    );
+    assert!(matches!(h.journal[0], Record::Started { .. }));
+    assert_eq!(
+        h.journal[1],
+        Record::SpeedPriors {
+            priors: vec![(Coordinator::agent_id(0), prior)]
+        }
+    );
+    assert_eq!(planned_speeds(&h)[0], 1.2, "the first plan uses the prior");
+    assert!(h.run(100));
+    // Resumed with no priors configured, the journal's are kept.
+    let resumed = Coordinator::open(m, "baseline", sim_config(), &h.journal, h.now).unwrap();
+    let (live, back) = (h.coord().summary(), resumed.summary());
+    assert_eq!(live.agents[0].speed.prior(), prior);
+    assert_eq!(back.agents[0].speed, live.agents[0].speed);
+    assert_eq!(back.agents[1].speed.prior().speed_mps, 1.0, "b had none");
+}

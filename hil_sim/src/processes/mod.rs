@@ -109,6 +109,9 @@ pub struct ProcessSettings {
     pub record: Option<PathBuf>,
     /// The speeds the daemon plans with (`base_daemon run --speeds`).
     pub speeds: SpeedModel,
+    /// The daemon's speed profile (`base_daemon run --speed-profile`): it
+    /// reads and updates it.
+    pub speed_profile: Option<PathBuf>,
 }
 
 /// The result of a process run.
@@ -244,6 +247,10 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
     if let Some(r) = &settings.record {
         dargs.push("--record".into());
         dargs.push(r.display().to_string());
+    }
+    if let Some(p) = &settings.speed_profile {
+        dargs.push("--speed-profile".into());
+        dargs.push(p.display().to_string());
     }
     for (spec, p) in m.agents.iter().zip(&pending) {
         dargs.push("--link".into());
@@ -489,6 +496,7 @@ fn build_report(
                 commands: s.map_or(r.commands, |s| s.commands),
                 nominal_speed_mps: speed.nominal_mps(),
                 effective_speed_mps: round3(speed.speed_mps()),
+                speed,
             }
         })
         .collect();
@@ -544,6 +552,7 @@ mod tests {
                 log_dir: std::env::temp_dir().join("never-created"),
                 record: None,
                 speeds: SpeedModel::Learned,
+                speed_profile: None,
             };
             assert!(
                 matches!(run(&setup, &s), Err(ProcessError::TimeScale(_))),

@@ -1,5 +1,6 @@
 //! A run stopped by the simulation cap says so: outcome `TimedOut`, no
-//! makespan, a line in the table naming the cap, and a non-zero exit.
+//! makespan, a line in the table naming the cap, and a non-zero exit; and the
+//! default cap comes from the mission.
 
 use std::path::Path;
 use std::process::Command;
@@ -59,4 +60,22 @@ fn the_binary_exits_non_zero_at_the_cap() {
     assert!(stdout.contains("TIMED OUT"), "{stdout}");
     let report = std::fs::read_to_string(out.path().join("report.json")).unwrap();
     assert!(report.contains("\"outcome\": \"TimedOut\""), "{report}");
+}
+
+#[test]
+fn the_default_cap_comes_from_the_mission() {
+    use hil_sim::setup::{CAP_FACTOR, CAP_FLOOR_S};
+    let setup = Setup::load(Some(&demo_scenario()), None, None).expect("the demo scenario loads");
+    let m = &setup.loaded.mission;
+    // fig1: the husky's guaranteed route (the detour) at 0.25 m/s is the longest.
+    let husky = m.agents.iter().position(|a| a.id == "husky").unwrap();
+    let detour_m = m.route_bounds()[husky].guaranteed_m.unwrap();
+    assert!((detour_m - 158.6).abs() < 0.1, "{detour_m}");
+    assert_eq!(setup.default_cap_s(), CAP_FACTOR * detour_m / 0.25);
+    // A mission whose routes are short gets the floor.
+    let mut short = setup.clone();
+    for a in &mut short.loaded.mission.agents {
+        a.speed_mps = 100.0;
+    }
+    assert_eq!(short.default_cap_s(), CAP_FLOOR_S);
 }

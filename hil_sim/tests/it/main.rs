@@ -1,7 +1,7 @@
 //! The `hil_sim` integration tests, one test binary: the real binaries over
 //! pseudo-terminal serial links, the onboard sense test in the simulated
 //! world, recordings read back by the Python MCAP reader, the GeoJSON
-//! export, and the simulation cap.
+//! export, the simulation cap, loader warnings and learned speeds.
 
 mod cap;
 mod gis;
@@ -9,3 +9,4 @@ mod load_warnings;
 mod processes;
 mod record;
 mod sense_in_world;
+mod speeds;

@@ -14,7 +14,7 @@ use super::summary::MissionSummary;
 use crate::belief::Belief;
 use crate::graph::Graph;
 use crate::plan::{AgentView, Plan, PlanError, PlanRequest, TeamPlanner};
-use crate::speeds::SpeedModel;
+use crate::speeds::{SpeedModel, SpeedPrior};
 
 /// Tunables of the coordinator.
 #[derive(Clone, Debug, PartialEq)]
@@ -30,6 +30,10 @@ pub struct CoordinatorConfig {
     pub max_consecutive_failures: u32,
     /// The speeds plans are made with: the mission's, or each agent's learned one.
     pub speeds: SpeedModel,
+    /// Priors for the learned speeds, per agent in mission order (`None` or
+    /// missing: the nominal speed), e.g. from a speed profile. A new mission
+    /// journals them; a resumed one keeps its journal's.
+    pub speed_priors: Vec<Option<SpeedPrior>>,
 }
 
 impl Default for CoordinatorConfig {
@@ -40,6 +44,7 @@ impl Default for CoordinatorConfig {
             wait_for_hello: true,
             max_consecutive_failures: 3,
             speeds: SpeedModel::default(),
+            speed_priors: Vec::new(),
         }
     }
 }

@@ -121,6 +121,17 @@ impl Coordinator {
             first_command: first_command_id(now_ms),
         };
         c.commit(rec);
+        let priors: Vec<_> = c
+            .config
+            .speed_priors
+            .iter()
+            .take(c.mission.agents.len())
+            .enumerate()
+            .filter_map(|(i, p)| Some((Self::agent_id(i), (*p)?)))
+            .collect();
+        if !priors.is_empty() {
+            c.commit(Record::SpeedPriors { priors });
+        }
         c.step(now_ms);
         c
     }

@@ -5,6 +5,7 @@
 //! coordinator rebuilt from its journal is the coordinator that wrote it. The
 //! planner is never re-run on replay: commands come back with their ids.
 
+use crate::speeds::SpeedPrior;
 use serde::{Deserialize, Serialize};
 use shared_msgs::{AgentId, EdgeId, Epoch, FailureReason, MacroAction, MacroResult, NodeId};
 
@@ -105,4 +106,9 @@ pub enum Record {
     PlannerFailed { message: String, now_ms: u64 },
     /// The mission is over.
     Completed { now_ms: u64 },
+    /// Speed priors other than the agents' nominal speeds (learned by earlier
+    /// missions: `crate::speeds::profile`), right after `Started`, so a
+    /// resumed mission starts its estimates from the same priors. (Appended
+    /// last: older journals still decode.)
+    SpeedPriors { priors: Vec<(AgentId, SpeedPrior)> },
 }

@@ -229,6 +229,18 @@ impl MissionState {
             Record::Completed { .. } => {
                 self.phase = Phase::Complete;
             }
+            Record::SpeedPriors { priors } => {
+                for (agent, prior) in priors {
+                    let nominal = index_of(mission.agents.len(), *agent)
+                        .and_then(|i| mission.agents.get(i))
+                        .map(|a| a.speed_mps);
+                    if let (Some(a), Some(nominal)) = (self.agent_mut(*agent), nominal)
+                        && a.speed.samples() == 0
+                    {
+                        a.speed = SpeedEstimate::with_prior(nominal, *prior);
+                    }
+                }
+            }
         }
     }
 
@@ -320,6 +332,7 @@ pub fn record_agents(r: &Record) -> Vec<AgentId> {
         | Record::AgentAbsent { agent, .. }
         | Record::AgentPresent { agent, .. }
         | Record::AgentFinished { agent, .. } => vec![*agent],
+        Record::SpeedPriors { priors } => priors.iter().map(|p| p.0).collect(),
         Record::Plan {
             commands, finished, ..
         } => commands

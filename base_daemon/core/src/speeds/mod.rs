@@ -29,6 +29,15 @@
 //! for bit; `eval`'s team simulator feeds the same estimator from its own
 //! macro-actions. Per-edge estimates are not kept: an edge is rarely driven
 //! twice by the same vehicle in one mission.
+//!
+//! Before an agent has driven, the first decision knows only the prior. A
+//! [`profile::SpeedProfile`] carries what earlier missions learned into the
+//! next one's prior ([`SpeedPrior`]), so the first plan is priced with the
+//! speeds the robots really make.
+
+pub mod profile;
+
+use serde::{Deserialize, Serialize};
 
 use crate::graph::AgentSpec;
 
@@ -43,24 +52,69 @@ pub const MIN_OBSERVED_M: f64 = 1.0;
 /// Shortest macro-action observed, seconds of moving time.
 pub const MIN_OBSERVED_S: f64 = 0.5;
 
+/// A prior for an agent's speed other than its nominal one: what earlier
+/// missions learned.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SpeedPrior {
+    /// The speed before anything is observed, m/s.
+    pub speed_mps: f64,
+    /// Its weight, metres of driving (at least [`PRIOR_M`]).
+    pub weight_m: f64,
+}
+
 /// One agent's effective speed.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct SpeedEstimate {
     nominal_mps: f64,
+    prior: SpeedPrior,
     distance_m: f64,
     time_s: f64,
     samples: u32,
 }
 
 impl SpeedEstimate {
-    /// The prior alone: the nominal speed (positive, as the loader checks).
+    /// The nominal speed as the prior, weighing [`PRIOR_M`] (positive, as
+    /// the loader checks).
     pub fn new(nominal_mps: f64) -> Self {
+        Self::with_prior(
+            nominal_mps,
+            SpeedPrior {
+                speed_mps: nominal_mps,
+                weight_m: PRIOR_M,
+            },
+        )
+    }
+
+    /// An estimate that starts from `prior` instead (a prior that is not a
+    /// positive finite speed, or weighs less than [`PRIOR_M`], is replaced by
+    /// the nominal speed or that weight). Observations are still clipped
+    /// relative to the nominal speed.
+    pub fn with_prior(nominal_mps: f64, prior: SpeedPrior) -> Self {
+        let speed_mps = if prior.speed_mps.is_finite() && prior.speed_mps > 0.0 {
+            prior.speed_mps
+        } else {
+            nominal_mps
+        };
+        let weight_m = if prior.weight_m.is_finite() {
+            prior.weight_m.max(PRIOR_M)
+        } else {
+            PRIOR_M
+        };
         SpeedEstimate {
             nominal_mps,
+            prior: SpeedPrior {
+                speed_mps,
+                weight_m,
+            },
             distance_m: 0.0,
             time_s: 0.0,
             samples: 0,
         }
+    }
+
+    /// The prior it started from.
+    pub fn prior(&self) -> SpeedPrior {
+        self.prior
     }
 
     /// Takes one completed macro-action: `distance_m` of graph length in
@@ -83,12 +137,16 @@ impl SpeedEstimate {
         true
     }
 
-    /// The estimate, m/s: the nominal speed until something is observed.
+    /// The estimate, m/s: the prior's speed until something is observed.
     pub fn speed_mps(&self) -> f64 {
-        if self.samples == 0 || self.nominal_mps <= 0.0 {
-            return self.nominal_mps;
+        let SpeedPrior {
+            speed_mps,
+            weight_m,
+        } = self.prior;
+        if self.samples == 0 || speed_mps <= 0.0 {
+            return speed_mps;
         }
-        (PRIOR_M + self.distance_m) / (PRIOR_M / self.nominal_mps + self.time_s)
+        (weight_m + self.distance_m) / (weight_m / speed_mps + self.time_s)
     }
 
     /// The estimate as a fraction of the nominal speed.
@@ -112,6 +170,11 @@ impl SpeedEstimate {
     /// Graph length observed, metres.
     pub fn observed_m(&self) -> f64 {
         self.distance_m
+    }
+
+    /// Moving time observed (each observation clipped), seconds.
+    pub fn observed_s(&self) -> f64 {
+        self.time_s
     }
 }
 
@@ -233,6 +296,29 @@ mod tests {
         // The boundaries are taken.
         assert!(e.observe(MIN_OBSERVED_M, MIN_OBSERVED_S.max(MIN_OBSERVED_M / 1.5)));
         assert_eq!(e.samples(), 1);
+    }
+
+    #[test]
+    fn a_learned_prior_starts_where_it_left_off() {
+        let prior = SpeedPrior {
+            speed_mps: 1.1,
+            weight_m: 300.0,
+        };
+        let mut e = SpeedEstimate::with_prior(2.0, prior);
+        assert_eq!(e.speed_mps(), 1.1);
+        assert_eq!(e.prior(), prior);
+        e.observe(30.0, 30.0);
+        let expect = (300.0 + 30.0) / (300.0 / 1.1 + 30.0);
+        assert!((e.speed_mps() - expect).abs() < 1e-12);
+        // A prior that is no speed falls back to the nominal one; a light one weighs PRIOR_M.
+        let bad = SpeedEstimate::with_prior(
+            2.0,
+            SpeedPrior {
+                speed_mps: f64::NAN,
+                weight_m: 1.0,
+            },
+        );
+        assert_eq!(bad, SpeedEstimate::new(2.0));
     }
 
     #[test]
