@@ -99,6 +99,7 @@ fn record_ms(r: &Record) -> Option<u64> {
         | Record::AgentFinished { now_ms, .. }
         | Record::Operator { now_ms, .. }
         | Record::PlannerFailed { now_ms, .. }
+        | Record::Observed { now_ms, .. }
         | Record::Completed { now_ms } => Some(*now_ms),
         Record::AgentAt { .. } | Record::SpeedPriors { .. } => None,
     }
@@ -294,6 +295,16 @@ fn outputs(
             notes.push((Level::Error, format!("the planner failed: {message}")))
         }
         Record::Completed { .. } => notes.push((Level::Info, "mission complete".to_string())),
+        Record::Observed {
+            agent,
+            command,
+            observations,
+            ..
+        } => out.push(Output::Mission(MissionEvent::LateObservations {
+            agent: *agent,
+            command: *command,
+            edges: observations.iter().map(|o| o.edge).collect(),
+        })),
         Record::SpeedPriors { priors } => {
             for (agent, p) in priors {
                 notes.push((

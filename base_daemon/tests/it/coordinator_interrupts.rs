@@ -4,7 +4,7 @@
 
 use base_core::belief::EdgeState;
 use base_core::coordinator::{
-    CoordError, FinishReason, MissionEvent, MissionOutcome, OperatorCommand, Phase, Record,
+    Action, CoordError, FinishReason, MissionEvent, MissionOutcome, OperatorCommand, Phase, Record,
 };
 use base_core::plan::PlannedAction;
 use base_core::station::Output;
@@ -520,4 +520,103 @@ fn command_ids_grow_across_missions() {
         later.coord().outstanding(JACKAL).unwrap().command.0
             > first.coord().outstanding(HUSKY).unwrap().command.0
     );
+}
+
+/// A result with one observation.
+fn result_seeing(command: CommandId, edge: u16, traversable: bool) -> MacroResult {
+    MacroResult {
+        command,
+        epoch: Epoch(1),
+        outcome: Outcome::Interrupted,
+        final_node: NodeId(0),
+        observations: heapless::Vec::from_slice(&[shared_msgs::Observation {
+            edge: EdgeId(edge),
+            traversable,
+        }])
+        .unwrap(),
+        elapsed_ms: 1,
+        waited_ms: 0,
+        distance_dm: 0,
+        failure: None,
+    }
+}
+
+#[test]
+fn a_late_result_of_a_superseded_command_still_settles_what_it_saw() {
+    use base_core::coordinator::Coordinator;
+    // A journal in which the husky's first command was superseded by a second
+    // one before it answered (as a coordinator that replans one agent while
+    // it drives does): resume it, then the first command's result arrives.
+    let (h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    let first = h.coord().outstanding(HUSKY).unwrap().clone();
+    let mut second = first.clone();
+    second.command = CommandId(first.command.0 + 50);
+    let mut journal: Vec<Record> = h.journal.clone();
+    journal.push(Record::Plan {
+        epoch: Epoch(2),
+        now_ms: 10,
+        expected_makespan_ms: None,
+        commands: vec![(HUSKY, second.clone())],
+        finished: Vec::new(),
+    });
+    let m = fig7_mission();
+    let mut c = Coordinator::open(m.clone(), "scripted", sim_config(), &journal, 20).unwrap();
+    while c.poll_action().is_some() {}
+    assert_eq!(c.belief().state(EdgeId(2)), EdgeState::Unknown);
+    let jackal_cmd = c.outstanding(JACKAL).unwrap().command;
+
+    // A teammate's command id from the husky, and a command never issued: ignored.
+    for bogus in [jackal_cmd, CommandId(first.command.0 + 999)] {
+        c.handle_result(30, HUSKY, result_seeing(bogus, 2, false))
+            .unwrap();
+        let acts: Vec<Action> = std::iter::from_fn(|| c.poll_action()).collect();
+        assert!(
+            !acts.iter().any(|a| matches!(a, Action::Journal(_))),
+            "{bogus}: {acts:?}"
+        );
+        assert_eq!(c.belief().state(EdgeId(2)), EdgeState::Unknown);
+    }
+
+    // The husky's own superseded command: its observation settles the edge.
+    c.handle_result(40, HUSKY, result_seeing(first.command, 2, false))
+        .unwrap();
+    let acts: Vec<Action> = std::iter::from_fn(|| c.poll_action()).collect();
+    let observed = Record::Observed {
+        agent: HUSKY,
+        command: first.command,
+        observations: vec![shared_msgs::Observation {
+            edge: EdgeId(2),
+            traversable: false,
+        }],
+        now_ms: 40,
+    };
+    assert!(
+        acts.iter().any(|a| a == &Action::Journal(observed.clone())),
+        "{acts:?}"
+    );
+    assert!(acts.iter().any(|a| matches!(
+        a,
+        Action::MissionStatus(MissionEvent::LateObservations { agent, edges, .. })
+            if *agent == HUSKY && edges == &vec![EdgeId(2)]
+    )));
+    assert_eq!(c.belief().state(EdgeId(2)), EdgeState::Blocked);
+    assert_eq!(
+        c.outstanding(HUSKY).map(|o| o.command),
+        Some(second.command)
+    );
+    assert_eq!(c.stale_results(), 3);
+
+    // Late news never overrides what is known: the same result saying open changes nothing.
+    c.handle_result(50, HUSKY, result_seeing(first.command, 2, true))
+        .unwrap();
+    let acts: Vec<Action> = std::iter::from_fn(|| c.poll_action()).collect();
+    assert!(!acts.iter().any(|a| matches!(a, Action::Journal(_))));
+    assert_eq!(c.belief().state(EdgeId(2)), EdgeState::Blocked);
+
+    // And the journal with the Observed record resumes to the same belief.
+    journal.push(observed);
+    let again = Coordinator::open(m, "scripted", sim_config(), &journal, 60).unwrap();
+    assert_eq!(again.belief().state(EdgeId(2)), EdgeState::Blocked);
 }

@@ -104,6 +104,12 @@ pub enum MissionEvent {
         agent: AgentId,
         command: CommandId,
     },
+    /// A stale result saw edges the team did not know yet: they are settled.
+    LateObservations {
+        agent: AgentId,
+        command: CommandId,
+        edges: Vec<EdgeId>,
+    },
     DuplicateResult {
         agent: AgentId,
         command: CommandId,

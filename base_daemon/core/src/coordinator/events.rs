@@ -4,8 +4,8 @@
 
 use shared_msgs::schema::{SCHEMA_HASH, check_hello};
 use shared_msgs::{
-    AgentId, Control, ControlKind, FailureReason, Hello, Interrupt, MacroResult, Message, Outcome,
-    PROTOCOL_VERSION, Telemetry, Welcome,
+    AgentId, Control, ControlKind, FailureReason, Hello, Interrupt, MacroResult, Message,
+    Observation, Outcome, PROTOCOL_VERSION, Telemetry, Welcome,
 };
 
 use super::{
@@ -303,6 +303,45 @@ impl Coordinator {
         }
     }
 
+    /// A stale result's news: if the command is one this mission gave this
+    /// agent and the mission is not over, its observations of edges still
+    /// unknown are journaled (`Record::Observed`) and settle them, which
+    /// calls for a new round as any news does. Observations of edges already
+    /// known are older than what the belief holds and change nothing; edges
+    /// not in the graph are dropped.
+    fn take_late_observations(&mut self, now_ms: u64, agent: AgentId, res: &MacroResult) {
+        if self.state.phase == Phase::Complete || !self.state.issued.contains(&(agent, res.command))
+        {
+            return;
+        }
+        let belief = &self.state.belief;
+        let news: Vec<Observation> = res
+            .observations
+            .iter()
+            .filter(|o| {
+                (o.edge.0 as usize) < belief.edges.len()
+                    && belief.state(o.edge) == EdgeState::Unknown
+            })
+            .copied()
+            .collect();
+        if news.is_empty() {
+            return;
+        }
+        let edges = news.iter().map(|o| o.edge).collect();
+        self.commit(Record::Observed {
+            agent,
+            command: res.command,
+            observations: news,
+            now_ms,
+        });
+        self.out
+            .push_back(Action::MissionStatus(MissionEvent::LateObservations {
+                agent,
+                command: res.command,
+                edges,
+            }));
+    }
+
     /// Dedupe, classify, sanitise and commit one result.
     pub(super) fn take_result(
         &mut self,
@@ -333,6 +372,7 @@ impl Coordinator {
                     agent,
                     command,
                 }));
+            self.take_late_observations(now_ms, agent, &res);
             return ResultDisposition::Stale;
         }
         // Sanitise: a node or edge not in the graph is dropped, never indexed.

@@ -7,7 +7,9 @@
 
 use crate::speeds::SpeedPrior;
 use serde::{Deserialize, Serialize};
-use shared_msgs::{AgentId, EdgeId, Epoch, FailureReason, MacroAction, MacroResult, NodeId};
+use shared_msgs::{
+    AgentId, CommandId, EdgeId, Epoch, FailureReason, MacroAction, MacroResult, NodeId, Observation,
+};
 
 /// Why an agent takes no further part in the mission.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -111,4 +113,14 @@ pub enum Record {
     /// resumed mission starts its estimates from the same priors. (Appended
     /// last: older journals still decode.)
     SpeedPriors { priors: Vec<(AgentId, SpeedPrior)> },
+    /// What a late result saw: a result of a command this mission gave the
+    /// agent but no longer waits for (superseded, or answered after an
+    /// interrupt round moved on). The command stays unanswered; its
+    /// observations of edges still unknown settle them. (Appended last.)
+    Observed {
+        agent: AgentId,
+        command: CommandId,
+        observations: Vec<Observation>,
+        now_ms: u64,
+    },
 }

@@ -16,7 +16,7 @@ use shared_msgs::{
 use super::api::Phase;
 use super::record::{FinishReason, OperatorCommand, Record};
 use super::to_wire::driven_length;
-use crate::belief::Belief;
+use crate::belief::{Belief, EdgeState};
 use crate::graph::Mission;
 use crate::speeds::SpeedEstimate;
 
@@ -55,6 +55,8 @@ pub struct MissionState {
     pub planner_failed: Option<String>,
     pub next_command: u32,
     pub accepted: HashSet<CommandId>,
+    /// Every command this mission issued, with its agent.
+    pub issued: HashSet<(AgentId, CommandId)>,
     pub start_ms: Option<u64>,
     pub plan_ms: u64,
     pub expected_makespan_ms: Option<u64>,
@@ -103,6 +105,7 @@ impl Journaled {
             planner_failed: None,
             next_command: 1,
             accepted: HashSet::new(),
+            issued: HashSet::new(),
             start_ms: None,
             plan_ms: now_ms,
             expected_makespan_ms: None,
@@ -156,6 +159,7 @@ impl MissionState {
                 self.expected_makespan_ms = *expected_makespan_ms;
                 for (agent, action) in commands {
                     self.next_command = self.next_command.max(action.command.0.saturating_add(1));
+                    self.issued.insert((*agent, action.command));
                     if let Some(a) = self.agent_mut(*agent) {
                         a.current = Some(action.clone());
                         a.commands += 1;
@@ -228,6 +232,16 @@ impl MissionState {
             }
             Record::Completed { .. } => {
                 self.phase = Phase::Complete;
+            }
+            Record::Observed { observations, .. } => {
+                for o in observations {
+                    if (o.edge.0 as usize) < self.belief.edges.len()
+                        && self.belief.state(o.edge) == EdgeState::Unknown
+                    {
+                        self.belief.observe(o.edge, o.traversable);
+                        self.dirty = true;
+                    }
+                }
             }
             Record::SpeedPriors { priors } => {
                 for (agent, prior) in priors {
@@ -331,7 +345,8 @@ pub fn record_agents(r: &Record) -> Vec<AgentId> {
         | Record::AgentAt { agent, .. }
         | Record::AgentAbsent { agent, .. }
         | Record::AgentPresent { agent, .. }
-        | Record::AgentFinished { agent, .. } => vec![*agent],
+        | Record::AgentFinished { agent, .. }
+        | Record::Observed { agent, .. } => vec![*agent],
         Record::SpeedPriors { priors } => priors.iter().map(|p| p.0).collect(),
         Record::Plan {
             commands, finished, ..

@@ -179,6 +179,22 @@ pub fn describe_event(
             Info,
             format!("{}: stale result #{command} ignored", name(*agent)),
         ),
+        MissionEvent::LateObservations {
+            agent,
+            command,
+            edges,
+        } => (
+            Info,
+            format!(
+                "{}: late result #{command} settles {}",
+                name(*agent),
+                edges
+                    .iter()
+                    .map(|e| g.edge_label(*e))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ),
         MissionEvent::DuplicateResult { agent, command } => (
             Debug,
             format!("{}: duplicate result #{command} ignored", name(*agent)),
