@@ -262,6 +262,13 @@ pub struct MacroRunner {
     abort_requested: bool,
     last_primitive: PrimitiveKind,
     dirty: bool,
+    /// An interrupt that arrived before the command it names (the base sends a
+    /// command and then its interrupt, but a re-send after a Hello, or a lost
+    /// and retransmitted frame, can deliver them the other way round): applied
+    /// the moment that command is accepted, so a re-sent Wait never runs to
+    /// its cap. One slot: a later early interrupt replaces it, and accepting
+    /// any newer command drops it.
+    early_interrupt: Option<Interrupt>,
 }
 
 impl MacroRunner {
@@ -282,6 +289,7 @@ impl MacroRunner {
             abort_requested: false,
             last_primitive: PrimitiveKind::Idle,
             dirty: false,
+            early_interrupt: None,
         }
     }
 
@@ -471,18 +479,34 @@ impl MacroRunner {
                     self.finish(now_ms, Outcome::Interrupted, None);
                 }
                 self.start(now_ms, plan, pose);
+                match self.early_interrupt.take() {
+                    Some(i) if i.command == command => self.interrupt(now_ms, &i),
+                    // It names a command still to come: keep it.
+                    Some(i) if i.command.0 > command.0 => self.early_interrupt = Some(i),
+                    _ => {}
+                }
                 Ok(())
             }
         }
     }
 
     /// An interrupt from the base; ignored unless it names the running command with
-    /// its epoch or a newer one.
+    /// its epoch or a newer one. One that names a command this agent has not
+    /// received yet is held until that command arrives (see `early_interrupt`).
     pub fn interrupt(&mut self, now_ms: u64, interrupt: &Interrupt) {
+        let running = self.active.as_ref().map(|a| a.plan.command);
+        if running != Some(interrupt.command) {
+            if !self.recent.contains(&interrupt.command)
+                && self.last_command.is_none_or(|c| interrupt.command.0 > c.0)
+            {
+                self.early_interrupt = Some(*interrupt);
+            }
+            return;
+        }
         let Some(a) = self.active.as_mut() else {
             return;
         };
-        if interrupt.command != a.plan.command || interrupt.epoch < a.plan.epoch {
+        if interrupt.epoch < a.plan.epoch {
             return;
         }
         a.interrupted = true;

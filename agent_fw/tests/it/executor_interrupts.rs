@@ -309,3 +309,76 @@ proptest! {
         prop_assert_eq!(sim.prims.pose, pose);
     }
 }
+
+/// The re-send overtaking of issue #18: after a Hello the base re-sends a Wait
+/// and then interrupts it, but the interrupt arrives first. It is held and
+/// ends the Wait as soon as the Wait arrives, not at its cap.
+#[test]
+fn an_interrupt_that_overtakes_its_command_is_applied_when_the_command_arrives() {
+    let w = World::new(&[(0.0, 0.0), (30.0, 0.0)]);
+    let mut sim = Sim::new(&w, A, 2.0);
+    let wait = action(
+        40,
+        MacroKind::Wait,
+        vec![w.path_node(A, None, &[])],
+        None,
+        1_320_000,
+    );
+    let now = sim.now_ms;
+    sim.runner.interrupt(now, &interrupt_of(40));
+    for _ in 0..5 {
+        assert_eq!(sim.tick().result, None, "nothing runs before the command");
+    }
+    sim.accept(&w, &wait).expect("valid wait");
+    let r = sim
+        .tick()
+        .result
+        .expect("the held interrupt ends it at once");
+    assert_eq!(r.command, CommandId(40));
+    assert_eq!(r.outcome, Outcome::Interrupted);
+    assert!(r.elapsed_ms < 1_000, "{}", r.elapsed_ms);
+}
+
+#[test]
+fn a_held_interrupt_is_dropped_by_a_newer_command_and_never_names_an_old_one() {
+    let w = World::new(&[(0.0, 0.0), (30.0, 0.0)]);
+    let wait = |id| {
+        action(
+            id,
+            MacroKind::Wait,
+            vec![w.path_node(A, None, &[])],
+            None,
+            3_000,
+        )
+    };
+    // Held for 40, but 41 arrives: 41 runs its full wait, and 40 arriving
+    // later (out of order) is not interrupted by the stale hold either.
+    let mut sim = Sim::new(&w, A, 2.0);
+    let now = sim.now_ms;
+    sim.runner.interrupt(now, &interrupt_of(40));
+    sim.accept(&w, &wait(41)).expect("valid wait");
+    let r = sim.run_until_result(1_000, |_| {}).expect("ends");
+    assert_eq!((r.command, r.outcome), (CommandId(41), Outcome::Succeeded));
+    assert_eq!(r.elapsed_ms, 3_000);
+    sim.runner.ack_result(r.command);
+    // An interrupt naming a command already run is not held for a later one.
+    let now = sim.now_ms;
+    sim.runner.interrupt(now, &interrupt_of(41));
+    sim.accept(&w, &wait(42)).expect("valid wait");
+    let r = sim.run_until_result(1_000, |_| {}).expect("ends");
+    assert_eq!((r.command, r.outcome), (CommandId(42), Outcome::Succeeded));
+    sim.runner.ack_result(r.command);
+    // A hold for a command still to come survives an older command's arrival.
+    let now = sim.now_ms;
+    sim.runner.interrupt(now, &interrupt_of(50));
+    sim.accept(&w, &wait(43)).expect("valid wait");
+    let r = sim.run_until_result(1_000, |_| {}).expect("ends");
+    assert_eq!((r.command, r.outcome), (CommandId(43), Outcome::Succeeded));
+    sim.runner.ack_result(r.command);
+    sim.accept(&w, &wait(50)).expect("valid wait");
+    let r = sim.tick().result.expect("held for 50: ends at once");
+    assert_eq!(
+        (r.command, r.outcome),
+        (CommandId(50), Outcome::Interrupted)
+    );
+}
