@@ -249,6 +249,19 @@ pub enum FailureReason {
     InvalidCommand,
     /// The operator aborted the mission.
     Aborted,
+    /// Every attempt found no way through in the occupancy map: an obstacle
+    /// barrier across the edge. Unlike a stall or a timeout, evidence that the
+    /// edge is blocked. (Appended last: the other variants keep their tags.)
+    PathBlocked,
+}
+
+impl FailureReason {
+    /// True for the failures that say the edge is blocked (the base marks it
+    /// blocked); the others (a stall, a timeout, a bad estimate) say only that
+    /// this attempt failed, and make the edge suspect.
+    pub fn is_blockage(self) -> bool {
+        matches!(self, FailureReason::PathBlocked)
+    }
 }
 
 /// A failure and the edge it happened on.

@@ -14,7 +14,7 @@ use crate::msg::{Hello, Welcome};
 /// Every message: `0xTAG Name{field:type,...}` in tag order, `;`-separated,
 /// then the capacities of [`crate::limits`]. Enums list their variants `[A|B]`.
 pub const SCHEMA: &str = concat!(
-    "0x0001 reliable Hello{protocol_version:u16,schema_hash:u32,agent:AgentId(u8),vehicle:VehicleClass[Scout|Heavy|Other],boot:u32,state:Option<AgentState{node:NodeId(u16),last_command:Option<CommandId(u32)>,pending_result:Option<MacroResult{command:CommandId(u32),epoch:Epoch(u32),outcome:Outcome[Succeeded|Failed|Interrupted],final_node:NodeId(u16),observations:[Observation{edge:EdgeId(u16),traversable:bool}],elapsed_ms:u32,waited_ms:u32,distance_dm:u32,failure:Option<Failure{reason:FailureReason[NavigationFailed|Stalled|GoalUnreachable|EstimatorUnhealthy|InvalidCommand|Aborted],edge:Option<EdgeId(u16)>}>}>}>};\n",
+    "0x0001 reliable Hello{protocol_version:u16,schema_hash:u32,agent:AgentId(u8),vehicle:VehicleClass[Scout|Heavy|Other],boot:u32,state:Option<AgentState{node:NodeId(u16),last_command:Option<CommandId(u32)>,pending_result:Option<MacroResult{command:CommandId(u32),epoch:Epoch(u32),outcome:Outcome[Succeeded|Failed|Interrupted],final_node:NodeId(u16),observations:[Observation{edge:EdgeId(u16),traversable:bool}],elapsed_ms:u32,waited_ms:u32,distance_dm:u32,failure:Option<Failure{reason:FailureReason[NavigationFailed|Stalled|GoalUnreachable|EstimatorUnhealthy|InvalidCommand|Aborted|PathBlocked],edge:Option<EdgeId(u16)>}>}>}>};\n",
     "0x0002 reliable Welcome{protocol_version:u16,schema_hash:u32,epoch:Epoch(u32),result_accepted:Option<CommandId(u32)>};\n",
     "0x0003 telemetry Ack;\n",
     "0x0004 telemetry Heartbeat{uptime_ms:u32,stats:LinkStats{frames_sent:u32,frames_received:u32,frames_rejected:u32,retransmits:u32,srtt_ms:u32,loss_permille:u16}};\n",
@@ -24,7 +24,7 @@ pub const SCHEMA: &str = concat!(
     "0x0010 telemetry Telemetry{pos:Enu{e:f32,n:f32},heading:f32,speed_mps:f32,primitive:PrimitiveKind[Idle|Navigate|Sense|Wait|Hold],command:Option<CommandId(u32)>,path_index:u8,health:EstimatorHealth[Ok|Degraded|Lost]};\n",
     "0x0020 reliable MacroAction{command:CommandId(u32),epoch:Epoch(u32),kind:MacroKind[GoToGoal|Sense|Wait],path:[PathNode{node:NodeId(u16),via:Option<EdgeId(u16)>,pos:GeoPoint{lat_e7:i32,lon_e7:i32},sense:[SenseTarget{edge:EdgeId(u16),toward:GeoPoint{lat_e7:i32,lon_e7:i32}}]}],sense_target:Option<EdgeId(u16)>,wait_ms:u32};\n",
     "0x0021 reliable Interrupt{epoch:Epoch(u32),command:CommandId(u32)};\n",
-    "0x0022 reliable MacroResult{command:CommandId(u32),epoch:Epoch(u32),outcome:Outcome[Succeeded|Failed|Interrupted],final_node:NodeId(u16),observations:[Observation{edge:EdgeId(u16),traversable:bool}],elapsed_ms:u32,waited_ms:u32,distance_dm:u32,failure:Option<Failure{reason:FailureReason[NavigationFailed|Stalled|GoalUnreachable|EstimatorUnhealthy|InvalidCommand|Aborted],edge:Option<EdgeId(u16)>}>};\n",
+    "0x0022 reliable MacroResult{command:CommandId(u32),epoch:Epoch(u32),outcome:Outcome[Succeeded|Failed|Interrupted],final_node:NodeId(u16),observations:[Observation{edge:EdgeId(u16),traversable:bool}],elapsed_ms:u32,waited_ms:u32,distance_dm:u32,failure:Option<Failure{reason:FailureReason[NavigationFailed|Stalled|GoalUnreachable|EstimatorUnhealthy|InvalidCommand|Aborted|PathBlocked],edge:Option<EdgeId(u16)>}>};\n",
     "0x0023 reliable Control{kind:ControlKind[Stop|Resume|Abort]};\n",
     "limits MAX_PATH_NODES=12,MAX_SENSE_PER_NODE=4,MAX_OBSERVATIONS=8",
 );

@@ -25,6 +25,8 @@ pub fn alternative_goal(base: Enu, attempt: usize, offset_m: f32) -> Option<Enu>
 pub struct GoalAttempts {
     attempt: usize,
     last_failure: Option<NavFailure>,
+    /// Some attempt failed other than by finding no path in the map.
+    not_only_no_path: bool,
 }
 
 impl GoalAttempts {
@@ -46,6 +48,7 @@ impl GoalAttempts {
     /// (and is now current).
     pub fn fail(&mut self, failure: NavFailure) -> bool {
         self.last_failure = Some(failure);
+        self.not_only_no_path |= failure != NavFailure::NoPath;
         if self.attempt + 1 < GOAL_ATTEMPTS {
             self.attempt += 1;
             true
@@ -54,9 +57,13 @@ impl GoalAttempts {
         }
     }
 
-    /// The reason reported once every attempt failed: `Stalled` if the last one stalled.
+    /// The reason reported once every attempt failed: `PathBlocked` if every
+    /// attempt found no path in the map (a barrier: evidence the edge is
+    /// blocked), else `Stalled` if the last one stalled, else
+    /// `NavigationFailed` (a timeout: no evidence about the edge).
     pub fn failure_reason(&self) -> FailureReason {
         match self.last_failure {
+            Some(NavFailure::NoPath) if !self.not_only_no_path => FailureReason::PathBlocked,
             Some(NavFailure::Stalled) => FailureReason::Stalled,
             _ => FailureReason::NavigationFailed,
         }
@@ -92,5 +99,24 @@ mod tests {
         b.fail(NavFailure::Stalled);
         b.fail(NavFailure::Timeout);
         assert_eq!(b.failure_reason(), FailureReason::NavigationFailed);
+    }
+
+    #[test]
+    fn only_a_barrier_on_every_attempt_says_the_edge_is_blocked() {
+        let mut a = GoalAttempts::new();
+        for _ in 0..GOAL_ATTEMPTS {
+            a.fail(NavFailure::NoPath);
+        }
+        assert_eq!(a.failure_reason(), FailureReason::PathBlocked);
+        assert!(a.failure_reason().is_blockage());
+        // One stall or timeout among them, and it is only a failed attempt.
+        let mut b = GoalAttempts::new();
+        b.fail(NavFailure::Timeout);
+        for _ in 1..GOAL_ATTEMPTS {
+            b.fail(NavFailure::NoPath);
+        }
+        assert_eq!(b.failure_reason(), FailureReason::NavigationFailed);
+        assert!(!b.failure_reason().is_blockage());
+        assert!(!FailureReason::Stalled.is_blockage());
     }
 }

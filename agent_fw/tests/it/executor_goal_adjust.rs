@@ -81,6 +81,7 @@ fn all_alternatives_blocked_fails_after_exactly_five_attempts() {
     let (w, sim, r) = all_five_blocked(NavFailure::NoPath, 3);
     assert_eq!(r.outcome, Outcome::Failed);
     let failure = r.failure.expect("a failure is named");
+    // A timeout and a stall among the attempts: no evidence the edge is blocked.
     assert_eq!(failure.reason, FailureReason::NavigationFailed);
     assert_eq!(failure.edge, Some(EdgeId(2)), "the edge B–C being driven");
     assert_eq!(r.final_node, NodeId(1), "the last node reached");
@@ -115,9 +116,10 @@ fn a_path_without_edge_ids_fails_with_no_edge() {
     let r = sim.run_until_result(3_000, |_| {}).expect("ends");
     assert_eq!(r.outcome, Outcome::Failed);
     assert_eq!(r.final_node, NodeId(0));
+    // Every attempt found no path: a barrier, reported as such (with no edge to name).
     assert_eq!(
         r.failure.map(|f| (f.reason, f.edge)),
-        Some((FailureReason::NavigationFailed, None))
+        Some((FailureReason::PathBlocked, None))
     );
 }
 

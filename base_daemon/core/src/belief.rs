@@ -49,6 +49,14 @@ impl Belief {
         *slot = new;
         changed
     }
+    /// Makes an edge unknown again (a failure that is no evidence either way);
+    /// returns true if it changed the belief.
+    pub fn forget(&mut self, e: EdgeId) -> bool {
+        let slot = &mut self.edges[e.0 as usize];
+        let changed = *slot != EdgeState::Unknown;
+        *slot = EdgeState::Unknown;
+        changed
+    }
     /// Unknown edges incident to `n` (revealed when an agent stands at `n`).
     pub fn unknown_at<'g>(
         &'g self,

@@ -260,8 +260,9 @@ fn outputs(
                 agent: *agent,
                 message: Message::MacroResult(result.clone()),
             });
-            if let (Outcome::Failed, Some(edge)) =
-                (result.outcome, result.failure.and_then(|f| f.edge))
+            if let (Outcome::Failed, Some(f)) = (result.outcome, result.failure)
+                && let Some(edge) = f.edge
+                && f.reason.is_blockage()
             {
                 out.push(Output::Mission(MissionEvent::EdgeBlocked {
                     agent: *agent,

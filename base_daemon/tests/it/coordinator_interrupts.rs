@@ -620,3 +620,112 @@ fn a_late_result_of_a_superseded_command_still_settles_what_it_saw() {
     let again = Coordinator::open(m, "scripted", sim_config(), &journal, 60).unwrap();
     assert_eq!(again.belief().state(EdgeId(2)), EdgeState::Blocked);
 }
+
+/// A stall on an edge every weather has open: the edge is not blocked for good.
+#[test]
+fn a_stall_makes_the_edge_suspect_not_blocked() {
+    use base_core::coordinator::Coordinator;
+    let g = graph(
+        &[
+            ("S", 0.0, 0.0),
+            ("X", 50.0, 0.0),
+            ("G", 100.0, 0.0),
+            ("Y", 50.0, 80.0),
+        ],
+        &[(0, 1, 0.0), (1, 2, 0.0), (0, 3, 0.0), (3, 2, 0.0)],
+    );
+    let m = mission("stall", g, &[("husky", 1.0, 0, 2)]);
+    let (planner, _) = Scripted::new(vec![]);
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(planner),
+        Weather::all_open(&m.graph),
+        sim_config(),
+    );
+    let husky = AgentId(1);
+    let stall_on = |h: &mut Harness, edge: u16, at: u16| {
+        let (_, mut res) = h.finish_of(0).expect("driving");
+        res.outcome = Outcome::Failed;
+        res.final_node = NodeId(at);
+        res.failure = Some(Failure {
+            reason: FailureReason::Stalled,
+            edge: Some(EdgeId(edge)),
+        });
+        h.finish_agent(0, res);
+    };
+    // The first plan drives S → X → G; the husky stalls on X–G.
+    stall_on(&mut h, 1, 1);
+    assert_eq!(h.coord().belief().state(EdgeId(1)), EdgeState::Unknown);
+    assert!(h.actions.iter().any(|a| matches!(
+        a,
+        Output::Mission(MissionEvent::EdgeSuspect { edge: EdgeId(1), p_blocked, reason: FailureReason::Stalled, .. })
+            if (*p_blocked - 0.5).abs() < 1e-12
+    )));
+    assert!(
+        !h.actions
+            .iter()
+            .any(|a| matches!(a, Output::Mission(MissionEvent::EdgeBlocked { .. })))
+    );
+    // The next plan prices X–G as likely blocked, not as known open.
+    let p_of = |h: &Harness| {
+        h.actions
+            .iter()
+            .rev()
+            .find_map(|a| match a {
+                Output::Plan(job) => Some(job.graph.edges[1].p_blocked),
+                _ => None,
+            })
+            .unwrap()
+    };
+    assert_eq!(p_of(&h), 0.5);
+    assert_eq!(h.coord().agent_finished(husky), None);
+    // A resumed coordinator has the same suspicion.
+    let resumed =
+        Coordinator::open(m.clone(), "scripted", sim_config(), &h.journal, h.now).unwrap();
+    assert_eq!(resumed.belief(), h.coord().belief());
+
+    // Stalling again and again: likelier blocked each time, and three suspect
+    // failures in a row finish the agent as failed (it is the robot, not the road).
+    stall_on(&mut h, 1, 1);
+    assert_eq!(p_of(&h), 0.75);
+    stall_on(&mut h, 1, 1);
+    assert_eq!(
+        h.coord().agent_finished(husky),
+        Some(FinishReason::Failed(FailureReason::Stalled))
+    );
+}
+
+/// A barrier in the map on every attempt blocks the edge for good.
+#[test]
+fn a_barrier_in_the_map_blocks_the_edge() {
+    let g = graph(
+        &[("S", 0.0, 0.0), ("X", 50.0, 0.0), ("G", 100.0, 0.0)],
+        &[(0, 1, 0.0), (1, 2, 0.0), (0, 2, 0.0)],
+    );
+    let m = mission("barrier", g, &[("husky", 1.0, 0, 2)]);
+    let (planner, _) = Scripted::new(vec![vec![PlannedAction::GoToGoal {
+        path: path(&[0, 1, 2]),
+    }]]);
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(planner),
+        Weather::all_open(&m.graph),
+        sim_config(),
+    );
+    let (_, mut res) = h.finish_of(0).expect("driving");
+    res.outcome = Outcome::Failed;
+    res.final_node = NodeId(1);
+    res.failure = Some(Failure {
+        reason: FailureReason::PathBlocked,
+        edge: Some(EdgeId(1)),
+    });
+    h.finish_agent(0, res);
+    assert_eq!(h.coord().belief().state(EdgeId(1)), EdgeState::Blocked);
+    assert!(h.actions.iter().any(|a| matches!(
+        a,
+        Output::Mission(MissionEvent::EdgeBlocked {
+            edge: EdgeId(1),
+            ..
+        })
+    )));
+}

@@ -7,7 +7,9 @@
 use std::sync::Arc;
 
 use shared_msgs::schema::HandshakeError;
-use shared_msgs::{AgentId, CommandId, EdgeId, Epoch, MacroKind, Message, NodeId, Telemetry};
+use shared_msgs::{
+    AgentId, CommandId, EdgeId, Epoch, FailureReason, MacroKind, Message, NodeId, Telemetry,
+};
 
 use super::record::{FinishReason, Record};
 use super::summary::MissionSummary;
@@ -99,6 +101,14 @@ pub enum MissionEvent {
     EdgeBlocked {
         agent: AgentId,
         edge: EdgeId,
+    },
+    /// A failure on an edge that is no evidence of a blockage (a stall, a
+    /// timeout): the edge is unknown again, planned with a higher `p_blocked`.
+    EdgeSuspect {
+        agent: AgentId,
+        edge: EdgeId,
+        reason: FailureReason,
+        p_blocked: f64,
     },
     StaleResult {
         agent: AgentId,

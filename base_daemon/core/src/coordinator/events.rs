@@ -4,7 +4,7 @@
 
 use shared_msgs::schema::{SCHEMA_HASH, check_hello};
 use shared_msgs::{
-    AgentId, Control, ControlKind, FailureReason, Hello, Interrupt, MacroResult, Message,
+    AgentId, Control, ControlKind, EdgeId, FailureReason, Hello, Interrupt, MacroResult, Message,
     Observation, Outcome, PROTOCOL_VERSION, Telemetry, Welcome,
 };
 
@@ -342,6 +342,23 @@ impl Coordinator {
             }));
     }
 
+    /// The `p_blocked` the planner now gives `edge`.
+    fn suspect_p(&self, edge: EdgeId) -> f64 {
+        let p0 = self
+            .mission
+            .graph
+            .edges
+            .get(edge.0 as usize)
+            .map_or(0.0, |e| e.p_blocked);
+        let k = self
+            .state
+            .suspect
+            .get(edge.0 as usize)
+            .copied()
+            .unwrap_or(0);
+        super::state::suspect_p_blocked(p0, k)
+    }
+
     /// Dedupe, classify, sanitise and commit one result.
     pub(super) fn take_result(
         &mut self,
@@ -399,8 +416,15 @@ impl Coordinator {
                     command,
                 }));
         }
-        let blocked = match (res.outcome, res.failure) {
-            (Outcome::Failed, Some(f)) if f.reason != FailureReason::GoalUnreachable => f.edge,
+        let failed_on = match (res.outcome, res.failure) {
+            (Outcome::Failed, Some(f))
+                if !matches!(
+                    f.reason,
+                    FailureReason::GoalUnreachable | FailureReason::Aborted
+                ) =>
+            {
+                f.edge.map(|e| (e, f.reason))
+            }
             _ => None,
         };
         self.commit(Record::Result {
@@ -408,12 +432,18 @@ impl Coordinator {
             result: res,
             now_ms,
         });
-        if let Some(edge) = blocked {
-            self.out
-                .push_back(Action::MissionStatus(MissionEvent::EdgeBlocked {
+        if let Some((edge, reason)) = failed_on {
+            let event = if reason.is_blockage() {
+                MissionEvent::EdgeBlocked { agent, edge }
+            } else {
+                MissionEvent::EdgeSuspect {
                     agent,
                     edge,
-                }));
+                    reason,
+                    p_blocked: self.suspect_p(edge),
+                }
+            };
+            self.out.push_back(Action::MissionStatus(event));
         }
         if let Some(reason) = self.state.agents.get(i).and_then(|a| a.finished)
             && was_finished.is_none()

@@ -1,12 +1,16 @@
 //! The round: interrupts once the epoch is dirty, a team plan once every
 //! present agent has reported, completion once every agent is finished.
 
+use std::sync::Arc;
+
 use shared_msgs::{AgentId, CommandId, ControlKind, Epoch, Interrupt, Message};
 
+use super::state::suspect_p_blocked;
 use super::{
     Action, CoordError, Coordinator, FinishReason, InFlight, MissionEvent, Phase, PlanJob,
     PlanTicket, Record, WireAction, to_wire,
 };
+use crate::graph::Graph;
 use crate::plan::{AgentView, Plan, PlanError, PlannedAction};
 
 impl Coordinator {
@@ -137,7 +141,7 @@ impl Coordinator {
         self.next_ticket += 1;
         self.out.push_back(Action::Plan(PlanJob {
             ticket,
-            graph: self.graph.clone(),
+            graph: self.planning_graph(),
             belief: self.state.belief.clone(),
             agents: views.clone(),
             now_s: now_ms.saturating_sub(start_s) as f64 / 1000.0,
@@ -278,6 +282,19 @@ impl Coordinator {
         self.out.push_back(Action::Replanned { epoch, plan });
         self.step(now_ms);
         Ok(())
+    }
+
+    /// The graph plans are made on: the mission's, with each suspect edge's
+    /// `p_blocked` raised (`state::suspect_p_blocked`).
+    fn planning_graph(&self) -> Arc<Graph> {
+        if self.state.suspect.iter().all(|&k| k == 0) {
+            return self.graph.clone();
+        }
+        let mut g = (*self.graph).clone();
+        for (e, &k) in g.edges.iter_mut().zip(&self.state.suspect) {
+            e.p_blocked = suspect_p_blocked(e.p_blocked, k);
+        }
+        Arc::new(g)
     }
 
     pub(super) fn fail_planner(&mut self, message: String, now_ms: u64) {

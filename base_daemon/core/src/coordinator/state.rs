@@ -57,6 +57,10 @@ pub struct MissionState {
     pub accepted: HashSet<CommandId>,
     /// Every command this mission issued, with its agent.
     pub issued: HashSet<(AgentId, CommandId)>,
+    /// Per edge: failures on it that were no evidence of a blockage (a stall,
+    /// a timeout). Each makes it unknown again and raises the probability the
+    /// planner gives it ([`suspect_p_blocked`]).
+    pub suspect: Vec<u8>,
     pub start_ms: Option<u64>,
     pub plan_ms: u64,
     pub expected_makespan_ms: Option<u64>,
@@ -106,6 +110,7 @@ impl Journaled {
             next_command: 1,
             accepted: HashSet::new(),
             issued: HashSet::new(),
+            suspect: vec![0; mission.graph.edges.len()],
             start_ms: None,
             plan_ms: now_ms,
             expected_makespan_ms: None,
@@ -275,12 +280,29 @@ impl MissionState {
                 self.belief.observe(o.edge, o.traversable);
             }
         }
+        // A failure on an edge: a barrier in the map blocks it for good; a
+        // stall or a timeout only makes it suspect (unknown again, likelier
+        // blocked), to be sensed and retried later or by another agent.
+        let mut suspect_failure = false;
         if let (Outcome::Failed, Some(f)) = (res.outcome, res.failure)
-            && f.reason != FailureReason::GoalUnreachable
+            && !matches!(
+                f.reason,
+                FailureReason::GoalUnreachable | FailureReason::Aborted
+            )
             && let Some(e) = f.edge
             && (e.0 as usize) < self.belief.edges.len()
         {
-            self.belief.observe(e, false);
+            if f.reason.is_blockage() {
+                self.belief.observe(e, false);
+            } else {
+                suspect_failure = true;
+                if let Some(k) = self.suspect.get_mut(e.0 as usize) {
+                    *k = k.saturating_add(1);
+                }
+                if self.belief.state(e) != EdgeState::Blocked {
+                    self.belief.forget(e);
+                }
+            }
         }
         let goal = mission.agents.get(i).map(|s| s.goal);
         let graph = &mission.graph;
@@ -310,7 +332,9 @@ impl MissionState {
             (Outcome::Failed, Some(f)) => match f.reason {
                 FailureReason::GoalUnreachable => Some(FinishReason::GoalUnreachable),
                 FailureReason::Aborted => Some(FinishReason::Aborted),
-                _ if f.edge.is_some() => {
+                // A blockage found is progress; a suspect edge still counts
+                // as a failure (an agent that stalls everywhere is broken).
+                _ if f.edge.is_some() && !suspect_failure => {
                     a.failures = 0;
                     None
                 }
@@ -336,6 +360,24 @@ impl MissionState {
             a.finished_ms = Some(now_ms);
         }
     }
+}
+
+/// How much a suspect failure keeps of an edge's chance to be open.
+pub const SUSPECT_KEEP: f64 = 0.5;
+/// The highest `p_blocked` suspicion gives an edge (below 1: it stays worth
+/// sensing, and the graph's bound on `p_blocked` holds).
+pub const MAX_SUSPECT_P: f64 = 0.95;
+
+/// The `p_blocked` the planner gives an edge with prior `p0` after `k`
+/// suspect failures: `1 − (1 − p0) · SUSPECT_KEEP^k`, at most
+/// [`MAX_SUSPECT_P`] (and never below `p0`).
+pub fn suspect_p_blocked(p0: f64, k: u8) -> f64 {
+    if k == 0 {
+        return p0;
+    }
+    (1.0 - (1.0 - p0) * SUSPECT_KEEP.powi(i32::from(k)))
+        .min(MAX_SUSPECT_P)
+        .max(p0)
 }
 
 /// The agents a record names.

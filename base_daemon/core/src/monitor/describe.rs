@@ -175,6 +175,19 @@ pub fn describe_event(
                 g.edge_label(*edge)
             ),
         ),
+        MissionEvent::EdgeSuspect {
+            agent,
+            edge,
+            reason,
+            p_blocked,
+        } => (
+            Warn,
+            format!(
+                "{}: macro-action failed ({reason:?}) on edge {}; not blocked, but suspect (p_blocked now {p_blocked:.2}): to be sensed again",
+                name(*agent),
+                g.edge_label(*edge)
+            ),
+        ),
         MissionEvent::StaleResult { agent, command } => (
             Info,
             format!("{}: stale result #{command} ignored", name(*agent)),

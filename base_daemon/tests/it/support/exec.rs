@@ -86,7 +86,7 @@ pub fn execute(
         if !weather.open(via) {
             r.outcome = Outcome::Failed;
             r.failure = Some(Failure {
-                reason: FailureReason::NavigationFailed,
+                reason: FailureReason::PathBlocked,
                 edge: Some(via),
             });
             break;
