@@ -391,6 +391,10 @@ pub(crate) fn agent_config(
     let graph = &m.graph;
     let id = AgentId(i as u8 + 1);
     let mut cfg = AgentConfig::new(id, kind, graph.datum, spec.start);
+    // The simulated robots sense from the rim of their goal region, where the
+    // paper's plain rule reads a barred edge as open (`sense_in_world`): they
+    // take the pessimistic unseen-cell cost.
+    cfg.nav.sense = agent_fw::nav::sense::SenseConfig::pessimistic();
     let start = graph.node(spec.start).enu;
     let yaw = graph
         .incident(spec.start)

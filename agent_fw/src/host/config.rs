@@ -24,7 +24,7 @@
 //! [limits]                     # optional overrides of nav::limits::VehicleLimits
 //! max_v = 2.0
 //! [executor]                   # goal_radius_m, goal_offset_m, sense_distance_m, max_pose_jump_m
-//! [sense]                      # detour_ratio
+//! [sense]                      # detour_ratio, unseen_cost (0.5: the pessimistic option, see nav::sense)
 //! [nav]                        # replan_period_ms, stall_timeout_ms, stall_distance_m, attempt_timeout_ms, no_path_limit, lookahead_m
 //! [mppi]                       # seed, temperature, v_std, omega_std, w_goal, w_path, w_obstacle
 //! [link]                       # heartbeat_interval_ms, degraded_after_ms, lost_after_ms
@@ -118,6 +118,7 @@ pub mod ranges {
     pub const MAX_POSE_JUMP_M: Real = Real::above(0.0, 1000.0);
     /// Below 1 every edge would read as blocked.
     pub const DETOUR_RATIO: Real = Real::closed(1.0, 10.0);
+    pub const UNSEEN_COST: Real = Real::closed(0.0, 10.0);
     pub const REPLAN_PERIOD_MS: (i64, i64) = (1, 600_000);
     pub const STALL_TIMEOUT_MS: (i64, i64) = (1, 3_600_000);
     pub const STALL_DISTANCE_M: Real = Real::above(0.0, 100.0);
@@ -217,6 +218,7 @@ struct ExecutorToml {
 #[serde(deny_unknown_fields)]
 struct SenseToml {
     detour_ratio: Option<f64>,
+    unseen_cost: Option<f64>,
 }
 
 #[derive(Deserialize, Default)]
@@ -456,6 +458,10 @@ pub fn parse(text: &str, path: &Path, base: &Path) -> Result<HostConfig, ConfigF
     set(
         &mut a.nav.sense.detour_ratio,
         c.opt_f32("sense.detour_ratio", f.sense.detour_ratio, r::DETOUR_RATIO)?,
+    );
+    set(
+        &mut a.nav.sense.unknown_cost,
+        c.opt_f32("sense.unseen_cost", f.sense.unseen_cost, r::UNSEEN_COST)?,
     );
     let n = &mut a.nav.nav;
     let fnav = &f.nav;

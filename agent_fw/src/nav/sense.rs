@@ -2,14 +2,26 @@
 //! from the agent to the probe point (the executor's sense distance along the unknown
 //! edge, never past the edge's `toward` point: [`crate::primitives::probe_point`]);
 //! the edge is untraversable when the plan cost exceeds `detour_ratio` × the Euclidean
-//! distance, or when no plan exists. A pure function of the grid and the inputs.
+//! distance (exactly `detour_ratio` × is still traversable), or when no plan exists.
+//! A pure function of the grid and the inputs.
 //!
 //! The plan cost is the grid planner's own metric (8-connected octile length weighted by
-//! the cell factors; see [`crate::nav::gridplan`]). In open free space at an angle between the
-//! axes and the diagonals octile length exceeds Euclidean by up to 8.2 %, and unknown
-//! cells add `unknown_cost` (5 % by default), so an unobstructed edge scores at most
-//! ≈ 1.14 — below the 1.2 threshold. If the probe lies outside the grid window the cost
-//! is the plan to the window's edge plus the straight remainder (unknown: optimistic).
+//! the cell factors; see [`crate::nav::gridplan`]). By default (the paper's rule) a cell
+//! the LIDAR has not seen costs what it costs navigation: `1 + unknown_cost` with
+//! [`NAV_UNSEEN_COST`] (5 %). In open free space at an angle between the axes and the
+//! diagonals octile length exceeds Euclidean by up to 8.2 %, so an unobstructed, fully
+//! seen edge scores at most ≈ 1.08, and one whose corridor is entirely unseen ≈ 1.14,
+//! both below the 1.2 threshold.
+//!
+//! The pessimistic option ([`PESSIMISTIC_UNSEEN_COST`], `[sense] unseen_cost = 0.5` in
+//! `agent.toml`) prices unseen cells at 1.5: a robot standing at the rim of its goal
+//! region, 2.9 m short of the node, sees a barrier but not the ground behind its end,
+//! and the plain rule then takes a cheap detour through unseen cells for a way past:
+//! it reads the barred fig. 1 shortcut as open from there (`hil_sim`'s
+//! `sense_in_world` test shows both). The price: an open edge whose corridor is more
+//! than about 40 % unseen reads blocked. The simulator's robots sense from the rim, so
+//! `hil_sim` sets it. If the probe lies outside the grid window the cost is the plan to
+//! the window's edge plus the straight remainder (unknown: optimistic).
 
 use crate::nav::gridplan::{GridPlanner, Path, PlannerConfig, Waypoint};
 use crate::perception::map::OccupancyGrid;
@@ -20,18 +32,34 @@ use crate::perception::map::OccupancyGrid;
 pub struct SenseConfig {
     /// Untraversable when plan cost > this × Euclidean distance.
     pub detour_ratio: f32,
-    /// Extra cost factor of a cell the LIDAR has not seen, in the sense plan only.
-    /// Navigation may be optimistic about unseen space; the sense test must not: a
-    /// robot at the rim of its goal region sees the edge's corridor only in part,
-    /// and a cheap detour through unseen cells would read a barred edge as open.
+    /// Extra cost factor of a cell the LIDAR has not seen, in the sense plan:
+    /// [`NAV_UNSEEN_COST`] by default (the paper's rule: the plan navigation
+    /// would make), [`PESSIMISTIC_UNSEEN_COST`] for a robot that senses from
+    /// where it sees the corridor only in part (see the module documentation).
     pub unknown_cost: f32,
 }
+
+/// The sense plan's unseen-cell cost under the paper's rule: navigation's own
+/// (`gridplan::PlannerConfig::default().unknown_cost`).
+pub const NAV_UNSEEN_COST: f32 = 0.05;
+/// The pessimistic option's unseen-cell cost.
+pub const PESSIMISTIC_UNSEEN_COST: f32 = 0.5;
 
 impl Default for SenseConfig {
     fn default() -> Self {
         SenseConfig {
             detour_ratio: 1.2,
-            unknown_cost: 0.5,
+            unknown_cost: NAV_UNSEEN_COST,
+        }
+    }
+}
+
+impl SenseConfig {
+    /// The default ratio with the pessimistic unseen-cell cost.
+    pub fn pessimistic() -> Self {
+        SenseConfig {
+            unknown_cost: PESSIMISTIC_UNSEEN_COST,
+            ..Self::default()
         }
     }
 }

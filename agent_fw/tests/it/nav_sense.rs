@@ -1,5 +1,6 @@
 //! The sense test on hand-built grids: open corridor → traversable, wall →
-//! untraversable, a detour of exactly 1.19× → traversable and 1.21× → untraversable.
+//! untraversable, a detour of 1.19× and of exactly 1.20× → traversable, 1.21× →
+//! untraversable.
 
 use crate::support::nav::{free_grid, geometric_planner, set_cell};
 use agent_fw::executor::ExecutorConfig;
@@ -119,6 +120,42 @@ fn detour_of_1_19_is_traversable() {
         cost / out.euclid
     );
     assert!(out.traversable);
+}
+
+#[test]
+fn detour_of_exactly_1_20_is_traversable() {
+    let out = detour_outcome(20);
+    let cost = out.plan_cost.unwrap();
+    assert!(
+        (cost / out.euclid - 1.20).abs() < 1e-4,
+        "ratio {}",
+        cost / out.euclid
+    );
+    assert!(
+        out.traversable,
+        "the rule is `cost > 1.2 × euclid`: 1.2 is open"
+    );
+}
+
+#[test]
+fn the_default_is_the_papers_plain_rule() {
+    use agent_fw::nav::sense::{NAV_UNSEEN_COST, PESSIMISTIC_UNSEEN_COST};
+    let d = SenseConfig::default();
+    assert_eq!(d.detour_ratio, 1.2);
+    assert_eq!(d.unknown_cost, NAV_UNSEEN_COST);
+    assert_eq!(d.unknown_cost, PlannerConfig::default().unknown_cost);
+    assert_eq!(
+        SenseConfig::pessimistic().unknown_cost,
+        PESSIMISTIC_UNSEEN_COST
+    );
+    // An open corridor nobody has seen: the plain rule reads it open, the
+    // pessimistic one (every cell 1.5) blocked.
+    let g = Box::new(OccupancyGrid::<220, 32>::new((0.0, 0.0)));
+    let mut p: Box<GridPlanner<220, 32>> = Box::new(GridPlanner::new(geometric_planner()));
+    let from = g.cell_to_world(10, 16);
+    let probe = g.cell_to_world(90, 16);
+    assert!(sense_edge(&mut p, &g, from, probe, &d).traversable);
+    assert!(!sense_edge(&mut p, &g, from, probe, &SenseConfig::pessimistic()).traversable);
 }
 
 #[test]

@@ -76,6 +76,12 @@ pub fn agent_toml(
         "\n[limits]\nmax_v = {:?}\nmax_omega = {:?}\nmax_accel = {:?}\nmax_alpha = {:?}\ntrack_width = {:?}",
         l.max_v, l.max_omega, l.max_accel, l.max_alpha, l.track_width
     );
+    let sense = &cfg.nav.sense;
+    let _ = writeln!(
+        s,
+        "\n[sense]\ndetour_ratio = {:?}\nunseen_cost = {:?}",
+        sense.detour_ratio, sense.unknown_cost
+    );
     s
 }
 
@@ -152,6 +158,7 @@ mod tests {
             yaw: 0.25,
         });
         cfg.nav.limits.max_v = 0.7;
+        cfg.nav.sense = agent_fw::nav::sense::SenseConfig::pessimistic();
         let text = agent_toml(&cfg, VehicleClass::Heavy, "k.key", "nv", 2.0);
         let back = agent_fw::host::config::parse(&text, Path::new("agent.toml"), Path::new("/x"))
             .expect("parses");
@@ -159,6 +166,7 @@ mod tests {
         assert_eq!(back.agent.start_node, NodeId(3));
         assert_eq!(back.agent.initial_pose, cfg.initial_pose);
         assert_eq!(back.agent.nav.limits, cfg.nav.limits);
+        assert_eq!(back.agent.nav.sense, cfg.nav.sense);
         assert_eq!(back.agent.datum, cfg.datum);
         assert_eq!(back.key_file, Path::new("/x/k.key"));
         let (a, b) = (&back.agent.session, &cfg.session);

@@ -1,9 +1,13 @@
 //! The onboard sense test against the simulated world: from either end of an
 //! uncertain edge, a blocked edge (barrier within its first 20 m) must read
 //! untraversable and an open one traversable — the firmware learns it only
-//! from LIDAR, as a real robot would.
+//! from LIDAR, as a real robot would. From the node the paper's plain rule
+//! reads both right; from the rim of the goal region, where the simulated
+//! robots stop, only the pessimistic unseen-cell cost does (why `hil_sim`
+//! sets it).
 
 use agent_fw::nav::navigator::{NavStack, NavStackConfig};
+use agent_fw::nav::sense::SenseConfig;
 use agent_fw::primitives::probe_point;
 use agent_fw::types::Pose;
 use hil_sim::scenario::Scenario;
@@ -18,9 +22,20 @@ fn sense_from(setup: &Setup, edge: &str, from_name: &str) -> (bool, Option<f32>,
     sense_near(setup, edge, from_name, None)
 }
 
+/// `sense_near` with a given sense configuration.
+fn sense_near(
+    setup: &Setup,
+    edge: &str,
+    from_name: &str,
+    approach: Option<(&str, f64)>,
+) -> (bool, Option<f32>, f32) {
+    sense_with(SenseConfig::pessimistic(), setup, edge, from_name, approach)
+}
+
 /// Senses from a point `offset` metres from the node toward `approach` (where a robot
 /// arriving from that neighbour stops: the goal region's edge).
-fn sense_near(
+fn sense_with(
+    sense: SenseConfig,
     setup: &Setup,
     edge: &str,
     from_name: &str,
@@ -48,8 +63,11 @@ fn sense_near(
         y: p.1 as f32,
         yaw: ((q.1 - p.1).atan2(q.0 - p.0)) as f32,
     };
-    let mut stack: Box<Stack> =
-        Box::new(NavStack::new(&NavStackConfig::default(), (pose.x, pose.y)));
+    let cfg = NavStackConfig {
+        sense,
+        ..NavStackConfig::default()
+    };
+    let mut stack: Box<Stack> = Box::new(NavStack::new(&cfg, (pose.x, pose.y)));
     let mut lidar = LidarSim::new(LidarParams::default(), 1, 1);
     for t in 0..5u64 {
         if let Some(scan) = lidar.poll(t * 100, &setup.world, p.0, p.1, pose.yaw as f64) {
@@ -121,4 +139,26 @@ fn an_open_edge_reads_open_from_the_edge_of_the_goal_region() {
             "at {end}, {off} m toward {from}: open edge sensed blocked (cost {cost:?}, euclid {euclid})"
         );
     }
+}
+
+#[test]
+fn the_plain_rule_reads_right_from_the_node_and_misreads_a_barrier_from_the_rim() {
+    let blocked = fig1(&["N1-N2"]);
+    let open = fig1(&[]);
+    let plain = SenseConfig::default;
+    for end in ["N1", "N2"] {
+        assert!(
+            !sense_with(plain(), &blocked, "N1-N2", end, None).0,
+            "{end}"
+        );
+        assert!(sense_with(plain(), &open, "N1-N2", end, None).0, "{end}");
+    }
+    // Where the scout stops coming from SJ: a barrier, and a cheap way round
+    // its end through ground the LIDAR has not seen.
+    let (ok, cost, euclid) = sense_with(plain(), &blocked, "N1-N2", "N2", Some(("SJ", 2.9)));
+    assert!(
+        ok,
+        "the plain rule now reads the rim case right (cost {cost:?}, euclid {euclid}): \
+         the pessimistic option may no longer be needed"
+    );
 }
