@@ -2,7 +2,8 @@
 //!
 //! [`Navigator`]: grid plan on the local cost layer (re-planned every
 //! `replan_period_ms`, or at once when the path ahead becomes blocked), MPPI tracking
-//! toward a carrot `lookahead_m` along the path, and the failure monitors — no path after
+//! toward a carrot along the path (`lookahead_m`, or beyond the MPPI horizon's reach at
+//! the current speed if that is further: [`carrot_distance`]), and the failure monitors — no path after
 //! `no_path_limit` consecutive attempts → `NoPath`; less than `stall_distance_m` of motion
 //! for `stall_timeout_ms` while outside the goal region → `Stalled`; the whole attempt
 //! longer than `attempt_timeout_ms` (or `attempt_time_slack` × the straight drive at top
@@ -22,7 +23,9 @@ use crate::nav::limits::VehicleLimits;
 use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES, Mppi, MppiConfig, MppiOutput, project};
 use crate::nav::sense::{SenseConfig, SenseOutcome, sense_edge};
 use crate::perception::map::raycast::line_clear;
-use crate::perception::map::{COST_INSCRIBED, COST_LETHAL, CostMap, GRID_DIM, OccupancyGrid};
+use crate::perception::map::{
+    COST_INSCRIBED, COST_LETHAL, COST_UNKNOWN, CostMap, GRID_DIM, GRID_RESOLUTION_M, OccupancyGrid,
+};
 use crate::primitives::Primitives;
 use crate::types::{MotorCommand, NavFailure, NavStatus, Pose};
 
@@ -39,7 +42,8 @@ pub struct NavConfig {
     pub attempt_time_slack: f32,
     /// Consecutive failed plans before `Failed(NoPath)` (at least 1).
     pub no_path_limit: u8,
-    /// Carrot distance along the path for MPPI's goal critic, m.
+    /// Shortest carrot distance along the path for MPPI's goal critic, m. The carrot is
+    /// further out while the vehicle drives faster ([`carrot_distance`]).
     pub lookahead_m: f32,
 }
 
@@ -246,7 +250,9 @@ impl<const K: usize, const T: usize> Navigator<K, T> {
             self.mppi.skip_steps(steps.saturating_sub(1));
         }
         self.last_step_ms = Some(now_ms);
-        let carrot = carrot(&self.path, here, self.cfg.lookahead_m, goal);
+        let reach = self.mppi.reach_at_m(self.last_cmd.v);
+        let lookahead = carrot_distance(self.cfg.lookahead_m, reach);
+        let carrot = aim_point(planner.costmap(), &self.path, here, lookahead, goal, radius);
         let out = self
             .mppi
             .compute(pose, self.last_cmd, planner.costmap(), &self.path, carrot);
@@ -260,6 +266,59 @@ impl<const K: usize, const T: usize> Navigator<K, T> {
         }
         self.last_cmd = out.cmd;
         NavStatus::Driving(out.cmd)
+    }
+}
+
+/// The carrot distance as a multiple of the horizon's reach at the current speed (when
+/// that is further than `lookahead_m`): the carrot lies beyond what the horizon reaches.
+pub const CARROT_REACH_LEAD: f32 = 1.5;
+
+/// The carrot distance for a controller whose horizon reaches `reach_m` at the current
+/// speed: `lookahead_m`, or [`CARROT_REACH_LEAD`] × `reach_m` if that is further.
+///
+/// Why (issue #18): MPPI scores the state at the end of its horizon against the carrot.
+/// A fixed carrot makes "end on the carrot" the best plan, i.e. a speed of carrot
+/// distance / horizon whatever the vehicle could do (a 3 m carrot and a 2.8 s horizon
+/// held a 2 m/s scout at ~1.1 m/s). A carrot beyond the reach at the current speed makes
+/// going faster score better, so the speed grows (by up to the lead factor per horizon)
+/// to the vehicle's limit on a clear path; where the robot must slow (round an obstacle,
+/// a sharp turn) the carrot comes back to `lookahead_m`, so it does not aim across the
+/// obstacle at a point far along the path. Near the goal the carrot is the path's end
+/// ([`carrot`]), so the controller slows to end its horizon there and stops in the goal
+/// region. (`carrot` sanitises a non-finite result.)
+pub fn carrot_distance(lookahead_m: f32, reach_m: f32) -> f32 {
+    lookahead_m.max(CARROT_REACH_LEAD * reach_m)
+}
+
+/// Where MPPI's goal critic aims: the [`carrot`], or — once the carrot is the end of a
+/// path that ends inside the goal region of `radius` around `goal`, and `goal` itself
+/// lies on a cell seen passable — the goal.
+///
+/// Why: the grid planner's path ends at the nearest cell of the goal region, i.e. on its
+/// rim. Aimed at the rim, MPPI ends its horizon there and creeps up to it (distance /
+/// horizon), so the robot stops on the rim and its true position, off the estimate by
+/// the estimator's error, is often outside the region. Aimed at the goal, it enters the
+/// region at a finite speed and the navigator's `Reached` stops it inside, short of the
+/// goal (no overshoot). A goal on an obstacle or not yet seen (the inside of a bush that
+/// covers the node is never seen) would pull MPPI into it: then, as for a path that ends
+/// elsewhere (the window's edge), the path's end stays.
+pub fn aim_point<const W: usize, const H: usize>(
+    costmap: &CostMap<W, H>,
+    path: &Path,
+    here: Waypoint,
+    lookahead: f32,
+    goal: Waypoint,
+    radius: f32,
+) -> Waypoint {
+    let c = carrot(path, here, lookahead, goal);
+    let ends_in_region = path.last().is_some_and(|&end| {
+        c == end && libm::hypotf(end.0 - goal.0, end.1 - goal.1) <= radius + GRID_RESOLUTION_M
+    });
+    let code = costmap.code_at(goal.0, goal.1);
+    if ends_in_region && !matches!(code, COST_LETHAL | COST_INSCRIBED | COST_UNKNOWN) {
+        goal
+    } else {
+        c
     }
 }
 

@@ -4,6 +4,7 @@
 //! attempt is too long; sense through the trait; garbage poses never panic.
 
 use crate::support::nav::{integrate, set_cell};
+use agent_fw::nav::limits::VehicleLimits;
 use agent_fw::nav::navigator::{NavConfig, NavStack, NavStackConfig};
 use agent_fw::perception::map::{CellState, GRID_RESOLUTION_M};
 use agent_fw::primitives::Primitives;
@@ -235,6 +236,95 @@ fn maps_with_a_simulated_lidar_and_drives_round_a_hidden_wall() {
     );
     // The map learnt the wall.
     assert!(s.grid().is_occupied(4.9, 0.0) || s.grid().is_occupied(4.8, 0.0));
+}
+
+/// Drives from (−12, 0) to a 1 m goal region around (12, 0) on the free grid with the
+/// vehicle `limits` (the unicycle applies each command at once); returns the mean speed
+/// over the middle half of the drive (x in [−6, 6]: acceleration and braking excluded)
+/// and the pose it stopped at.
+fn straight_cruise(limits: VehicleLimits) -> (f32, Pose) {
+    let cfg = NavStackConfig {
+        limits,
+        ..NavStackConfig::default()
+    };
+    let mut s = stack(NavConfig::default());
+    *s = NavStack::new(&cfg, (0.0, 0.0));
+    let g = s.grid_mut();
+    for cy in 0..120 {
+        for cx in 0..120 {
+            set_cell(g, cx, cy, CellState::Free);
+        }
+    }
+    let mut pose = Pose {
+        x: -12.0,
+        y: 0.0,
+        yaw: 0.0,
+    };
+    let goal = Enu::new(12.0, 0.0);
+    s.nav_start(0, &pose, goal, 1.0);
+    let (mut enter, mut leave) = (None, None);
+    for tick in 1..=4000u64 {
+        let now = tick * DT_MS;
+        match s.nav_step(now, &pose) {
+            NavStatus::Driving(cmd) => {
+                assert!(cmd.v <= limits.max_v + 1e-4, "{cmd:?} over the limit");
+                pose = integrate(pose, cmd, DT_MS as f32 / 1000.0);
+                if pose.x >= -6.0 && enter.is_none() {
+                    enter = Some((now, pose.x));
+                }
+                if pose.x <= 6.0 {
+                    leave = Some((now, pose.x));
+                }
+            }
+            NavStatus::Reached => {
+                let ((t0, x0), (t1, x1)) = (enter.unwrap(), leave.unwrap());
+                return ((x1 - x0) / ((t1 - t0) as f32 / 1000.0), pose);
+            }
+            other => panic!("{other:?} at {pose:?}"),
+        }
+    }
+    panic!("navigation neither finished nor failed");
+}
+
+/// Issue #18: the carrot and the goal critic scale with the vehicle's speed limit and
+/// MPPI's horizon, so a fast scout and a slow heavy vehicle both cruise at ≥ 90 % of
+/// `max_v` on a straight clear path, and still stop in the goal region (1 m here).
+#[test]
+fn cruises_at_the_speed_limit_on_a_straight_path() {
+    let runs = [
+        VehicleLimits {
+            max_v: 2.0,
+            max_omega: 1.5,
+            max_accel: 1.0,
+            max_alpha: 3.0,
+            track_width: 0.43,
+        },
+        VehicleLimits {
+            max_v: 0.25,
+            max_omega: 0.75,
+            max_accel: 0.5,
+            max_alpha: 3.0,
+            track_width: 0.67,
+        },
+        VehicleLimits::default(),
+    ]
+    .map(|limits| (limits, straight_cruise(limits)));
+    for &(limits, (v, end)) in &runs {
+        eprintln!(
+            "max_v {}: cruise {v:.3} m/s, stopped at {end:?}",
+            limits.max_v
+        );
+        assert!(
+            v >= 0.9 * limits.max_v,
+            "max_v {}: cruised at {v:.3} m/s (all: {runs:?})",
+            limits.max_v
+        );
+        assert!(
+            (end.x - 12.0).hypot(end.y) <= 1.0,
+            "max_v {}: stopped at {end:?}",
+            limits.max_v
+        );
+    }
 }
 
 fn any_f32() -> impl Strategy<Value = f32> {

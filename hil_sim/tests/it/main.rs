@@ -1,9 +1,10 @@
 //! The `hil_sim` integration tests, one test binary: the real binaries over
 //! pseudo-terminal serial links, the onboard sense test in the simulated
 //! world, recordings read back by the Python MCAP reader, the GeoJSON
-//! export, and the simulation cap.
+//! export, the simulation cap, and the cruise speed of each vehicle class.
 
 mod cap;
+mod cruise;
 mod gis;
 mod load_warnings;
 mod processes;

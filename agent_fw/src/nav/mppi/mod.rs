@@ -6,7 +6,9 @@
 //! rollout — a collision ends the rollout with a huge cost —, distance of the end state to
 //! the goal, distance to the grid-planner path, control effort, reversing), and replaces
 //! the nominal sequence by the softmax-weighted (temperature λ) average of the sampled
-//! sequences. The first control is the command; the sequence is shifted one step for the
+//! sequences — each sample's speeds as requested within the acceleration limit, before the
+//! speed limit clips them (below) — clipped to the speed limits. The first control is the
+//! command; the sequence is shifted one step for the
 //! next update (warm start). `K × T` are const generics, so an update's work is fixed at
 //! compile time: the control deadline holds by construction.
 //!
@@ -169,7 +171,9 @@ pub struct Mppi<const K: usize = MPPI_SAMPLES, const T: usize = MPPI_HORIZON> {
     nominal: [[f32; 2]; T],
     /// Softmax accumulator.
     acc: [[f32; 2]; T],
-    /// The sample being rolled out (applied controls).
+    /// The sample being rolled out: per step the speed it requested within the
+    /// acceleration limit (before the speed limit clips it: see `rollout`) and the
+    /// applied yaw rate.
     sample: [[f32; 2]; T],
     path_pts: [Waypoint; PATH_POINTS],
     n_path: usize,
@@ -191,6 +195,20 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
 
     pub fn config(&self) -> &MppiConfig {
         &self.cfg
+    }
+
+    /// How far the horizon reaches at top speed, m: `max_v × model_dt × T` (2.8 s ×
+    /// `max_v` with the defaults).
+    pub fn reach_m(&self) -> f32 {
+        self.reach_at_m(self.envelope().max_v)
+    }
+
+    /// How far the horizon reaches at forward speed `v` (clamped to `[0, max_v]`; a
+    /// non-finite `v` counts as 0), m. The navigator keeps its carrot beyond the reach
+    /// at the current speed, so that going faster is the way to get closer to it.
+    pub fn reach_at_m(&self, v: f32) -> f32 {
+        let env = self.envelope();
+        clampf(finite_or(v, 0.0), 0.0, env.max_v) * env.dt * T as f32
     }
 
     /// Forgets the warm start and restarts the noise stream (a new navigation goal).
@@ -314,7 +332,7 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         }
         let inv = 1.0 / norm;
         for (n, a) in self.nominal.iter_mut().zip(self.acc.iter()) {
-            n[0] = a[0] * inv;
+            n[0] = clampf(a[0] * inv, env.min_v, env.max_v);
             n[1] = a[1] * inv;
         }
         let first = self.nominal.first().copied().unwrap_or([0.0, 0.0]);
@@ -378,7 +396,7 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         if path.is_empty() || !path.iter().all(finite) {
             return;
         }
-        let reach = env.max_v * env.dt * T as f32 + 1.0;
+        let reach = self.reach_m() + 1.0;
         // Nearest segment to the robot.
         let mut best = (0usize, 0.0f32, f32::INFINITY);
         for (i, seg) in path.windows(2).enumerate() {
@@ -424,8 +442,8 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         }
     }
 
-    /// Rolls out one sample (the nominal itself when `nominal_only`), leaving its applied
-    /// controls in `self.sample`; returns its cost.
+    /// Rolls out one sample (the nominal itself when `nominal_only`), leaving its controls
+    /// in `self.sample` (speeds as requested, yaw rates as applied); returns its cost.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn rollout<const W: usize, const H: usize>(
@@ -462,17 +480,19 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
                 self.noise.pair()
             };
             let nom = self.nominal[t];
-            let v = clampf(
-                clampf(nom[0] + sv * ev, pv - env.dv, pv + env.dv),
-                env.min_v,
-                env.max_v,
-            );
+            // The average keeps the request, not the clipped speed (issue #18): at top
+            // speed the applied samples can only lie at or below the limit, so their
+            // average — and with it the next command — sat one acceleration step under
+            // it (a heavy vehicle with a 0.025 m/s step per 50 ms cruised at 90 %).
+            // Requests either side of the limit average to it; the nominal is clipped.
+            let v_req = clampf(nom[0] + sv * ev, pv - env.dv, pv + env.dv);
+            let v = clampf(v_req, env.min_v, env.max_v);
             let w = clampf(
                 clampf(nom[1] + sw * ew, pw - env.dw, pw + env.dw),
                 -env.max_omega,
                 env.max_omega,
             );
-            self.sample[t] = [v, w];
+            self.sample[t] = [v_req, w];
             pv = v;
             pw = w;
             (c, s) = rotate(c, s, w * dt);
@@ -498,7 +518,7 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
             if step_cost.is_nan() {
                 // Collision: earlier is worse; the remaining steps hold the last control.
                 for rest in self.sample.iter_mut().skip(t + 1) {
-                    *rest = [v, w];
+                    *rest = [v_req, w];
                 }
                 let early = 1.0 - t as f32 / T as f32;
                 return self.cfg.collision_cost * (1.0 + early);
