@@ -129,30 +129,24 @@ fn straight_cruise(id: &str, speed_mps: f64, vehicle: &str) -> f64 {
     v
 }
 
-#[test]
-fn the_scout_cruises_at_its_speed_on_a_straight_edge() {
-    let v = straight_cruise("jackal", 2.0, "scout");
+/// One robot alone on the straight edge cruises within `[MIN_CRUISE_FRACTION, 1.02]` ×
+/// its `speed_mps`.
+fn assert_cruises_at(id: &str, speed_mps: f64, vehicle: &str) {
+    let v = straight_cruise(id, speed_mps, vehicle);
     assert!(
-        v >= MIN_CRUISE_FRACTION * 2.0,
-        "jackal cruised at {v:.3} m/s, below {MIN_CRUISE_FRACTION} × 2.0 m/s"
-    );
-    assert!(
-        v <= 2.0 * 1.02,
-        "jackal cruised at {v:.3} m/s, above its limit"
+        (MIN_CRUISE_FRACTION * speed_mps..=1.02 * speed_mps).contains(&v),
+        "{id} cruised at {v:.3} m/s, not in [{MIN_CRUISE_FRACTION}, 1.02] × {speed_mps} m/s"
     );
 }
 
 #[test]
+fn the_scout_cruises_at_its_speed_on_a_straight_edge() {
+    assert_cruises_at("jackal", 2.0, "scout");
+}
+
+#[test]
 fn the_heavy_vehicle_cruises_at_its_speed_on_a_straight_edge() {
-    let v = straight_cruise("husky", 0.25, "heavy");
-    assert!(
-        v >= MIN_CRUISE_FRACTION * 0.25,
-        "husky cruised at {v:.3} m/s, below {MIN_CRUISE_FRACTION} × 0.25 m/s"
-    );
-    assert!(
-        v <= 0.25 * 1.02,
-        "husky cruised at {v:.3} m/s, above its limit"
-    );
+    assert_cruises_at("husky", 0.25, "heavy");
 }
 
 /// The time from leaving `from` (the last sample still within 0.25 m of it)

@@ -26,15 +26,21 @@ use hil_sim::setup::{Setup, edge_by_name, edge_name};
 const DEMO: &str = "examples/fig1/demo.toml";
 const SHORTCUT: &str = "N1-N2";
 /// The husky must have waited at its start at least this long for the scout's
-/// observation (the scout needs 18.5 s to reach N2 at cruise speed; see
-/// examples/fig1/README.md).
-const MIN_HUSKY_WAIT_S: f64 = 10.0;
+/// observation: the graph model gives the scout 18.5 s to N2 (37.0 m at 2.0 m/s;
+/// examples/fig1/README.md); in the loop it stops at the rim of N2's 3 m goal
+/// region, 34 m at cruise speed, ≥ 17 s.
+const MIN_HUSKY_WAIT_S: f64 = 15.0;
+/// … and at most this long (issue #18: the scout cruises at its 2.0 m/s, so the
+/// wait is the graph model's 18.5 s plus what the loop adds — the first plan
+/// ~1.2 s, the scout's acceleration ~4 s, braking, the radio —: seed 7 measured
+/// 22.6 s; a scout held at ~1.1 m/s made it ~35 s).
+const MAX_HUSKY_WAIT_S: f64 = 28.0;
 /// "At SH": within the 3 m goal region plus the estimator's error.
 const AT_NODE_M: f64 = 4.0;
 /// In the good weather (shortcut open) collaboration costs the husky its wait for
-/// the scout's observation (18.5 s at cruise speed, by hand; seed 7 measured
-/// collab 505.7 s against baseline 501.9 s). Collaboration may be worse than the
-/// baseline by at most this much there.
+/// the scout's observation (18.5 s at cruise speed by hand, ~23 s in the loop;
+/// seed 7 measured collab 457.7 s against baseline 434.7 s). Collaboration may be
+/// worse than the baseline by at most this much there.
 const OPEN_WEATHER_MARGIN_S: f64 = 30.0;
 
 type Key = (u64, bool, &'static str);
@@ -99,8 +105,9 @@ fn check_collab_blocked(seed: u64) -> f64 {
     let sh = node_enu(setup.graph(), "SH");
     let waited = wait_near(husky, sh, AT_NODE_M);
     assert!(
-        waited >= MIN_HUSKY_WAIT_S,
-        "seed {seed}: husky waited {waited:.1} s at SH (waits {:?})",
+        (MIN_HUSKY_WAIT_S..=MAX_HUSKY_WAIT_S).contains(&waited),
+        "seed {seed}: husky waited {waited:.1} s at SH, not in \
+         [{MIN_HUSKY_WAIT_S}, {MAX_HUSKY_WAIT_S}] s (waits {:?})",
         husky.waits
     );
     assert!(

@@ -26,7 +26,9 @@
 //! arrive at ~27 s as if there were no bush (the estimate, ~0.5 m off with the
 //! simulated GPS noise, enters the original region: δ = 0.5 m is within the
 //! estimator error), seeds 3, 5, 6 arrive at 43–122 s, and seed 2 fails all
-//! five attempts (Stalled) — see the lead's report.
+//! five attempts (Stalled) — see the lead's report. (That survey predates issue
+//! #18, which made the scout cruise at 2 m/s instead of ~1.1 m/s; seed 3 now
+//! arrives at 81.9 s, against 18.0 s without the bush.)
 //!
 //! Weak point: half 2 cannot see which attempt the executor was on when it
 //! declared "reached" (that needs the runner's attempt counter in the report);
@@ -54,7 +56,7 @@ const SURVEY_POSES: usize = 24;
 const SCANS_PER_POSE: usize = 3;
 
 /// How much later than without the bush the scout must arrive, s (seed 3 measured
-/// 42.8 s against 26.x s).
+/// 81.9 s against 18.0 s; 42.8 s against 26.x s before issue #18).
 const MIN_ADJUST_DELAY_S: f64 = 5.0;
 
 type Grid = OccupancyGrid<GRID_DIM, GRID_DIM>;

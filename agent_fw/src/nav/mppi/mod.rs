@@ -197,15 +197,10 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         &self.cfg
     }
 
-    /// How far the horizon reaches at top speed, m: `max_v × model_dt × T` (2.8 s ×
-    /// `max_v` with the defaults).
-    pub fn reach_m(&self) -> f32 {
-        self.reach_at_m(self.envelope().max_v)
-    }
-
-    /// How far the horizon reaches at forward speed `v` (clamped to `[0, max_v]`; a
-    /// non-finite `v` counts as 0), m. The navigator keeps its carrot beyond the reach
-    /// at the current speed, so that going faster is the way to get closer to it.
+    /// How far the horizon (`model_dt × T`, 2.8 s with the defaults) reaches at forward
+    /// speed `v` (clamped to `[0, max_v]`; a non-finite `v` counts as 0), m. The
+    /// navigator keeps its carrot beyond the reach at the current speed, so that going
+    /// faster is the way to get closer to it.
     pub fn reach_at_m(&self, v: f32) -> f32 {
         let env = self.envelope();
         clampf(finite_or(v, 0.0), 0.0, env.max_v) * env.dt * T as f32
@@ -396,7 +391,7 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         if path.is_empty() || !path.iter().all(finite) {
             return;
         }
-        let reach = self.reach_m() + 1.0;
+        let reach = env.max_v * env.dt * T as f32 + 1.0;
         // Nearest segment to the robot.
         let mut best = (0usize, 0.0f32, f32::INFINITY);
         for (i, seg) in path.windows(2).enumerate() {
