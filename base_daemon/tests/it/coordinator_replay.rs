@@ -3,7 +3,9 @@
 //! resumes to the same final belief with no command executed twice.
 
 use base_core::coordinator::{Coordinator, FinishReason, ResumeError};
+use base_core::plan::TeamPlanner;
 use base_core::planner::baseline::Baseline;
+use base_core::planner::collab::Collab;
 
 use crate::support::exec::Weather;
 use crate::support::harness::{Harness, sim_config};
@@ -67,31 +69,70 @@ fn every_journal_prefix_replays_to_the_live_state() {
     }
 }
 
+/// A collab planner small enough for a crash after every record of a mission.
+fn collab(m: &base_core::graph::Mission) -> Box<dyn TeamPlanner> {
+    let mut s = m.planner.clone();
+    s.rollouts = 8;
+    Box::new(Collab::new(&s))
+}
+
 #[test]
 fn a_crash_after_any_record_resumes_to_the_same_final_belief() {
+    crash_after_every_record(|_| Box::new(Baseline), true);
+}
+
+/// Collab keeps a search tree that a restart loses, so its decisions after a
+/// resume may differ from an uninterrupted run's: the mission must still
+/// complete with every command answered once and no observation lost.
+#[test]
+fn collab_resumes_from_a_crash_after_any_record() {
+    crash_after_every_record(collab, false);
+}
+
+fn crash_after_every_record(
+    planner: impl Fn(&base_core::graph::Mission) -> Box<dyn TeamPlanner>,
+    same_belief: bool,
+) {
     for (m, w) in weathers() {
-        let mut reference = harness(&m, &w);
+        let mut reference = Harness::new(m.clone(), planner(&m), w.clone(), sim_config());
         assert!(reference.run(1000));
+        assert!(reference.unanswered_executions().is_empty());
         let final_belief = reference.coord().belief().clone();
         let n = reference.journal.len();
+        let mut resent = 0;
         for k in 1..=n {
-            let mut h = harness(&m, &w);
+            let mut h = Harness::new(m.clone(), planner(&m), w.clone(), sim_config());
             h.crash_after = Some(k);
             h.pump();
             while !h.crashed && !h.coord().is_complete() && h.step() {}
             if h.crashed {
-                h.restart(Box::new(Baseline));
+                h.restart(planner(&m));
             }
+            // The resumed coordinator re-sends what was outstanding, under the
+            // same id: the agent sees it twice and runs it once.
+            resent += h
+                .agents
+                .iter()
+                .map(|a| a.delivered.len() - a.executed.len())
+                .sum::<usize>();
             assert!(
                 h.run(1000),
                 "{}: crash after record {k} did not complete",
                 m.name
             );
-            assert_eq!(
-                h.coord().belief(),
-                &final_belief,
-                "{}: crash after record {k}",
-                m.name
+            if same_belief {
+                assert_eq!(
+                    h.coord().belief(),
+                    &final_belief,
+                    "{}: crash after record {k}",
+                    m.name
+                );
+            }
+            assert!(
+                h.unanswered_executions().is_empty(),
+                "{}: crash after record {k}: work done but never answered: {:?}",
+                m.name,
+                h.unanswered_executions()
             );
             assert!(
                 h.duplicate_executions().is_empty(),
@@ -118,6 +159,7 @@ fn a_crash_after_any_record_resumes_to_the_same_final_belief() {
                 );
             }
         }
+        assert!(resent > 0, "{}: no crash led to a re-send", m.name);
     }
 }
 

@@ -36,6 +36,8 @@ pub struct ScriptedAgent {
     pub running: Option<Running>,
     /// Commands started, in order (a repeat would be a duplicate execution).
     pub executed: Vec<CommandId>,
+    /// Every MacroAction delivered, in order, duplicates (re-sends) included.
+    pub delivered: Vec<CommandId>,
     pub results: Vec<MacroResult>,
     /// A result produced while disconnected.
     pub held: Option<MacroResult>,
@@ -114,6 +116,7 @@ impl Harness {
                 connected: true,
                 running: None,
                 executed: Vec::new(),
+                delivered: Vec::new(),
                 results: Vec::new(),
                 held: None,
                 inbox: Vec::new(),
@@ -216,6 +219,7 @@ impl Harness {
         a.inbox.push(msg.clone());
         match msg {
             Message::MacroAction(m) => {
+                a.delivered.push(m.command);
                 let idle = a
                     .running
                     .as_ref()
@@ -365,6 +369,27 @@ impl Harness {
         };
         let id = a.id;
         self.input(i, Input::Hello(hello(id, Some(state))));
+    }
+
+    /// Commands an agent started whose result the coordinator never accepted
+    /// (no `Record::Result` in the journal), by agent index: work done twice if
+    /// the coordinator re-sent it under a new id (must be empty once a mission
+    /// completes).
+    pub fn unanswered_executions(&self) -> Vec<(usize, CommandId)> {
+        let accepted: std::collections::HashSet<CommandId> = self
+            .journal
+            .iter()
+            .filter_map(|r| match r {
+                Record::Result { result, .. } => Some(result.command),
+                _ => None,
+            })
+            .collect();
+        self.agents
+            .iter()
+            .enumerate()
+            .flat_map(|(i, a)| a.executed.iter().map(move |c| (i, *c)))
+            .filter(|(_, c)| !accepted.contains(c))
+            .collect()
     }
 
     /// Every command id started by any agent more than once (must be empty).
