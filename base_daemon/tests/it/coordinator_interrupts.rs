@@ -167,10 +167,9 @@ fn fig7_interrupted_between_b_and_c_senses_c_d_then_stops() {
     );
 }
 
-#[test]
-fn failure_marks_the_edge_blocked_and_replans() {
-    // S(0) - X(1) - G(2) short, S - Y(3) - G long; X-G is impassable in truth.
-    let g = graph(
+/// S(0) - X(1) - G(2) short, S - Y(3) - G long, every edge known open.
+fn short_and_long_way() -> base_core::graph::Graph {
+    graph(
         &[
             ("S", 0.0, 0.0),
             ("X", 50.0, 0.0),
@@ -178,7 +177,13 @@ fn failure_marks_the_edge_blocked_and_replans() {
             ("Y", 50.0, 80.0),
         ],
         &[(0, 1, 0.0), (1, 2, 0.0), (0, 3, 0.0), (3, 2, 0.0)],
-    );
+    )
+}
+
+#[test]
+fn failure_marks_the_edge_blocked_and_replans() {
+    // S(0) - X(1) - G(2) short, S - Y(3) - G long; X-G is impassable in truth.
+    let g = short_and_long_way();
     let m = mission("fail", g, &[("husky", 1.0, 0, 2), ("jackal", 8.0, 3, 3)]);
     let weather = Weather::with_blocked(&m.graph, &[1]);
     let (planner, asked) = Scripted::new(vec![]);
@@ -625,15 +630,7 @@ fn a_late_result_of_a_superseded_command_still_settles_what_it_saw() {
 #[test]
 fn a_stall_makes_the_edge_suspect_not_blocked() {
     use base_core::coordinator::Coordinator;
-    let g = graph(
-        &[
-            ("S", 0.0, 0.0),
-            ("X", 50.0, 0.0),
-            ("G", 100.0, 0.0),
-            ("Y", 50.0, 80.0),
-        ],
-        &[(0, 1, 0.0), (1, 2, 0.0), (0, 3, 0.0), (3, 2, 0.0)],
-    );
+    let g = short_and_long_way();
     let m = mission("stall", g, &[("husky", 1.0, 0, 2)]);
     let (planner, _) = Scripted::new(vec![]);
     let mut h = Harness::new(

@@ -30,19 +30,19 @@ fn diamond() -> Mission {
     mission("diamond", g, &[("a", 2.0, 0, 2), ("b", 1.0, 0, 3)])
 }
 
+/// The diamond mission, all open, planned by the baseline under `config`.
+fn baseline_harness(config: CoordinatorConfig) -> Harness {
+    let m = diamond();
+    let weather = Weather::all_open(&m.graph);
+    Harness::new(m, Box::new(Baseline), weather, config)
+}
+
 /// Runs the mission with every scripted agent at `fraction` of its nominal speed.
 fn run(model: SpeedModel, fraction: f64) -> Harness {
-    let m = diamond();
-    let config = CoordinatorConfig {
+    let mut h = baseline_harness(CoordinatorConfig {
         speeds: model,
         ..sim_config()
-    };
-    let mut h = Harness::new(
-        m.clone(),
-        Box::new(Baseline),
-        Weather::all_open(&m.graph),
-        config,
-    );
+    });
     for a in &mut h.agents {
         a.speed *= fraction;
     }
@@ -162,16 +162,10 @@ fn speed_priors_are_journaled_planned_with_and_kept_on_resume() {
         speed_mps: 1.2,
         weight_m: 400.0,
     };
-    let config = CoordinatorConfig {
+    let mut h = baseline_harness(CoordinatorConfig {
         speed_priors: vec![Some(prior)],
         ..sim_config()
-    };
-    let mut h = Harness::new(
-        m.clone(),
-        Box::new(Baseline),
-        Weather::all_open(&m.graph),
-        config,
-    );
+    });
     assert!(matches!(h.journal[0], Record::Started { .. }));
     assert_eq!(
         h.journal[1],
