@@ -246,6 +246,9 @@ pub struct AgentReport {
     /// The estimate behind it, with its observations (for a speed profile).
     #[serde(skip)]
     pub speed: SpeedEstimate,
+    /// What its firmware counted (lockstep only; not in report.json).
+    #[serde(skip)]
+    pub onboard: OnboardCounts,
 }
 
 /// [`RunReport::outcome`] of a run that hit `max_sim_s` before the mission ended.
@@ -320,6 +323,41 @@ struct Robot {
     waits: Vec<WaitSpan>,
     wait_since: Option<u64>,
     rebooted: Vec<bool>,
+    /// What earlier boots of the firmware counted (a reboot starts from zero).
+    onboard_before: OnboardCounts,
+}
+
+/// What the firmware did with its inputs, over all its boots: for tests that
+/// check a fault's effect, not only that the mission survived it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct OnboardCounts {
+    /// GPS fixes the estimator refused as outliers (a glitch).
+    pub gps_rejected: u32,
+    /// Times consistent refused fixes made the estimator relocate to GPS.
+    pub gps_relocations: u32,
+    /// Failed navigation attempts by kind, and goal-adjustment retries.
+    pub nav: agent_fw::executor::runner::NavCounts,
+}
+
+impl OnboardCounts {
+    fn of(agent: &SimFirmware) -> Self {
+        let e = agent.estimator().stats();
+        OnboardCounts {
+            gps_rejected: e.gps_rejected,
+            gps_relocations: e.gps_relocations,
+            nav: agent.runner().nav_counts(),
+        }
+    }
+
+    fn plus(self, o: OnboardCounts) -> Self {
+        let mut nav = self.nav;
+        nav.add(o.nav);
+        OnboardCounts {
+            gps_rejected: self.gps_rejected.saturating_add(o.gps_rejected),
+            gps_relocations: self.gps_relocations.saturating_add(o.gps_relocations),
+            nav,
+        }
+    }
 }
 
 /// A simulated agent's boot entropy: reproducible from the run's seed (its
@@ -427,6 +465,9 @@ impl Robot {
         if !initial {
             // After a reboot the robot knows only what GPS tells it.
             cfg.initial_pose = None;
+        }
+        if !initial {
+            self.onboard_before = self.onboard_before.plus(OnboardCounts::of(&self.agent));
         }
         let entropy = agent_entropy(&self.key, cfg.agent, &self.nv);
         let agent = SimFirmware::new(cfg, LinkKey::new(self.key), entropy, &mut self.nv, now)
@@ -542,6 +583,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             waits: Vec::new(),
             wait_since: None,
             rebooted: vec![false; faults.len()],
+            onboard_before: OnboardCounts::default(),
         });
     }
 
@@ -757,6 +799,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
                 .map(|n| m.graph.node(*n).name.clone())
                 .collect(),
             trajectory: r.trajectory.report(now, (st.x, st.y)),
+            onboard: r.onboard_before.plus(OnboardCounts::of(&r.agent)),
             waits: r
                 .waits
                 .iter()

@@ -40,7 +40,7 @@ use super::persist::{PERSIST_RECENT_COMMANDS, PersistedState};
 use super::result::ResultFolder;
 use super::{ExecutorConfig, MAX_PENDING_RESULTS, NODE_UNKNOWN, RECENT_COMMANDS, Reject};
 use crate::primitives::Primitives;
-use crate::types::{MotorCommand, NavStatus, Pose};
+use crate::types::{MotorCommand, NavFailure, NavStatus, Pose};
 
 /// Phase changes one step may chain (navigation reached → boundary → next primitive).
 const MAX_TRANSITIONS_PER_STEP: usize = 3;
@@ -73,6 +73,26 @@ enum Tick {
     End(Outcome, Option<Failure>),
 }
 
+/// Failed navigation attempts, by kind, and the goal-adjustment retries they led to.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct NavCounts {
+    pub no_path: u32,
+    pub stalled: u32,
+    pub timeout: u32,
+    /// Attempts retried at an alternative goal.
+    pub retries: u32,
+}
+
+impl NavCounts {
+    /// Adds `other`'s counts (saturating).
+    pub fn add(&mut self, other: NavCounts) {
+        self.no_path = self.no_path.saturating_add(other.no_path);
+        self.stalled = self.stalled.saturating_add(other.stalled);
+        self.timeout = self.timeout.saturating_add(other.timeout);
+        self.retries = self.retries.saturating_add(other.retries);
+    }
+}
+
 #[derive(Clone, Debug)]
 struct Active {
     plan: Expansion,
@@ -85,6 +105,8 @@ struct Active {
     interrupted: bool,
     /// A sense found an edge the path still has to drive blocked.
     path_blocked: bool,
+    /// Failed navigation attempts of this macro-action so far.
+    nav: NavCounts,
     /// The agent is at the path's first node by id but not within its goal region
     /// (e.g. after a failed navigation): drive there first.
     reach_start: bool,
@@ -164,6 +186,13 @@ impl Active {
                             self.phase = RunnerPhase::Boundary;
                         }
                         NavStatus::Failed(f) => {
+                            let n = &mut self.nav;
+                            let count = match f {
+                                NavFailure::NoPath => &mut n.no_path,
+                                NavFailure::Stalled => &mut n.stalled,
+                                NavFailure::Timeout => &mut n.timeout,
+                            };
+                            *count = count.saturating_add(1);
                             let retry = if self.attempts.fail(f) {
                                 self.attempts.goal(target.goal, cfg.goal_offset_m)
                             } else {
@@ -171,6 +200,7 @@ impl Active {
                             };
                             return match retry {
                                 Some(goal) => {
+                                    self.nav.retries = self.nav.retries.saturating_add(1);
                                     prims.nav_start(now_ms, pose, goal, cfg.goal_radius_m);
                                     Tick::Emit(MotorCommand::STOP, PrimitiveKind::Navigate)
                                 }
@@ -269,6 +299,8 @@ pub struct MacroRunner {
     /// its cap. One slot: a later early interrupt replaces it, and accepting
     /// any newer command drops it.
     early_interrupt: Option<Interrupt>,
+    /// Failed navigation attempts of the finished macro-actions.
+    nav_counts: NavCounts,
 }
 
 impl MacroRunner {
@@ -290,7 +322,17 @@ impl MacroRunner {
             last_primitive: PrimitiveKind::Idle,
             dirty: false,
             early_interrupt: None,
+            nav_counts: NavCounts::default(),
         }
+    }
+
+    /// Failed navigation attempts since boot, the running macro-action's included.
+    pub fn nav_counts(&self) -> NavCounts {
+        let mut n = self.nav_counts;
+        if let Some(a) = &self.active {
+            n.add(a.nav);
+        }
+        n
     }
 
     pub fn config(&self) -> &ExecutorConfig {
@@ -676,6 +718,7 @@ impl MacroRunner {
             arrival: false,
             interrupted: false,
             path_blocked: false,
+            nav: NavCounts::default(),
             reach_start: reach_start && plan_is_driven,
             folder,
         });
@@ -690,6 +733,7 @@ impl MacroRunner {
         let Some(a) = self.active.take() else {
             return;
         };
+        self.nav_counts.add(a.nav);
         let outcome = if a.interrupted && outcome == Outcome::Succeeded {
             Outcome::Interrupted
         } else {

@@ -497,6 +497,8 @@ fn build_report(
                 nominal_speed_mps: speed.nominal_mps(),
                 effective_speed_mps: round3(speed.speed_mps()),
                 speed,
+                // The firmware runs in its own process: its counters are in its log.
+                onboard: Default::default(),
             }
         })
         .collect();

@@ -165,12 +165,18 @@ fn gps_glitch_of_50_m_on_the_scout() {
         ["SJ", "N2", "SJ", "GJ"],
         "{file}: the scout should still sense at N2 and go to its goal"
     );
-    // The glitch is in the estimate only: the true trajectory never jumps.
-    for w in jackal.trajectory.windows(2) {
-        let (a, b) = (w[0].enu, w[1].enu);
-        let step = (b.0 - a.0).hypot(b.1 - a.1);
-        assert!(step < 5.0, "{file}: the true jackal jumped {step:.1} m");
-    }
+    // The glitch's effect on the estimator: the jumped fixes are refused as
+    // outliers until `relocate_after` consistent ones make it believe the jump
+    // (3 s of glitch is long enough), and when the glitch ends the true fixes
+    // are refused in turn until it relocates back: two relocations, and at
+    // least `relocate_after` refusals each way. An unglitched run refuses none.
+    let after =
+        u32::from(agent_fw::perception::estimator::EstimatorConfig::default().relocate_after);
+    let on = jackal.onboard;
+    assert_eq!(on.gps_relocations, 2, "{file}: {on:?}");
+    assert!(on.gps_rejected >= 2 * after, "{file}: {on:?}");
+    let calm = crate::support::run(&setup_of(scenario("examples/fig1/demo.toml")), "collab");
+    assert_eq!(agent(&calm, "jackal").onboard.gps_rejected, 0);
 }
 
 #[test]
@@ -198,6 +204,14 @@ fn motor_stall_and_gps_dropout() {
     let (_, r, at) = run_fault(file, FaultKind::MotorStall);
     assert_mid_macro_action(&r, "husky", at);
     assert_single_detour(file, &r);
+    // The stall's effect: a stalled navigation attempt, retried at an
+    // alternative goal (goal adjustment), and the macro-action still done.
+    let husky = agent(&r, "husky").onboard;
+    assert!(
+        husky.nav.stalled >= 1,
+        "{file}: no stalled attempt: {husky:?}"
+    );
+    assert!(husky.nav.retries >= 1, "{file}: no retry: {husky:?}");
     let sc = scenario(&format!("examples/scenarios/{file}"));
     let dropout = sc
         .faults
