@@ -328,6 +328,26 @@ fn estimator_gps_dropout_degrades_and_recovers_with_bounded_drift() {
     assert!(sim.position_error(&est) < 1.0);
 }
 
+/// A dropout longer than `lost_after_ms` drives the health to Lost (the
+/// agent's safe hold), and the first fixes after it bring it back.
+#[test]
+fn a_long_gps_dropout_ends_in_lost_and_recovers() {
+    let cfg = EstimatorConfig::default();
+    let mut sim = Sim::new(19, 0.01);
+    let mut est = estimator();
+    sim.run_until(&mut est, 30_000);
+    assert_eq!(est.health(sim.t_ms), EstimatorHealth::Ok);
+    let start = sim.t_ms;
+    let end = start + cfg.lost_after_ms + 5_000;
+    sim.dropout = Some((start + 1, end));
+    sim.run_until(&mut est, start + cfg.lost_after_ms - 500);
+    assert_ne!(est.health(sim.t_ms), EstimatorHealth::Lost, "not yet");
+    sim.run_until(&mut est, start + cfg.lost_after_ms + 1_000);
+    assert_eq!(est.health(sim.t_ms), EstimatorHealth::Lost);
+    sim.run_until(&mut est, end + 3_000);
+    assert_eq!(est.health(sim.t_ms), EstimatorHealth::Ok, "GPS back");
+}
+
 #[test]
 fn estimator_learns_a_constant_gyro_bias() {
     for bias in [0.02f32, -0.015] {

@@ -726,3 +726,73 @@ fn a_barrier_in_the_map_blocks_the_edge() {
         })
     )));
 }
+
+/// A result naming nodes and edges the graph does not have (a buggy or hostile
+/// agent): the bad parts are dropped and announced, the good parts kept, and
+/// nothing is indexed out of range.
+#[test]
+fn a_result_with_out_of_range_ids_keeps_only_its_valid_parts() {
+    let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    let husky_cmd = h.coord().outstanding(HUSKY).unwrap().command;
+    let node_before = h.coord().agent_node(HUSKY);
+    let hostile = MacroResult {
+        command: husky_cmd,
+        epoch: Epoch(1),
+        outcome: Outcome::Failed,
+        final_node: NodeId(999),
+        observations: heapless::Vec::from_slice(&[
+            shared_msgs::Observation {
+                edge: EdgeId(999),
+                traversable: false,
+            },
+            shared_msgs::Observation {
+                edge: EdgeId(2),
+                traversable: false,
+            },
+        ])
+        .unwrap(),
+        elapsed_ms: 1_000,
+        waited_ms: 0,
+        distance_dm: 0,
+        failure: Some(Failure {
+            reason: FailureReason::PathBlocked,
+            edge: Some(EdgeId(u16::MAX)),
+        }),
+    };
+    h.now = 5;
+    let out = h.result(1, hostile);
+    assert!(out.iter().any(|o| matches!(
+        o,
+        Output::Mission(MissionEvent::InvalidResult { agent, command })
+            if *agent == HUSKY && *command == husky_cmd
+    )));
+    assert_eq!(
+        h.coord().belief().state(EdgeId(2)),
+        EdgeState::Blocked,
+        "the valid observation"
+    );
+    assert_eq!(
+        h.coord().agent_node(HUSKY),
+        node_before,
+        "the node stays the last known one"
+    );
+    assert!(
+        !out.iter()
+            .any(|o| matches!(o, Output::Mission(MissionEvent::EdgeBlocked { .. }))),
+        "no edge out of range is blocked"
+    );
+    let journaled = h
+        .journal
+        .iter()
+        .rev()
+        .find_map(|r| match r {
+            Record::Result { result, .. } if result.command == husky_cmd => Some(result.clone()),
+            _ => None,
+        })
+        .expect("the sanitised result is journaled");
+    assert_eq!(journaled.observations.len(), 1);
+    assert_eq!(journaled.failure.and_then(|f| f.edge), None);
+    assert!(h.run(100), "the mission goes on");
+}

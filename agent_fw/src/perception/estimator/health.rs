@@ -113,4 +113,55 @@ mod tests {
             assert_eq!(assess(&cfg, &inputs), want, "{inputs:?}");
         }
     }
+
+    /// Every threshold is strict: a value exactly at it keeps the better flag.
+    #[test]
+    fn a_value_at_a_threshold_keeps_the_better_flag() {
+        let cfg = EstimatorConfig::default();
+        let at = |h: HealthInputs| assess(&cfg, &h);
+        let ok = EstimatorHealth::Ok;
+        let degraded = EstimatorHealth::Degraded;
+        assert_eq!(
+            at(HealthInputs {
+                since_fix_ms: cfg.degraded_after_ms,
+                ..good()
+            }),
+            ok
+        );
+        assert_eq!(
+            at(HealthInputs {
+                since_fix_ms: cfg.lost_after_ms,
+                ..good()
+            }),
+            degraded
+        );
+        assert_eq!(
+            at(HealthInputs {
+                sigma_xy_m: cfg.degraded_sigma_m,
+                ..good()
+            }),
+            ok
+        );
+        assert_eq!(
+            at(HealthInputs {
+                sigma_xy_m: cfg.lost_sigma_m,
+                ..good()
+            }),
+            degraded
+        );
+        assert_eq!(
+            at(HealthInputs {
+                sigma_xy_m: cfg.lost_sigma_m + 0.01,
+                ..good()
+            }),
+            EstimatorHealth::Lost
+        );
+        assert_eq!(
+            at(HealthInputs {
+                sigma_yaw_rad: cfg.degraded_yaw_sigma_rad,
+                ..good()
+            }),
+            ok
+        );
+    }
 }
