@@ -118,7 +118,7 @@ pub fn table(report: &DemoReport, timings: &[Timing]) -> String {
         let _ = write!(s, " {:>12}", format!("dist {id}"));
     }
     for id in &ids {
-        let _ = write!(s, " {:>12}", format!("wait {id}"));
+        let _ = write!(s, " {:>14}", format!("wait {id}"));
     }
     let _ = writeln!(
         s,
@@ -131,7 +131,11 @@ pub fn table(report: &DemoReport, timings: &[Timing]) -> String {
             let _ = write!(s, " {:>10.2} m", a.graph_distance_m);
         }
         for a in &r.agents {
-            let _ = write!(s, " {:>10.1} s", a.wait_s);
+            let _ = write!(
+                s,
+                " {:>14}",
+                format!("{:.1}/{:.1} s", a.planned_wait_s, a.wait_s)
+            );
         }
         let _ = writeln!(
             s,
@@ -142,6 +146,10 @@ pub fn table(report: &DemoReport, timings: &[Timing]) -> String {
             r.decisions
         );
     }
+    let _ = writeln!(
+        s,
+        "(waits: planned by the team planner / measured: standing still while not at the goal)"
+    );
     for r in report
         .runs
         .iter()

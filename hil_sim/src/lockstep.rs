@@ -220,8 +220,11 @@ pub struct AgentReport {
     pub id: String,
     /// Table I: graph distance travelled (sum of edge lengths), m.
     pub graph_distance_m: f64,
-    /// Table I: time waiting or holding, s.
+    /// Table I: time standing still while not at its goal (waiting, holding,
+    /// or between a result and the next command), s.
     pub wait_s: f64,
+    /// Table I as the paper reports it: the Wait durations the planner gave, s.
+    pub planned_wait_s: f64,
     /// Distance the simulated vehicle really drove, m.
     pub driven_m: f64,
     /// When the robot reached its goal, s.
@@ -783,6 +786,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             id: r.name.clone(),
             graph_distance_m: round3(s.graph_distance_m),
             wait_s: round3(s.wait_s),
+            planned_wait_s: round3(s.planned_wait_s),
             driven_m: round3(r.hw.vehicle.odometer),
             finished_at_s: s
                 .finished_at_s

@@ -158,7 +158,14 @@ fn fig7_interrupted_between_b_and_c_senses_c_d_then_stops() {
     // Husky: A-B-C (200 m) then the detour C-H-G (2 × 141.42 m).
     let husky = &s.agents[1];
     assert!((husky.graph_distance_m - (200.0 + 2.0 * 20_000f64.sqrt())).abs() < 1e-6);
-    assert!((s.agents[0].wait_s - 150.0).abs() < 1e-9);
+    // The jackal's planned 150 s, and measured: those plus the 50 s it stood
+    // until the husky's result let the team replan.
+    assert_eq!(s.agents[0].planned_wait_s, 150.0);
+    assert!(
+        (s.agents[0].wait_s - 200.0).abs() < 1e-9,
+        "{}",
+        s.agents[0].wait_s
+    );
     assert!(s.makespan_s.unwrap() > 400.0);
     let table = s.to_string();
     assert!(
@@ -795,4 +802,40 @@ fn a_result_with_out_of_range_ids_keeps_only_its_valid_parts() {
     assert_eq!(journaled.observations.len(), 1);
     assert_eq!(journaled.failure.and_then(|f| f.edge), None);
     assert!(h.run(100), "the mission goes on");
+}
+
+/// Table I's waits: the planned Wait duration, and the measured standing
+/// still, which includes the time between the agent's result and its next
+/// command (its Wait ended before the teammate's observation arrived).
+#[test]
+fn waits_are_reported_planned_and_measured() {
+    // The jackal is told to wait 4 s; that ends the round, and the husky is
+    // interrupted and drives on to B before it reports.
+    let (mut h, _) = fig7_with(
+        PlannedAction::Wait { max_s: 4.0 },
+        PlannedAction::GoToGoal {
+            path: path(&[0, 1, 2, 7, 4]),
+        },
+    );
+    assert!(h.run(100));
+    let s = h.coord().summary();
+    let jackal = &s.agents[0];
+    assert_eq!(jackal.planned_wait_s, 4.0);
+    // Its Wait ended before the husky's result, so it stood until then too.
+    let husky_result_s = h
+        .journal
+        .iter()
+        .find_map(|r| match r {
+            Record::Result { agent, now_ms, .. } if *agent == HUSKY => Some(*now_ms),
+            _ => None,
+        })
+        .unwrap() as f64
+        / 1000.0;
+    assert!(husky_result_s > 4.0, "{husky_result_s}");
+    assert!(
+        (jackal.wait_s - husky_result_s).abs() < 0.01,
+        "measured {} s, the husky reported at {husky_result_s} s",
+        jackal.wait_s
+    );
+    assert!(s.to_string().contains("| 4.0 / "), "{s}");
 }

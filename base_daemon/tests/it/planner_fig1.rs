@@ -45,18 +45,30 @@ fn collab_scout_senses_the_shortcut_while_the_heavy_vehicle_waits() {
         .unwrap();
     let jackal = m.agents.iter().position(|a| a.id == "jackal").unwrap();
     let husky = m.agents.iter().position(|a| a.id == "husky").unwrap();
-    match &plan.actions[jackal] {
+    let drive_s = match &plan.actions[jackal] {
         PlannedAction::Sense { path, edge } => {
             assert_eq!(path.last(), Some(&node("N2")));
             assert_eq!(edge.0 as usize, shortcut);
+            let metres: f64 = path
+                .windows(2)
+                .map(|w| g.edge(g.edges_between(w[0], w[1])[0]).length_m)
+                .sum();
+            metres / m.agents[jackal].speed_mps
         }
         other => panic!("jackal should sense the shortcut, got {other:?}"),
+    };
+    // The paper's Wait: planned for as long as the scout needs to reach N2
+    // (18.5 s), not "until interrupted".
+    match plan.actions[husky] {
+        PlannedAction::Wait { max_s } => {
+            assert!(
+                (max_s - drive_s).abs() < 1e-9,
+                "{max_s} s, the drive {drive_s} s"
+            );
+            assert!((max_s - 18.5).abs() < 0.5, "{max_s}");
+        }
+        ref other => panic!("husky should wait, got {other:?}"),
     }
-    assert!(
-        matches!(plan.actions[husky], PlannedAction::Wait { .. }),
-        "{:?}",
-        plan.actions[husky]
-    );
 }
 
 #[test]

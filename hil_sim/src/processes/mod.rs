@@ -479,6 +479,7 @@ fn build_report(
                 id: r.name.clone(),
                 graph_distance_m: s.map_or(0.0, |s| round3(s.graph_distance_m)),
                 wait_s: s.map_or(0.0, |s| round3(s.wait_s)),
+                planned_wait_s: s.map_or(0.0, |s| round3(s.planned_wait_s)),
                 driven_m: round3(r.hw.vehicle.odometer),
                 finished_at_s: s.and_then(|s| s.finished_at_s).map(round3),
                 finish: s

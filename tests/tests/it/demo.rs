@@ -35,6 +35,8 @@ const MIN_HUSKY_WAIT_S: f64 = 15.0;
 /// ~1.2 s, the scout's acceleration ~4 s, braking, the radio —: seed 7 measured
 /// 22.6 s; a scout held at ~1.1 m/s made it ~35 s).
 const MAX_HUSKY_WAIT_S: f64 = 28.0;
+/// The wait the planner plans: the scout's 37.0 m to N2 at 2.0 m/s.
+const GRAPH_MODEL_WAIT_S: f64 = 18.5;
 /// "At SH": within the 3 m goal region plus the estimator's error.
 const AT_NODE_M: f64 = 4.0;
 /// In the good weather (shortcut open) collaboration costs the husky its wait for
@@ -110,6 +112,14 @@ fn check_collab_blocked(seed: u64) -> f64 {
          [{MIN_HUSKY_WAIT_S}, {MAX_HUSKY_WAIT_S}] s (waits {:?})",
         husky.waits
     );
+    // The paper's Table I reports the planned wait: the scout's drive to N2 in
+    // the graph model (18.5 s), and the measured one covers it.
+    assert!(
+        (husky.planned_wait_s - GRAPH_MODEL_WAIT_S).abs() < 0.5,
+        "seed {seed}: planned wait {} s",
+        husky.planned_wait_s
+    );
+    assert!(husky.wait_s >= husky.planned_wait_s, "seed {seed}");
     assert!(
         first_visit(&husky.route, "N1").is_none(),
         "seed {seed}: husky route {:?} visits N1",

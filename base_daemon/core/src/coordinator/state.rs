@@ -10,7 +10,7 @@
 use std::collections::HashSet;
 
 use shared_msgs::{
-    AgentId, CommandId, Epoch, FailureReason, MacroAction, MacroResult, NodeId, Outcome,
+    AgentId, CommandId, Epoch, FailureReason, MacroAction, MacroKind, MacroResult, NodeId, Outcome,
 };
 
 use super::api::Phase;
@@ -39,6 +39,13 @@ pub struct AgentRecord {
     pub failures: u32,
     /// Its effective speed, from its accepted results.
     pub speed: SpeedEstimate,
+    /// Time it stood between a result and its next command (the team
+    /// gathering, the planner thinking), ms: waiting no macro-action reports.
+    pub idle_ms: u64,
+    /// Since when it stands without a command (set by a result, cleared by a command).
+    pub idle_since: Option<u64>,
+    /// The Wait durations the planner gave it, ms (the paper's planned waits).
+    pub planned_wait_ms: u64,
 }
 
 /// The durable state of a mission.
@@ -99,6 +106,9 @@ impl Journaled {
                     commands: 0,
                     failures: 0,
                     speed: SpeedEstimate::new(a.speed_mps),
+                    idle_ms: 0,
+                    idle_since: None,
+                    planned_wait_ms: 0,
                 })
                 .collect(),
             epoch: Epoch(0),
@@ -168,6 +178,12 @@ impl MissionState {
                     if let Some(a) = self.agent_mut(*agent) {
                         a.current = Some(action.clone());
                         a.commands += 1;
+                        if let Some(since) = a.idle_since.take() {
+                            a.idle_ms += now_ms.saturating_sub(since);
+                        }
+                        if action.kind == MacroKind::Wait {
+                            a.planned_wait_ms += u64::from(action.wait_ms);
+                        }
                     }
                 }
                 for (agent, reason) in finished {
@@ -176,6 +192,7 @@ impl MissionState {
                     {
                         a.finished = Some(*reason);
                         a.finished_ms = Some(*now_ms);
+                        a.idle_since = None;
                     }
                 }
             }
@@ -216,6 +233,7 @@ impl MissionState {
                 {
                     a.finished = Some(*reason);
                     a.finished_ms = Some(*now_ms);
+                    a.idle_since = None;
                 }
             }
             Record::Operator { command, .. } => match command {
@@ -359,6 +377,7 @@ impl MissionState {
             a.finished = Some(r);
             a.finished_ms = Some(now_ms);
         }
+        a.idle_since = (a.finished.is_none() && a.current.is_none()).then_some(now_ms);
     }
 }
 

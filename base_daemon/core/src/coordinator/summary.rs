@@ -25,8 +25,13 @@ pub struct AgentSummary {
     pub name: String,
     /// Graph length of the edges driven (sum of edge lengths, as Table I), metres.
     pub graph_distance_m: f64,
-    /// Time spent waiting or holding, as the agent reported it, seconds.
+    /// Time it stood still while not finished, seconds: waiting or holding
+    /// as it reported it, plus standing between a result and its next command
+    /// (the team gathering, the planner thinking).
     pub wait_s: f64,
+    /// The Wait durations the planner gave it, seconds (the paper's Table I
+    /// reports these).
+    pub planned_wait_s: f64,
     /// Odometric distance the agent reported, metres.
     pub driven_m: f64,
     pub node: NodeId,
@@ -76,7 +81,7 @@ impl fmt::Display for MissionSummary {
             write!(f, " Graph distance traveled, {} (m) |", a.name)?;
         }
         for a in &self.agents {
-            write!(f, " {} Wait Time (s) |", a.name)?;
+            write!(f, " {} Wait Time, planned / measured (s) |", a.name)?;
         }
         writeln!(f, " Makespan (s) |")?;
         write!(f, "|---|")?;
@@ -89,7 +94,7 @@ impl fmt::Display for MissionSummary {
             write!(f, " {:.2} |", a.graph_distance_m)?;
         }
         for a in &self.agents {
-            write!(f, " {:.1} |", a.wait_s)?;
+            write!(f, " {:.1} / {:.1} |", a.planned_wait_s, a.wait_s)?;
         }
         match self.makespan_s {
             Some(m) => writeln!(f, " {m:.1} |")?,

@@ -285,6 +285,17 @@ fn agent_candidates(
     out
 }
 
+/// The length of a walk along `path` (the edges the team simulator walks),
+/// metres; infinite if two of its nodes are not joined by a usable edge.
+fn path_length(graph: &Graph, belief: &Belief, path: &[NodeId]) -> f64 {
+    path.windows(2)
+        .map(|w| {
+            crate::paths::edge_between(graph, belief, w[0], w[1])
+                .map_or(f64::INFINITY, |e| graph.edge(e).length_m)
+        })
+        .sum()
+}
+
 /// The joint candidates at a decision point, sorted by lower bound (the
 /// optimistic joint action first).
 fn joint_candidates(
@@ -355,8 +366,23 @@ fn joint_candidates(
                     let mut joint = base.clone();
                     joint[i] = act.clone();
                     let mut over = vec![(i, *lb)];
+                    // The paper's Wait: for the planned time until the
+                    // observation (the sensing agent's drive to `f`).
+                    let until = match act {
+                        PlannedAction::Sense { path, .. } => {
+                            path_length(graph, belief, path) / agents[i].spec.speed_mps
+                        }
+                        _ => max_wait_s,
+                    };
+                    let wait = PlannedAction::Wait {
+                        max_s: if until.is_finite() {
+                            until.min(max_wait_s)
+                        } else {
+                            max_wait_s
+                        },
+                    };
                     for &j in &waiters {
-                        joint[j] = PlannedAction::Wait { max_s: max_wait_s };
+                        joint[j] = wait.clone();
                         over.push((j, base_lb[j]));
                     }
                     combos.push((joint, lb_of(&over)));
