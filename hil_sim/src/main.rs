@@ -275,10 +275,8 @@ fn main() -> ExitCode {
         println!("recorded {}", r.display());
     }
     if let (Some((p, _)), Some(path)) = (profile.as_mut(), &common.speed_profile) {
-        for a in report.runs.iter().flat_map(|r| &r.agents) {
-            p.learn(&a.id, &a.speed);
-        }
-        match p.save(path) {
+        let agents = report.runs.iter().flat_map(|r| &r.agents);
+        match p.learn_all_and_save(path, agents.map(|a| (a.id.as_str(), &a.speed))) {
             Ok(()) => println!("speed profile updated: {}", path.display()),
             Err(e) => eprintln!("hil_sim: warning: {e}"),
         }

@@ -53,6 +53,17 @@ impl FileError {
     }
 }
 
+impl FileError {
+    /// The error as an `io::Error`: an IO failure's own, else one that keeps
+    /// this error (and its file name) as its message.
+    pub fn into_io(self) -> std::io::Error {
+        match self {
+            FileError::Io { source, .. } => source,
+            other => std::io::Error::other(other.to_string()),
+        }
+    }
+}
+
 impl fmt::Display for FileError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         match self {

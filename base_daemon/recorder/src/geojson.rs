@@ -40,7 +40,6 @@
 //! The file is written atomically (a temporary file beside it, synced, then
 //! renamed over it): a reader never sees half a file.
 
-use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::sync::{Arc, Mutex};
 
@@ -332,30 +331,16 @@ pub fn feature_collection(export: &GisExport) -> FeatureCollection {
     fc
 }
 
-/// Writes the export to `path` atomically (a temporary file in the same
-/// directory, synced, renamed over `path`).
+/// Writes the export to `path` atomically (`shared_msgs::files::write_atomic`).
 pub fn write(path: &Path, export: &GisExport) -> Result<(), GeoJsonError> {
     let err = |source| GeoJsonError {
         path: path.into(),
         source,
     };
-    let text = serde_json::to_vec(&feature_collection(export))
+    let mut text = serde_json::to_vec(&feature_collection(export))
         .map_err(|e| err(std::io::Error::other(e)))?;
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    // A temporary file is private (0600) by default; the export is not.
-    let mut tmp = tempfile::Builder::new()
-        .prefix(".geojson-")
-        .permissions(std::os::unix::fs::PermissionsExt::from_mode(0o644))
-        .tempfile_in(dir)
-        .map_err(err)?;
-    tmp.write_all(&text).map_err(err)?;
-    tmp.write_all(b"\n").map_err(err)?;
-    tmp.as_file().sync_all().map_err(err)?;
-    tmp.persist(path).map_err(|e| err(e.error))?;
-    Ok(())
+    text.push(b'\n');
+    shared_msgs::files::write_atomic(path, &text).map_err(|e| err(e.into_io()))
 }
 
 /// Where a [`GeoJsonSink`] puts its export when the feed finishes.

@@ -247,10 +247,8 @@ pub fn main(args: Args) -> ExitCode {
         Ok(summary) => {
             print!("{summary}");
             if let (Some((mut p, _)), Some(path)) = (profile, &args.speed_profile) {
-                for a in &summary.agents {
-                    p.learn(&a.name, &a.speed);
-                }
-                match p.save(path) {
+                let agents = summary.agents.iter().map(|a| (a.name.as_str(), &a.speed));
+                match p.learn_all_and_save(path, agents) {
                     Ok(()) => println!("speed profile updated: {}", path.display()),
                     Err(e) => eprintln!("base_daemon run: warning: {e}"),
                 }

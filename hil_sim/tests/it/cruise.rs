@@ -21,6 +21,8 @@ use hil_sim::lockstep::{
 };
 use hil_sim::scenario::Scenario;
 use hil_sim::setup::{Setup, edge_by_name};
+use shared_msgs::GeoPoint;
+use shared_msgs::geo::LocalFrame;
 
 /// Length of the straight test edge, m.
 const EDGE_M: f64 = 40.0;
@@ -36,23 +38,16 @@ const LEG_TOLERANCE: f64 = 0.15;
 const LAT0: f64 = 42.3566;
 const LON0: f64 = -71.1018;
 
-/// Degrees of longitude per metre East at latitude `lat` (WGS84 prime vertical).
-fn deg_lon_per_m(lat: f64) -> f64 {
-    let (a, e2) = (6_378_137.0, 6.694_379_990_14e-3);
-    let phi = lat.to_radians();
-    let n = a / (1.0 - e2 * phi.sin().powi(2)).sqrt();
-    1.0 / (n * phi.cos()).to_radians()
-}
-
 /// Writes a one-robot mission on a straight, known-open edge A→B, `EDGE_M` long,
 /// pointing East, into `dir`; returns the mission file.
 fn straight_mission(dir: &Path, id: &str, speed_mps: f64, vehicle: &str) -> PathBuf {
-    let lon_b = LON0 + EDGE_M * deg_lon_per_m(LAT0);
+    let frame = LocalFrame::new(GeoPoint::from_degrees(LAT0, LON0));
+    let (lat_b, lon_b) = frame.to_geo_deg(EDGE_M, 0.0);
     let graph = format!(
         r#"{{"type": "FeatureCollection", "features": [
   {{"type": "Feature", "properties": {{"node": "A"}}, "geometry": {{"type": "Point", "coordinates": [{LON0}, {LAT0}]}}}},
-  {{"type": "Feature", "properties": {{"node": "B"}}, "geometry": {{"type": "Point", "coordinates": [{lon_b}, {LAT0}]}}}},
-  {{"type": "Feature", "properties": {{"from": "A", "to": "B", "p_blocked": 0.0}}, "geometry": {{"type": "LineString", "coordinates": [[{LON0}, {LAT0}], [{lon_b}, {LAT0}]]}}}}
+  {{"type": "Feature", "properties": {{"node": "B"}}, "geometry": {{"type": "Point", "coordinates": [{lon_b}, {lat_b}]}}}},
+  {{"type": "Feature", "properties": {{"from": "A", "to": "B", "p_blocked": 0.0}}, "geometry": {{"type": "LineString", "coordinates": [[{LON0}, {LAT0}], [{lon_b}, {lat_b}]]}}}}
 ]}}"#
     );
     std::fs::write(dir.join("straight.geojson"), graph).expect("write the graph");

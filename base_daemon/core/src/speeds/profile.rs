@@ -198,6 +198,21 @@ impl SpeedProfile {
         Ok((profile, priors))
     }
 
+    /// Folds in every agent's estimate ([`learn`]) and writes the profile to
+    /// `path`: what a program does when its mission ends.
+    ///
+    /// [`learn`]: SpeedProfile::learn
+    pub fn learn_all_and_save<'a>(
+        &mut self,
+        path: &Path,
+        agents: impl IntoIterator<Item = (&'a str, &'a SpeedEstimate)>,
+    ) -> Result<(), ProfileError> {
+        for (agent, estimate) in agents {
+            self.learn(agent, estimate);
+        }
+        self.save(path)
+    }
+
     /// Folds in what one mission observed of `agent`: its observations, not
     /// its prior (the prior came from this profile, or was the nominal
     /// speed), so several runs can be folded in without counting the profile
