@@ -19,6 +19,7 @@ use agent_fw::perception::map::GRID_DIM;
 use agent_fw::types::Pose;
 use base_core::coordinator::OperatorCommand;
 use base_core::coordinator::{Coordinator, CoordinatorConfig, FinishReason, MissionSummary};
+use base_core::graph::PlannerSettings;
 use base_core::monitor::{
     Feed, Level, MonitorSink, VIEW_PERIOD_MS, describe_command, describe_result, describe_send,
 };
@@ -529,6 +530,11 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
     let mut plan_ms: Vec<f64> = Vec::new();
     let mut psettings = m.planner.clone();
     psettings.seed = seed;
+    // Simulated time stands still while the base plans, and a wall-time cap
+    // would make a decision depend on the machine's load: the simulated base
+    // plans to its iteration count alone, so a seed gives the same run under
+    // any load (the real daemon keeps the mission's cap).
+    psettings.budget_ms = PlannerSettings::BUDGET_MS.max as u64;
     let mut team_planner = planner::by_name(&planner_name, &psettings)?;
     let ccfg = CoordinatorConfig {
         wait_for_hello: true,

@@ -399,6 +399,8 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
     fn control_tick(&mut self, now_ms: u64) {
         self.stats.control_ticks = self.stats.control_ticks.saturating_add(1);
         let pose = self.estimator.pose();
+        let lost = self.estimator.health(now_ms) == EstimatorHealth::Lost;
+        self.runner.estimator_lost(now_ms, lost);
         let out = self.runner.step(now_ms, &pose, &mut self.nav);
         self.motor = out.motor;
         self.primitive = out.primitive;

@@ -52,6 +52,9 @@ pub struct ExecutorConfig {
     /// A pose change larger than this between two steps is an estimator jump, not
     /// driving, and is left out of the driven distance, metres.
     pub max_pose_jump_m: f32,
+    /// How long a driven macro-action holds on a lost pose estimate before it
+    /// fails with `EstimatorUnhealthy`, ms.
+    pub estimator_grace_ms: u64,
 }
 
 impl Default for ExecutorConfig {
@@ -61,6 +64,7 @@ impl Default for ExecutorConfig {
             goal_offset_m: 0.5,
             sense_distance_m: 20.0,
             max_pose_jump_m: 5.0,
+            estimator_grace_ms: 30_000,
         }
     }
 }

@@ -23,6 +23,13 @@
 //!   before the sense that would not fit (never dropped silently).
 //! - A command whose first node is the agent's node by id, while the pose is outside
 //!   that node's goal region (after a failed navigation), first drives back to it.
+//! - A lost pose estimate ([`MacroRunner::estimator_lost`]) stops a driven
+//!   macro-action at once, mid-primitive (driving on a pose nobody trusts is the
+//!   danger, unlike a lost link): the robot holds, navigation is cancelled and
+//!   restarted toward the same goal when the estimate recovers. Lost for
+//!   [`ExecutorConfig::estimator_grace_ms`], the macro-action fails with
+//!   `EstimatorUnhealthy` (no edge: the road is not to blame) and the base
+//!   replans. A Wait needs no pose and runs on.
 //! - Each result is emitted once; it is emitted again only on a duplicate command,
 //!   after [`MacroRunner::restore`] or [`MacroRunner::rereport_pending`], and kept
 //!   until [`MacroRunner::ack_result`].
@@ -110,6 +117,8 @@ struct Active {
     /// The agent is at the path's first node by id but not within its goal region
     /// (e.g. after a failed navigation): drive there first.
     reach_start: bool,
+    /// Navigation was cancelled by a lost estimate; restarted when it recovers.
+    nav_paused: bool,
     folder: ResultFolder,
 }
 
@@ -149,6 +158,58 @@ impl Active {
             .iter()
             .skip(later)
             .any(|n| n.via == Some(edge))
+    }
+
+    /// A step while the pose estimate is lost (since `since_ms`): stop now,
+    /// cancel navigation, and give up after the grace period.
+    fn estimator_hold<P: Primitives>(
+        &mut self,
+        now_ms: u64,
+        since_ms: u64,
+        prims: &mut P,
+        cfg: &ExecutorConfig,
+    ) -> Tick {
+        if self.phase == RunnerPhase::Navigating && !self.nav_paused {
+            prims.nav_cancel();
+            self.nav_paused = true;
+        }
+        if now_ms.saturating_sub(since_ms) >= cfg.estimator_grace_ms {
+            Tick::End(
+                Outcome::Failed,
+                Some(Failure {
+                    reason: FailureReason::EstimatorUnhealthy,
+                    edge: None,
+                }),
+            )
+        } else if self.interrupted {
+            Tick::End(Outcome::Interrupted, None)
+        } else {
+            Tick::Emit(MotorCommand::STOP, PrimitiveKind::Hold)
+        }
+    }
+
+    /// The estimate is back: a navigation it paused starts again toward the
+    /// goal of the current attempt.
+    fn resume_after_estimator_hold<P: Primitives>(
+        &mut self,
+        now_ms: u64,
+        pose: &Pose,
+        prims: &mut P,
+        cfg: &ExecutorConfig,
+    ) {
+        if !core::mem::take(&mut self.nav_paused) || self.phase != RunnerPhase::Navigating {
+            return;
+        }
+        let goal = match self.next_goal_of_cursor() {
+            Some(base) => self.attempts.goal(base, cfg.goal_offset_m).unwrap_or(base),
+            None => return,
+        };
+        prims.nav_start(now_ms, pose, goal, cfg.goal_radius_m);
+    }
+
+    /// The goal region centre the running navigation drives to.
+    fn next_goal_of_cursor(&self) -> Option<shared_msgs::Enu> {
+        self.plan.node(self.cursor.node).map(|n| n.goal)
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -289,6 +350,8 @@ pub struct MacroRunner {
     stop_requested: bool,
     link_hold: bool,
     link_lost: bool,
+    /// Since when the pose estimate is lost (`None`: usable).
+    estimator_lost_since: Option<u64>,
     abort_requested: bool,
     last_primitive: PrimitiveKind,
     dirty: bool,
@@ -318,6 +381,7 @@ impl MacroRunner {
             stop_requested: false,
             link_hold: false,
             link_lost: false,
+            estimator_lost_since: None,
             abort_requested: false,
             last_primitive: PrimitiveKind::Idle,
             dirty: false,
@@ -579,6 +643,16 @@ impl MacroRunner {
         }
     }
 
+    /// The estimator's verdict, every control tick: `true` while its health is
+    /// `Lost` (see the module documentation for what the runner does then).
+    pub fn estimator_lost(&mut self, now_ms: u64, lost: bool) {
+        match (lost, self.estimator_lost_since) {
+            (true, None) => self.estimator_lost_since = Some(now_ms),
+            (false, Some(_)) => self.estimator_lost_since = None,
+            _ => {}
+        }
+    }
+
     /// Whether the link was last reported lost.
     pub fn is_link_lost(&self) -> bool {
         self.link_lost
@@ -603,7 +677,12 @@ impl MacroRunner {
                         edge: None,
                     }),
                 )
+            } else if let Some(since) = self.estimator_lost_since
+                && !matches!(a.phase, RunnerPhase::Waiting { .. })
+            {
+                a.estimator_hold(now_ms, since, prims, &self.cfg)
             } else {
+                a.resume_after_estimator_hold(now_ms, pose, prims, &self.cfg);
                 a.advance(
                     now_ms,
                     pose,
@@ -720,6 +799,7 @@ impl MacroRunner {
             path_blocked: false,
             nav: NavCounts::default(),
             reach_start: reach_start && plan_is_driven,
+            nav_paused: false,
             folder,
         });
         self.stop_requested = false;

@@ -23,7 +23,7 @@
 //!
 //! [limits]                     # optional overrides of nav::limits::VehicleLimits
 //! max_v = 2.0
-//! [executor]                   # goal_radius_m, goal_offset_m, sense_distance_m, max_pose_jump_m
+//! [executor]                   # goal_radius_m, goal_offset_m, sense_distance_m, max_pose_jump_m, estimator_grace_ms
 //! [sense]                      # detour_ratio, unseen_cost (0.5: the pessimistic option, see nav::sense)
 //! [nav]                        # replan_period_ms, stall_timeout_ms, stall_distance_m, attempt_timeout_ms, no_path_limit, lookahead_m
 //! [mppi]                       # seed, temperature, v_std, omega_std, w_goal, w_path, w_obstacle
@@ -116,6 +116,7 @@ pub mod ranges {
     pub const GOAL_OFFSET_M: Real = Real::closed(0.0, 10.0);
     pub const SENSE_DISTANCE_M: Real = Real::above(0.0, 500.0);
     pub const MAX_POSE_JUMP_M: Real = Real::above(0.0, 1000.0);
+    pub const ESTIMATOR_GRACE_MS: (i64, i64) = (0, 3_600_000);
     /// Below 1 every edge would read as blocked.
     pub const DETOUR_RATIO: Real = Real::closed(1.0, 10.0);
     pub const UNSEEN_COST: Real = Real::closed(0.0, 10.0);
@@ -212,6 +213,7 @@ struct ExecutorToml {
     goal_offset_m: Option<f64>,
     sense_distance_m: Option<f64>,
     max_pose_jump_m: Option<f64>,
+    estimator_grace_ms: Option<i64>,
 }
 
 #[derive(Deserialize, Default)]
@@ -453,6 +455,14 @@ pub fn parse(text: &str, path: &Path, base: &Path) -> Result<HostConfig, ConfigF
             "executor.max_pose_jump_m",
             fe.max_pose_jump_m,
             r::MAX_POSE_JUMP_M,
+        )?,
+    );
+    set(
+        &mut e.estimator_grace_ms,
+        c.opt_int(
+            "executor.estimator_grace_ms",
+            fe.estimator_grace_ms,
+            r::ESTIMATOR_GRACE_MS,
         )?,
     );
     set(

@@ -60,16 +60,25 @@ fn stderr(o: &Output) -> String {
     String::from_utf8_lossy(&o.stderr).into_owned()
 }
 
+/// A refusal: exit status 2 and `why` as the last line on stderr, word for word.
+fn assert_refused(o: &Output, why: &str) {
+    let err = stderr(o);
+    assert_eq!(o.status.code(), Some(2), "{err}");
+    assert_eq!(err.trim_end().lines().last(), Some(why), "{err}");
+}
+
 #[test]
 fn missing_key_file_exits_nonzero_naming_it() {
     let dir = tempfile::tempdir().expect("tempdir");
     let cfg = write_config(dir.path(), "absent.key");
     let o = run_config(&cfg, "udp:127.0.0.1:9");
-    assert!(!o.status.success());
-    let err = stderr(&o);
-    assert!(
-        err.contains("absent.key") && err.contains("link key file"),
-        "{err}"
+    let key = dir.path().join("absent.key");
+    assert_refused(
+        &o,
+        &format!(
+            "agent_fw: link key file {}: No such file or directory (os error 2)",
+            key.display()
+        ),
     );
 }
 
@@ -79,11 +88,13 @@ fn short_key_file_exits_nonzero_saying_what_is_wrong() {
     write_key(&dir.path().join("short.key"), b"0011\n");
     let cfg = write_config(dir.path(), "short.key");
     let o = run_config(&cfg, "udp:127.0.0.1:9");
-    assert!(!o.status.success());
-    let err = stderr(&o);
-    assert!(
-        err.contains("short.key") && err.contains("64 hex digits"),
-        "{err}"
+    assert_refused(
+        &o,
+        &format!(
+            "agent_fw: link key file {}: 5 bytes (4 without surrounding whitespace): \
+             expected 64 hex digits or 32 raw bytes",
+            dir.path().join("short.key").display()
+        ),
     );
 }
 
@@ -170,9 +181,11 @@ fn missing_serial_port_exits_nonzero_naming_it() {
     write_key(&dir.path().join("k.key"), KEY_HEX.as_bytes());
     let cfg = write_config(dir.path(), "k.key");
     let o = run_config(&cfg, "serial:/dev/outrider-no-such-port@115200");
-    assert!(!o.status.success());
-    let err = stderr(&o);
-    assert!(err.contains("/dev/outrider-no-such-port"), "{err}");
+    assert_refused(
+        &o,
+        "agent_fw: serial port /dev/outrider-no-such-port: cannot open it at 115200 baud: \
+         No such file or directory",
+    );
 }
 
 #[test]
@@ -188,8 +201,11 @@ fn bad_config_and_unavailable_sensors_exit_nonzero() {
         "--sensors",
         "devices",
     ]);
-    assert!(!o.status.success());
-    assert!(stderr(&o).contains("not available"), "{}", stderr(&o));
+    assert_refused(
+        &o,
+        "agent_fw: --sensors devices: real sensor drivers are not available on this build; \
+         use --sensors sim:HOST:PORT (hil_sim), or --sensors none [--gps serial:/dev/ttyACM0@9600]",
+    );
 
     let bad = dir.path().join("bad.toml");
     let text = std::fs::read_to_string(&cfg)
@@ -204,11 +220,12 @@ fn bad_config_and_unavailable_sensors_exit_nonzero() {
         "--sensors",
         "none",
     ]);
-    assert!(!o.status.success());
-    let err = stderr(&o);
-    assert!(
-        err.contains("bad.toml") && err.contains("datum.lat"),
-        "{err}"
+    assert_refused(
+        &o,
+        &format!(
+            "agent_fw: config file {}: field `datum.lat` = 420.0 is out of range (valid: [-90.0, 90.0])",
+            bad.display()
+        ),
     );
 }
 
@@ -572,11 +589,9 @@ fn gps_option_is_refused_with_simulated_sensors() {
         "--gps",
         "serial:/dev/ttyACM0@9600",
     ]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("--gps needs --sensors none"),
-        "{}",
-        stderr(&o)
+    assert_refused(
+        &o,
+        "agent_fw: --gps needs --sensors none (the simulator serves its own GPS)",
     );
     let o = run(&[
         "--config",
@@ -588,10 +603,9 @@ fn gps_option_is_refused_with_simulated_sensors() {
         "--gps",
         "serial:/dev/outrider-no-gps@9600",
     ]);
-    assert!(!o.status.success());
-    assert!(
-        stderr(&o).contains("/dev/outrider-no-gps"),
-        "{}",
-        stderr(&o)
+    assert_refused(
+        &o,
+        "agent_fw: GPS serial port /dev/outrider-no-gps: cannot open it at 9600 baud: \
+         No such file or directory",
     );
 }

@@ -256,7 +256,10 @@ fn link_and_sensor_specs_parse_or_explain() {
         SensorSpec::parse("devices"),
         Err(SensorSpecError::DevicesUnavailable)
     ));
-    assert!(SensorSpec::parse("sim:").is_err());
+    assert_eq!(
+        SensorSpec::parse("sim:").map_err(|e| e.to_string()),
+        Err("bad --sensors `sim:`: sim needs an address, e.g. sim:127.0.0.1:7300".into())
+    );
 }
 
 fn scan() -> SimScan {
@@ -310,10 +313,20 @@ fn simproto_round_trips_under_any_chunking() {
 fn simproto_refuses_oversized_and_garbage_frames() {
     let mut dec = FrameDecoder::new();
     dec.push(&u32::MAX.to_le_bytes());
-    assert!(dec.next_message::<SimToAgent>().is_err());
+    assert_eq!(
+        dec.next_message::<SimToAgent>().map_err(|e| e.to_string()),
+        Err(format!(
+            "simulator message of {} bytes exceeds {}",
+            u32::MAX,
+            agent_fw::host::simproto::MAX_SIM_MESSAGE
+        ))
+    );
     let mut dec = FrameDecoder::new();
     dec.push(&[2, 0, 0, 0, 0xff, 0xff]);
-    assert!(dec.next_message::<SimToAgent>().is_err());
+    assert!(matches!(
+        dec.next_message::<SimToAgent>(),
+        Err(agent_fw::host::simproto::SimProtoError::Decode(_))
+    ));
     let mut too_many = scan();
     too_many.ranges = vec![1.0; agent_fw::types::MAX_BEAMS + 1];
     assert_eq!(too_many.to_scan(), Err(agent_fw::types::MAX_BEAMS + 1));

@@ -167,7 +167,10 @@ fn a_fresh_agent_places_itself_by_pose_within_the_goal_radius() {
         yaw: 0.0,
     };
     let mut lost = MacroRunner::new(ExecutorConfig::default());
-    assert!(lost.accept(0, &a, &frame, &nan).is_err());
+    assert_eq!(
+        lost.accept(0, &a, &frame, &nan),
+        Err(Reject::NotAtStart { first: NodeId(0) })
+    );
 }
 
 #[test]

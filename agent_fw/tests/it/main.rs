@@ -13,6 +13,7 @@ mod estimator_real_gps;
 mod estimator_scenarios;
 mod executor_commands;
 mod executor_dedup_persist;
+mod executor_estimator;
 mod executor_goal_adjust;
 mod executor_interrupts;
 mod gps_captures;

@@ -8,6 +8,9 @@
 //! anything is loaded or allocated; out-of-range values are usage errors (exit 2).
 //! The input's loader warnings are logged once at start; with `--strict` any
 //! of them is an error (exit 1, as for an invalid file).
+//!
+//! Exit status: 0 the report was printed, 1 an input or setup error, 2 a usage
+//! error (tested at the binary level in `tests/it/exit_codes.rs`).
 
 use std::fmt::Write as _;
 use std::path::PathBuf;
@@ -24,6 +27,11 @@ use base_core::speeds::SpeedModel;
 pub const PROGRESS_MIN_TRIALS: usize = 20;
 
 #[derive(clap::Args, Debug)]
+#[command(
+    after_help = "Exit status: 0 the report was printed, 1 an input or setup error \
+(named; with --strict also a loader warning), 2 a usage error (a missing input, an unknown \
+flag, a number out of its range)."
+)]
 #[command(group(clap::ArgGroup::new("input").required(true).args(["mission", "ctp"])))]
 pub struct Args {
     /// Mission file (`.toml`).

@@ -313,7 +313,16 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
                 source,
             })?;
         let (tx, rx) = mpsc::channel(link::LINK_TX_QUEUE);
-        tracing::info!(agent = %spec.agent, id = %agent, link = %spec.transport, "link open");
+        // A UDP link bound to port 0 names the port it got, so a caller (or a
+        // test) hands over a socket address nobody else can take in between.
+        match transport.local_addr() {
+            Some(bound) => tracing::info!(
+                agent = %spec.agent, id = %agent, link = %spec.transport, %bound, "link open"
+            ),
+            None => {
+                tracing::info!(agent = %spec.agent, id = %agent, link = %spec.transport, "link open")
+            }
+        }
         let entropy = shared_msgs::session::entropy::os().map_err(RunError::Entropy)?;
         links.push(BaseLink::<WINDOW>::new(
             agent,

@@ -112,6 +112,15 @@ impl Transport {
         }
     }
 
+    /// Where a UDP transport is bound (the port the OS chose for a `:0` bind);
+    /// `None` for a serial device.
+    pub fn local_addr(&self) -> Option<SocketAddr> {
+        match self {
+            Transport::Serial { .. } => None,
+            Transport::Udp { socket, .. } => socket.local_addr().ok(),
+        }
+    }
+
     /// The next chunk of received bytes, and its source (UDP). Cancel-safe.
     pub async fn recv(&mut self) -> std::io::Result<(Vec<u8>, Option<SocketAddr>)> {
         match self {

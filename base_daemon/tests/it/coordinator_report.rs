@@ -183,7 +183,11 @@ fn a_report_of_an_edge_not_in_the_graph_is_refused_without_a_state_change() {
     assert_eq!(h.coord().status(h.now), status);
     // Also once the mission is over.
     assert!(h.run(100));
-    assert!(h.try_operator(report(EdgeId(9), false)).is_err());
+    assert_eq!(
+        h.try_operator(report(EdgeId(9), false))
+            .map_err(|e| e.to_string()),
+        Err("edge e9 is not in the mission graph, which has 4 edges (e0 is the first)".into())
+    );
 }
 
 #[test]

@@ -123,7 +123,7 @@ fn the_daemon_records_a_mission_and_its_journal_exports_to_the_same_channels() {
     args.extend(["--record".to_string(), live.display().to_string()]);
     let mut d = f.daemon_with(&args);
     let agents = f.agents();
-    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let status = wait_exit(&mut d, HANG_GUARD);
     let logs: Vec<_> = agents.into_iter().map(AgentThread::stop).collect();
     assert!(
         status.is_some_and(|s| s.success()),

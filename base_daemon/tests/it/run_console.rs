@@ -42,7 +42,7 @@ fn json(body: &str) -> serde_json::Value {
 /// The console's address from the daemon's log.
 fn console_addr(f: &Fixture) -> String {
     let mut addr = String::new();
-    wait_for("the console's address", MISSION_TIMEOUT, || {
+    wait_for("the console's address", HANG_GUARD, || {
         let log = f.log();
         match log.split("url=http://").nth(1) {
             Some(rest) => {
@@ -73,7 +73,7 @@ fn the_console_shows_a_running_mission_and_takes_its_commands() {
 
     // The mission is running: a command has gone out to a robot.
     let mut state = serde_json::Value::Null;
-    wait_for("a command in the console's state", MISSION_TIMEOUT, || {
+    wait_for("a command in the console's state", HANG_GUARD, || {
         let (status, body) = http(&addr, "GET", "/api/state", None);
         if status != 200 {
             return false;
@@ -119,7 +119,7 @@ fn the_console_shows_a_running_mission_and_takes_its_commands() {
         (status, json(&body)),
         (200, serde_json::json!({"ok": true}))
     );
-    wait_for("the console to show the stop", MISSION_TIMEOUT, || {
+    wait_for("the console to show the stop", HANG_GUARD, || {
         let (_, body) = http(&addr, "GET", "/api/state", None);
         let s = json(&body);
         s["team"]["stopped"] == true
@@ -134,7 +134,7 @@ fn the_console_shows_a_running_mission_and_takes_its_commands() {
     let report = r#"{"command":"report","edge":"H1-H2","state":"blocked"}"#;
     let (status, body) = http(&addr, "POST", "/api/command", Some(report));
     assert_eq!(status, 200, "{body}");
-    wait_for("the report in the console's state", MISSION_TIMEOUT, || {
+    wait_for("the report in the console's state", HANG_GUARD, || {
         let (_, body) = http(&addr, "GET", "/api/state", None);
         let s = json(&body);
         s["edges"][5]["state"] == "blocked" && s["edges"][5]["source"] == "operator"
@@ -146,7 +146,7 @@ fn the_console_shows_a_running_mission_and_takes_its_commands() {
         Some(r#"{"command":"abort"}"#),
     );
     assert_eq!(status, 200);
-    let exit = wait_exit(&mut d, MISSION_TIMEOUT);
+    let exit = wait_exit(&mut d, HANG_GUARD);
     drop(agents);
     assert_eq!(exit.and_then(|s| s.code()), Some(3), "{}", f.log());
     let (_, records) = Journal::open(&f.journal).unwrap();

@@ -30,7 +30,7 @@ fn abort_on_stdin_ends_the_mission_with_a_summary() {
     let args = without(f.args(), "--no-stdin");
     let mut d = f.spawn_daemon(&args, Stdio::piped());
     let agents = f.agents();
-    wait_for("a first command", MISSION_TIMEOUT, || {
+    wait_for("a first command", HANG_GUARD, || {
         commands_started(&agents) > 0
     });
     let mut stdin = d.stdin.take().unwrap();
@@ -73,7 +73,7 @@ fn the_control_socket_stops_resumes_and_aborts() {
     args.push(sock.display().to_string());
     let mut d = f.daemon_with(&args);
     let agents = f.agents();
-    wait_for("the control socket", MISSION_TIMEOUT, || sock.exists());
+    wait_for("the control socket", HANG_GUARD, || sock.exists());
     let s = connect_socket(&sock);
     let mut c = Control {
         r: BufReader::new(s.try_clone().unwrap()),
@@ -103,7 +103,7 @@ fn the_control_socket_stops_resumes_and_aborts() {
         !c.ask("status").contains("STOPPED")
     });
     assert_eq!(c.ask("abort"), "ok\n");
-    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    let status = wait_exit(&mut d, HANG_GUARD).expect("exits");
     drop(agents);
     assert_eq!(status.code(), Some(3), "{}", f.log());
     assert!(
@@ -143,7 +143,7 @@ fn with_control() -> (Fixture, std::process::Child, std::path::PathBuf) {
     args.push("--control".into());
     args.push(sock.display().to_string());
     let d = f.daemon_with(&args);
-    wait_for("the control socket", MISSION_TIMEOUT, || sock.exists());
+    wait_for("the control socket", HANG_GUARD, || sock.exists());
     (f, d, sock)
 }
 
@@ -208,7 +208,7 @@ fn an_over_long_control_line_is_refused_and_the_socket_stays_usable() {
     assert!(c.ask("help").contains("resume"));
     assert_eq!(c.ask("stop"), "ok\n");
     assert_eq!(c.ask("abort"), "ok\n");
-    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    let status = wait_exit(&mut d, HANG_GUARD).expect("exits");
     assert_eq!(status.code(), Some(3), "{}", f.log());
 }
 
@@ -219,7 +219,7 @@ fn an_over_long_stdin_line_is_refused_and_stdin_stays_usable() {
     let mut d = f.spawn_daemon(&args, Stdio::piped());
     let mut stdin = flood(d.stdin.take().unwrap());
     stdin.write_all(b"abort\n").unwrap();
-    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let status = wait_exit(&mut d, HANG_GUARD);
     let log = f.log();
     assert_eq!(
         status.and_then(|s| s.code()),
@@ -277,7 +277,7 @@ fn control_connections_beyond_the_limit_are_refused_and_the_others_work() {
         ok
     });
     assert_eq!(held[0].ask("abort"), "ok\n");
-    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    let status = wait_exit(&mut d, HANG_GUARD).expect("exits");
     assert_eq!(status.code(), Some(3), "{}", f.log());
 }
 
@@ -305,13 +305,13 @@ fn operator_commands_are_refused_busy_while_messages_to_the_agents_back_up() {
     assert!(answer.contains("try again"), "{answer}");
     // Abort is never refused.
     assert_eq!(c.ask("abort"), "ok\n");
-    let status = wait_exit(&mut d, MISSION_TIMEOUT).expect("exits");
+    let status = wait_exit(&mut d, HANG_GUARD).expect("exits");
     assert_eq!(status.code(), Some(3), "{}", f.log());
 }
 
-/// The fixture's daemon arguments with every link on a UDP port of its own;
-/// returns them and the ports.
-fn udp_args(f: &Fixture) -> (Vec<String>, Vec<std::net::SocketAddr>) {
+/// The fixture's daemon arguments with every link on a UDP socket bound to
+/// port 0: the daemon takes the port, so nothing can take it in between.
+fn udp_args(f: &Fixture) -> Vec<String> {
     let mut args: Vec<String> = f
         .args()
         .into_iter()
@@ -320,29 +320,52 @@ fn udp_args(f: &Fixture) -> (Vec<String>, Vec<std::net::SocketAddr>) {
     while let Some(i) = args.iter().position(|a| a == "--link") {
         args.remove(i);
     }
-    let mut ports = Vec::new();
     for a in &f.mission.agents {
-        let free = std::net::UdpSocket::bind("127.0.0.1:0").unwrap();
-        let addr = free.local_addr().unwrap();
-        drop(free);
         args.push("--link".into());
-        args.push(format!("{}=udp:{addr}", a.id));
-        ports.push(addr);
+        args.push(format!("{}=udp:127.0.0.1:0", a.id));
     }
-    (args, ports)
+    args
+}
+
+/// The addresses the daemon's UDP links were bound to, in mission order, from
+/// its "link open" log lines.
+fn bound_ports(f: &Fixture) -> Vec<std::net::SocketAddr> {
+    let mut ports = Vec::new();
+    wait_for("every link's bound address", HANG_GUARD, || {
+        let log = f.log();
+        ports = f
+            .mission
+            .agents
+            .iter()
+            .filter_map(|a| {
+                let line = log
+                    .lines()
+                    .find(|l| l.contains("link open") && l.contains(&format!("agent={}", a.id)))?;
+                line.split("bound=")
+                    .nth(1)?
+                    .split_whitespace()
+                    .next()?
+                    .parse()
+                    .ok()
+            })
+            .collect();
+        ports.len() == f.mission.agents.len()
+    });
+    ports
 }
 
 #[test]
 fn a_mission_over_udp_links_completes() {
     let mut f = fixture();
-    let (args, ports) = udp_args(&f);
+    let args = udp_args(&f);
     let mut d = f.daemon_with(&args);
+    let ports = bound_ports(&f);
     let agents: Vec<AgentThread> = ports
         .iter()
         .enumerate()
         .map(|(i, addr)| f.agent_on(i, UdpPort::new(*addr)))
         .collect();
-    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let status = wait_exit(&mut d, HANG_GUARD);
     let out = stdout_of(&mut d);
     let logs: Vec<_> = agents.into_iter().map(AgentThread::stop).collect();
     assert!(
@@ -362,8 +385,9 @@ fn junk_datagrams_from_elsewhere_never_redirect_a_udp_link() {
     use std::sync::Arc;
     use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
     let mut f = fixture();
-    let (args, ports) = udp_args(&f);
+    let args = udp_args(&f);
     let mut d = f.daemon_with(&args);
+    let ports = bound_ports(&f);
     let stop = Arc::new(AtomicBool::new(false));
     let received = Arc::new(AtomicUsize::new(0));
     let attacker = {
@@ -388,7 +412,7 @@ fn junk_datagrams_from_elsewhere_never_redirect_a_udp_link() {
         .enumerate()
         .map(|(i, addr)| f.agent_on(i, UdpPort::new(*addr)))
         .collect();
-    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let status = wait_exit(&mut d, HANG_GUARD);
     stop.store(true, Ordering::Relaxed);
     attacker.join().unwrap();
     let out = stdout_of(&mut d);
@@ -489,12 +513,19 @@ fn operator_lines_parse() {
         Ok(OperatorInput::Command(OperatorCommand::Abort))
     );
     assert_eq!(parse_operator("status", &g), Ok(OperatorInput::Status));
-    assert!(
-        parse_operator("explode", &g)
-            .unwrap_err()
-            .contains("explode")
+    assert_eq!(
+        parse_operator("explode", &g),
+        Err(
+            "unknown operator command `explode` (stop, resume, abort, report, status, help)".into()
+        )
     );
-    assert!(parse_operator("stop now", &g).is_err());
+    assert_eq!(
+        parse_operator("stop now", &g),
+        Err(
+            "unknown operator command `stop now` (stop, resume, abort, report, status, help)"
+                .into()
+        )
+    );
 }
 
 #[test]

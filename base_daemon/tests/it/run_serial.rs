@@ -20,7 +20,7 @@ fn the_daemon_completes_a_mission_over_pty_serial_links() {
     let mut f = fixture();
     let mut d = f.daemon();
     let agents = f.agents();
-    let status = wait_exit(&mut d, MISSION_TIMEOUT);
+    let status = wait_exit(&mut d, HANG_GUARD);
     let out = stdout_of(&mut d);
     let logs: Vec<_> = agents.into_iter().map(AgentThread::stop).collect();
     assert!(
@@ -73,7 +73,7 @@ fn sigkill_mid_mission_resumes_from_the_journal() {
         for kill in plan {
             let t0 = Instant::now();
             loop {
-                if d.try_wait().unwrap().is_some() || t0.elapsed() > MISSION_TIMEOUT {
+                if d.try_wait().unwrap().is_some() || t0.elapsed() > HANG_GUARD {
                     break;
                 }
                 let (s, r) = count(&agents);
@@ -101,7 +101,7 @@ fn sigkill_mid_mission_resumes_from_the_journal() {
                 journaled = true;
             }
         }
-        let status = wait_exit(&mut d, MISSION_TIMEOUT);
+        let status = wait_exit(&mut d, HANG_GUARD);
         let out = stdout_of(&mut d);
         let logs: Vec<_> = agents.into_iter().map(AgentThread::stop).collect();
         assert!(

@@ -10,8 +10,10 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// The whole run must finish within this much wall time.
-const OVERALL: Duration = Duration::from_secs(120);
+/// Only ends a hung run (SIGTERM, then SIGKILL): a passing run takes well under
+/// a minute, and the test judges it by what the processes report, never by
+/// how long a loaded machine took.
+const HANG_GUARD: Duration = Duration::from_secs(600);
 /// Datum of the test mission.
 const LAT0: f64 = 42.0;
 const LON0: f64 = -71.0;
@@ -204,7 +206,7 @@ fn run_mission(blocked: bool) {
         if let Some(s) = child.try_wait().expect("wait") {
             break Some(s);
         }
-        if t0.elapsed() > OVERALL {
+        if t0.elapsed() > HANG_GUARD {
             // SIGTERM first: hil_sim's guards then stop its children.
             let _ = Command::new("kill")
                 .args(["-TERM", &child.id().to_string()])

@@ -15,6 +15,10 @@ use hil_sim::lockstep::{self, RunSettings};
 use hil_sim::setup::Setup;
 use serde_json::Value;
 
+/// Only ends a hung test (a recorder that never writes): a passing one sees
+/// its bytes within seconds.
+const HANG_GUARD: Duration = Duration::from_secs(600);
+
 /// Simulated seconds of the short run: the first plan, the scout's sense
 /// trip and its result (about 36 s in), then both driving on.
 const SHORT_S: f64 = 60.0;
@@ -184,7 +188,7 @@ fn a_killed_recording_keeps_its_completed_chunks() {
             child.try_wait().unwrap().is_none(),
             "hil_sim ended before the kill"
         );
-        assert!(t0.elapsed() < Duration::from_secs(120), "no recording");
+        assert!(t0.elapsed() < HANG_GUARD, "no recording");
         std::thread::sleep(Duration::from_millis(5));
     }
     child.kill().unwrap(); // SIGKILL: no finish, no summary, no footer

@@ -221,3 +221,70 @@ fn motor_stall_and_gps_dropout() {
         .expect("the scenario has a GPS dropout");
     assert_mid_macro_action(&r, "jackal", dropout);
 }
+
+/// A GPS dropout far longer than the estimator trusts dead reckoning: 30 s
+/// after the last fix its health is `Lost`, and the scout stops where it is
+/// (mid-edge, not at the next node); 30 s later (the executor's grace period)
+/// its macro-action fails with `EstimatorUnhealthy`, naming no edge, and the
+/// base replans. When the fixes return, the scout drives on and the mission
+/// completes as before.
+#[test]
+fn a_long_gps_dropout_stops_the_scout_and_fails_its_macro_action_as_estimator_unhealthy() {
+    const AT_S: f64 = 5.0;
+    const DROPOUT_S: f64 = 70.0;
+    let mut sc = scenario("examples/fig1/demo.toml");
+    sc.faults.push(hil_sim::scenario::FaultSpec {
+        at_s: AT_S,
+        duration_s: DROPOUT_S,
+        agent: "jackal".into(),
+        kind: FaultKind::GpsDropout,
+        de: None,
+        dn: None,
+    });
+    let setup = setup_of(sc);
+    let r = run(&setup, "collab");
+    let log = r.events.join("\n");
+    let failed: Vec<f64> = r
+        .events
+        .iter()
+        .filter(|e| e.contains("jackal → base: #") && e.contains("failure EstimatorUnhealthy"))
+        .filter_map(|e| event_time(e))
+        .collect();
+    let [t_fail] = failed[..] else {
+        panic!("expected one EstimatorUnhealthy failure of the jackal, got {failed:?}:\n{log}");
+    };
+    // Lost 30 s after the last fix (one before the dropout), failed 30 s later
+    // (+ radio and tick slack).
+    let lost_s = AT_S + 30.0;
+    assert!(
+        (lost_s + 29.0..lost_s + 32.0).contains(&t_fail),
+        "failed at {t_fail} s:\n{log}"
+    );
+    // Standing still while lost (after a second to brake).
+    let track = &agent(&r, "jackal").trajectory;
+    let held: Vec<_> = track
+        .iter()
+        .filter(|p| p.t_s >= lost_s + 1.5 && p.t_s <= t_fail - 0.2)
+        .collect();
+    assert!(held.len() >= 10, "track samples while held: {}", held.len());
+    let first = held[0].enu;
+    let moved = held
+        .iter()
+        .map(|p| (p.enu.0 - first.0).hypot(p.enu.1 - first.1))
+        .fold(0.0, f64::max);
+    assert!(moved < 0.2, "the scout moved {moved} m on a lost estimate");
+    // Mid-edge, not at a node: it stopped where the estimate was lost.
+    let g = setup.graph();
+    let nearest_node_m = g
+        .nodes
+        .iter()
+        .map(|n| (n.enu.0 - first.0).hypot(n.enu.1 - first.1))
+        .fold(f64::INFINITY, f64::min);
+    assert!(nearest_node_m > 3.0, "held {nearest_node_m} m from a node");
+    // The failure names no edge: nothing became suspect or blocked because of it.
+    assert!(
+        !log.contains("jackal: macro-action failed"),
+        "an edge was blamed:\n{log}"
+    );
+    assert_mission_consistent(&setup, &r);
+}

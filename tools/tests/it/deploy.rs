@@ -217,6 +217,23 @@ fn build_verify_deploy_launch_confirm() {
     );
 }
 
+/// What a tampered image is refused for, by the check that catches it first.
+const REASONS: &[&str] = &[
+    "not a firmware image (bad magic)",
+    "image format version ",
+    "image is truncated: ",
+    "image header is unreadable: ",
+    "payload hash mismatch: ",
+    SIGNATURE_REFUSED,
+];
+const SIGNATURE_REFUSED: &str =
+    "signature does not verify with the trusted public key (tampered, or signed by another key)";
+
+/// The line `tools deploy` refuses an image with.
+fn refused(f: &Fixture, reason: &str) -> String {
+    format!("tools: {}: image refused: {reason}", f.s("robot"))
+}
+
 #[test]
 fn corrupted_images_are_refused_and_the_target_is_unchanged() {
     let f = Fixture::new();
@@ -240,17 +257,41 @@ fn corrupted_images_are_refused_and_the_target_is_unchanged() {
             &["verify", "--pubkey", &f.s("signing.pub"), &path],
             &[],
         );
-        assert!(!v.status.success(), "verify accepted a flip at byte {i}");
+        assert_eq!(
+            v.status.code(),
+            Some(1),
+            "verify accepted a flip at byte {i}"
+        );
         let d = f.deploy(&path, &[]);
-        assert!(!d.status.success(), "deploy accepted a flip at byte {i}");
+        assert_eq!(
+            d.status.code(),
+            Some(1),
+            "deploy accepted a flip at byte {i}"
+        );
+        // Both tools give the same reason, and it is one of the image checks.
+        let verify_err = String::from_utf8_lossy(&v.stderr);
+        let reason = verify_err
+            .trim_end()
+            .strip_prefix(&format!("fwimage: {path}: "))
+            .unwrap_or_else(|| panic!("byte {i}: {verify_err}"));
         assert!(
-            String::from_utf8_lossy(&d.stderr).contains("refused")
-                || String::from_utf8_lossy(&d.stderr).contains("image")
+            REASONS.iter().any(|r| reason.starts_with(r)),
+            "byte {i}: {reason}"
+        );
+        assert_eq!(
+            String::from_utf8_lossy(&d.stderr).trim_end(),
+            refused(&f, reason),
+            "byte {i}"
         );
     }
     // Truncated, signed by another key, wrong target, older version.
     fs::write(f.p("short.img"), &bytes[..bytes.len() / 2]).unwrap();
-    assert!(!f.deploy(&f.s("short.img"), &[]).status.success());
+    let d = f.deploy(&f.s("short.img"), &[]);
+    assert_eq!(d.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&d.stderr).trim_end(),
+        refused(&f, "image is truncated: header")
+    );
     let other = tempfile::tempdir().unwrap();
     let (ok_key, ok_pub) = (other.path().join("k"), other.path().join("p"));
     ok(&run(
@@ -285,11 +326,27 @@ fn corrupted_images_are_refused_and_the_target_is_unchanged() {
         &[],
     ));
     let d = f.deploy(&foreign, &[]);
-    assert!(!d.status.success());
+    assert_eq!(d.status.code(), Some(1));
+    assert_eq!(
+        String::from_utf8_lossy(&d.stderr).trim_end(),
+        refused(&f, SIGNATURE_REFUSED)
+    );
     let wrong = f.build_for_target("v2.sh", "wrong.img", "aarch64-unknown-linux-gnu", "0.2.0");
-    assert!(String::from_utf8_lossy(&f.deploy(&wrong, &[]).stderr).contains("aarch64"));
+    assert_eq!(
+        String::from_utf8_lossy(&f.deploy(&wrong, &[]).stderr).trim_end(),
+        refused(
+            &f,
+            &format!("image is for target `aarch64-unknown-linux-gnu`, this robot is `{TRIPLE}`")
+        )
+    );
     let old = f.image("v0", "0.0.9", HEALTHY);
-    assert!(String::from_utf8_lossy(&f.deploy(&old, &[]).stderr).contains("anti-rollback"));
+    assert_eq!(
+        String::from_utf8_lossy(&f.deploy(&old, &[]).stderr).trim_end(),
+        refused(
+            &f,
+            "image security counter 9 is older than the allowed minimum 1000 (anti-rollback)"
+        )
+    );
     assert_eq!(
         before,
         snapshot(&f.p("robot")),

@@ -18,7 +18,10 @@ use super::harness::{Harness, sim_config};
 use super::scripted_agent::{AgentLog, AgentScript, AgentThread, Port, pty_port, spawn};
 
 pub const TIME_SCALE: f64 = 0.05;
-pub const MISSION_TIMEOUT: Duration = Duration::from_secs(90);
+/// Only ends a hung test: a passing test never comes near it (its missions
+/// take seconds); what it asserts is decided by exit codes, logs and journals,
+/// never by how long the machine took.
+pub const HANG_GUARD: Duration = Duration::from_secs(600);
 
 pub struct Fixture {
     pub dir: tempfile::TempDir,
