@@ -19,6 +19,9 @@ enum Command {
     Run(cli::run::Args),
     /// Work with a mission's journal (export it as an MCAP recording).
     Journal(cli::journal::Args),
+    /// Generate a seeded team mission (GeoJSON graph + mission TOML).
+    #[command(name = "gen")]
+    Gen(cli::generate::Args),
 }
 
 fn main() -> ExitCode {
@@ -29,5 +32,6 @@ fn main() -> ExitCode {
         Command::Eval(a) => cli::eval::main(a),
         Command::Run(a) => cli::run::main(a),
         Command::Journal(a) => cli::journal::main(a),
+        Command::Gen(a) => cli::generate::main(a),
     }
 }

@@ -18,6 +18,7 @@
 pub mod belief;
 pub mod coordinator;
 pub mod eval;
+pub mod generator;
 pub mod graph;
 pub mod journal;
 pub mod load;

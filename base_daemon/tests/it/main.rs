@@ -8,6 +8,7 @@ mod coordinator_report;
 mod coordinator_speeds;
 mod coordinator_to_wire;
 mod exit_codes;
+mod generator;
 mod journal_recovery;
 mod load_bounds;
 mod load_common;

@@ -1,60 +1,16 @@
 //! Writing a test mission as the operator's files (GeoJSON graph, mission
 //! TOML, key files) and the two-agent pty mission used by the run tests.
 
-use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
 use base_core::graph::Mission;
 
-/// Writes `mission` as `DIR/NAME.geojson` + `DIR/NAME.toml` (planner `planner`);
-/// returns the TOML path. Edge lengths are written as `length_m`.
+/// Writes `mission` as `DIR/NAME.geojson` + `DIR/NAME.toml` (planner `planner`)
+/// with the generator's writer; returns the TOML path.
 pub fn write_mission(dir: &Path, m: &Mission, planner: &str) -> PathBuf {
-    let mut features = Vec::new();
-    for n in &m.graph.nodes {
-        features.push(format!(
-            r#"{{"type":"Feature","properties":{{"node":"{}"}},"geometry":{{"type":"Point","coordinates":[{},{}]}}}}"#,
-            n.name,
-            n.geo.lon_deg(),
-            n.geo.lat_deg()
-        ));
-    }
-    for e in &m.graph.edges {
-        let a = &m.graph.nodes[e.a.0 as usize];
-        let b = &m.graph.nodes[e.b.0 as usize];
-        features.push(format!(
-            r#"{{"type":"Feature","properties":{{"from":"{}","to":"{}","p_blocked":{},"length_m":{}}},"geometry":{{"type":"LineString","coordinates":[[{},{}],[{},{}]]}}}}"#,
-            a.name,
-            b.name,
-            e.p_blocked,
-            e.length_m,
-            a.geo.lon_deg(),
-            a.geo.lat_deg(),
-            b.geo.lon_deg(),
-            b.geo.lat_deg()
-        ));
-    }
-    let geo = format!(
-        r#"{{"type":"FeatureCollection","features":[{}]}}"#,
-        features.join(",\n")
-    );
-    std::fs::write(dir.join(format!("{}.geojson", m.name)), geo).unwrap();
-    let mut toml = format!(
-        "name = \"{}\"\ngraph = \"{}.geojson\"\n\n[planner]\nkind = \"{planner}\"\n",
-        m.name, m.name
-    );
-    for a in &m.agents {
-        let _ = write!(
-            toml,
-            "\n[[agent]]\nid = \"{}\"\nspeed_mps = {}\nstart = \"{}\"\ngoal = \"{}\"\n",
-            a.id,
-            a.speed_mps,
-            m.graph.nodes[a.start.0 as usize].name,
-            m.graph.nodes[a.goal.0 as usize].name
-        );
-    }
-    let path = dir.join(format!("{}.toml", m.name));
-    std::fs::write(&path, toml).unwrap();
-    path
+    let mut m = m.clone();
+    m.planner.kind = planner.into();
+    base_core::generator::write(dir, &m, None).expect("test mission written")
 }
 
 /// A deterministic key per agent index (its bytes).
