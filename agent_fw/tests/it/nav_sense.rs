@@ -214,3 +214,54 @@ fn probe_point_places_the_point() {
         None
     );
 }
+
+#[test]
+fn probe_outside_the_window_off_the_axes_counts_the_straight_remainder() {
+    // Both coordinates of the remainder matter: the probe is up and to the right.
+    let g = free_grid::<200, 200>();
+    let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(geometric_planner()));
+    let probe = (30.0, 25.0);
+    let out = sense_edge(&mut p, &g, (0.0, 0.0), probe, &SenseConfig::default());
+    let euclid = 30.0f32.hypot(25.0);
+    assert!((out.euclid - euclid).abs() < 1e-4, "{out:?}");
+    // No shorter than the straight line; an 8-connected plan to the window's
+    // edge is a little longer (here 1.8%).
+    let cost = out.plan_cost.unwrap();
+    assert!(
+        cost >= euclid - 0.05 && cost <= 1.03 * euclid,
+        "{cost} vs {euclid}"
+    );
+    assert!(out.traversable);
+}
+
+#[test]
+fn a_probe_inside_the_window_costs_the_plan_to_its_cell() {
+    // Two probes in one cell: the same plan, the same cost (nothing is added
+    // for the offset within the goal cell).
+    let g = free_grid::<200, 200>();
+    let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(geometric_planner()));
+    let from = g.cell_to_world(100, 100);
+    let centre = g.cell_to_world(160, 130);
+    let off = (centre.0 + 0.3 * g.resolution(), centre.1 - 0.4 * g.resolution());
+    let a = sense_edge(&mut p, &g, from, centre, &SenseConfig::default());
+    let b = sense_edge(&mut p, &g, from, off, &SenseConfig::default());
+    assert!(a.traversable && b.traversable);
+    assert_eq!(a.plan_cost, b.plan_cost);
+    assert_ne!(a.euclid, b.euclid);
+}
+
+#[test]
+fn a_non_finite_detour_ratio_reads_blocked_without_planning() {
+    let g = free_grid::<200, 200>();
+    let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(geometric_planner()));
+    let cfg = SenseConfig {
+        detour_ratio: f32::NAN,
+        ..SenseConfig::default()
+    };
+    let out = sense_edge(&mut p, &g, (0.0, 0.0), (5.0, 0.0), &cfg);
+    assert!(!out.traversable);
+    assert_eq!(out.plan_cost, None, "planned with a NaN ratio: {out:?}");
+    let out = sense_edge(&mut p, &g, (0.0, 0.0), (f32::NAN, 0.0), &SenseConfig::default());
+    assert!(!out.traversable);
+    assert_eq!(out.plan_cost, None);
+}
