@@ -242,7 +242,10 @@ fn a_probe_inside_the_window_costs_the_plan_to_its_cell() {
     let mut p: Box<GridPlanner<200, 200>> = Box::new(GridPlanner::new(geometric_planner()));
     let from = g.cell_to_world(100, 100);
     let centre = g.cell_to_world(160, 130);
-    let off = (centre.0 + 0.3 * g.resolution(), centre.1 - 0.4 * g.resolution());
+    let off = (
+        centre.0 + 0.3 * g.resolution(),
+        centre.1 - 0.4 * g.resolution(),
+    );
     let a = sense_edge(&mut p, &g, from, centre, &SenseConfig::default());
     let b = sense_edge(&mut p, &g, from, off, &SenseConfig::default());
     assert!(a.traversable && b.traversable);
@@ -261,7 +264,13 @@ fn a_non_finite_detour_ratio_reads_blocked_without_planning() {
     let out = sense_edge(&mut p, &g, (0.0, 0.0), (5.0, 0.0), &cfg);
     assert!(!out.traversable);
     assert_eq!(out.plan_cost, None, "planned with a NaN ratio: {out:?}");
-    let out = sense_edge(&mut p, &g, (0.0, 0.0), (f32::NAN, 0.0), &SenseConfig::default());
+    let out = sense_edge(
+        &mut p,
+        &g,
+        (0.0, 0.0),
+        (f32::NAN, 0.0),
+        &SenseConfig::default(),
+    );
     assert!(!out.traversable);
     assert_eq!(out.plan_cost, None);
 }

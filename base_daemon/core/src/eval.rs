@@ -5,6 +5,19 @@
 //! figures are conditioned on good weather as in the CTP literature. Trials run
 //! on worker threads; the report depends only on the inputs and the seed,
 //! except for the planning wall times.
+//!
+//! Besides the coordinator's planners (run in [`TeamSim`], which applies the
+//! paper's interrupt rule to every team decision), evaluation knows policies
+//! that need no team decisions: `clairvoyant` is the true
+//! bound (every agent's fastest route in the true weather from t = 0, no
+//! waits: [`crate::sim::optimistic::true_bound`]) and every report can be
+//! divided by it; `baseline` is the asynchronous optimistic team policy
+//! ([`crate::sim::optimistic::run_optimistic`]: shared observations, each
+//! agent replans only itself at each node, nobody waits). The synchronous,
+//! paper-faithful variants run in `TeamSim` as `baseline-sync` (the paper's
+//! non-collaborative planner, the coordinator's `baseline`) and
+//! `clairvoyant-sync` (the omniscient planner under the interrupt rule: not a
+//! bound, since the rule makes agents wait).
 
 use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::sync::mpsc;
@@ -19,8 +32,13 @@ use crate::load::bounds::{IntRange, OutOfRange};
 use crate::plan::{PlanError, TeamPlanner};
 use crate::planner::clairvoyant::Clairvoyant;
 use crate::planner::{self};
+use crate::sim::optimistic::{Unreachable, run_optimistic, true_bound};
 use crate::sim::{PaceModel, SimError, SimLimits, TeamSim, Weather, derive_seed, rng, sample_good};
 use crate::speeds::SpeedModel;
+
+/// Every name `eval --planners` takes.
+pub const EVAL_PLANNERS: &str =
+    "collab, baseline, baseline-sync, clairvoyant, clairvoyant-sync, exact";
 
 /// The index of the seed stream a trial's true pace is drawn from.
 pub const PACE_STREAM: u64 = 0x7061_6365; // "pace"
@@ -47,6 +65,12 @@ pub enum EvalError {
         "trial {trial}: no good weather in {tries} draws (some goal is almost never reachable)"
     )]
     NoGoodWeather { trial: usize, tries: usize },
+    #[error("trial {trial}, planner `{planner}`: {source}")]
+    Unreachable {
+        trial: usize,
+        planner: String,
+        source: Unreachable,
+    },
     #[error("trial {trial}, planner `{planner}`: {source}")]
     Sim {
         trial: usize,
@@ -196,10 +220,32 @@ pub fn evaluate(
 }
 
 /// A planner for one trial: the named one (reused across trials, reset by
-/// `new_trial`), or a clairvoyant for the trial's weather.
+/// `new_trial`) in the team simulator, a clairvoyant for the trial's weather in
+/// the team simulator (`clairvoyant-sync`), or a policy without team
+/// decisions: the true bound, the asynchronous optimistic team.
 enum Slot {
     Named(Box<dyn TeamPlanner>),
-    Clairvoyant,
+    ClairvoyantSync,
+    Bound,
+    Optimistic,
+}
+
+impl Slot {
+    fn for_name(name: &str, settings: &PlannerSettings) -> Result<Slot, PlanError> {
+        Ok(match name {
+            "clairvoyant" => Slot::Bound,
+            "baseline" => Slot::Optimistic,
+            "clairvoyant-sync" => Slot::ClairvoyantSync,
+            "baseline-sync" => Slot::Named(planner::by_name("baseline", settings)?),
+            n => Slot::Named(planner::by_name(n, settings).map_err(|e| match e {
+                PlanError::UnknownPlanner { name, .. } => PlanError::UnknownPlanner {
+                    name,
+                    known: EVAL_PLANNERS,
+                },
+                other => other,
+            })?),
+        })
+    }
 }
 
 fn check(
@@ -222,11 +268,10 @@ fn check(
         if config.planners[..i].contains(p) {
             return Err(EvalError::DuplicatePlanner(p.clone()));
         }
-        match p.as_str() {
-            "clairvoyant" => {}
-            "exact" => planner::exact::supports(&mission.graph, mission.agents.len())?,
-            name => drop(planner::by_name(name, settings)?),
+        if p == "exact" {
+            planner::exact::supports(&mission.graph, mission.agents.len())?;
         }
+        drop(Slot::for_name(p, settings)?);
     }
     Ok(())
 }
@@ -266,11 +311,29 @@ fn run_trial(
     for (slot, name) in slots.iter_mut().zip(&config.planners) {
         let mut clair;
         let planner: &mut dyn TeamPlanner = match slot {
+            Slot::Bound | Slot::Optimistic => {
+                let run = match slot {
+                    Slot::Bound => true_bound(graph, &weather, &mission.agents, pace.as_ref()),
+                    _ => run_optimistic(graph, &weather, &mission.agents, pace.as_ref()),
+                }
+                .map_err(|u| EvalError::Unreachable {
+                    trial,
+                    planner: name.clone(),
+                    source: u,
+                })?;
+                runs.push(Run {
+                    makespan: run.makespan_s(),
+                    distance: run.agents.iter().map(|a| a.distance_m).collect(),
+                    wait: vec![0.0; run.agents.len()],
+                    plan_ms: Vec::new(),
+                });
+                continue;
+            }
             Slot::Named(p) => {
                 p.new_trial(trial_seed);
                 p.as_mut()
             }
-            Slot::Clairvoyant => {
+            Slot::ClairvoyantSync => {
                 clair = match &pace {
                     Some(p) => Clairvoyant::with_pace(weather.clone(), p.clone()),
                     None => Clairvoyant::new(weather.clone()),
@@ -349,15 +412,12 @@ pub fn evaluate_with(
             scope.spawn(move || {
                 let mut slots: Vec<Slot> = Vec::new();
                 for name in &config.planners {
-                    match name.as_str() {
-                        "clairvoyant" => slots.push(Slot::Clairvoyant),
-                        n => match planner::by_name(n, settings) {
-                            Ok(p) => slots.push(Slot::Named(p)),
-                            Err(e) => {
-                                let _ = tx.send((0, Err(EvalError::from(e))));
-                                return;
-                            }
-                        },
+                    match Slot::for_name(name, settings) {
+                        Ok(s) => slots.push(s),
+                        Err(e) => {
+                            let _ = tx.send((0, Err(EvalError::from(e))));
+                            return;
+                        }
                     }
                 }
                 while !abort.load(Ordering::Relaxed) {

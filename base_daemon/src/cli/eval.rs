@@ -40,7 +40,11 @@ pub struct Args {
     /// CTP benchmark (`.graph`): one agent of speed 1 from node 1 to node N.
     #[arg(long)]
     pub ctp: Option<PathBuf>,
-    /// Comma-separated planner names.
+    /// Comma-separated planner names: collab, exact, baseline (asynchronous
+    /// optimistic: each agent replans itself at each node, nobody waits),
+    /// clairvoyant (the true bound: fastest routes in the true weather, no
+    /// waits), and the synchronous variants under the paper's interrupt rule,
+    /// baseline-sync (the coordinator's baseline) and clairvoyant-sync.
     #[arg(
         long,
         value_delimiter = ',',
@@ -218,16 +222,27 @@ pub fn table(r: &EvalReport) -> String {
         "instance {}: {} good-weather trials, bad-weather fraction {:.4}",
         r.instance, r.trials, r.bad_weather_fraction
     );
+    // With the true bound among the planners, each mean as a multiple of it.
+    let bound = r
+        .planners
+        .iter()
+        .find(|p| p.name == "clairvoyant")
+        .map(|p| p.mean_makespan)
+        .filter(|b| *b > 0.0);
     let _ = writeln!(
         s,
-        "{:<12} {:>14} {:>10} {:>12} {:>12}",
-        "planner", "mean makespan", "stderr", "mean plan ms", "max plan ms"
+        "{:<17} {:>14} {:>10} {:>9} {:>12} {:>12}",
+        "planner", "mean makespan", "stderr", "x bound", "mean plan ms", "max plan ms"
     );
     for p in &r.planners {
+        let ratio = bound.map_or_else(
+            || "-".to_string(),
+            |b| format!("{:.4}", p.mean_makespan / b),
+        );
         let _ = writeln!(
             s,
-            "{:<12} {:>14.3} {:>10.3} {:>12.3} {:>12.3}",
-            p.name, p.mean_makespan, p.stderr, p.mean_plan_ms, p.max_plan_ms
+            "{:<17} {:>14.3} {:>10.3} {:>9} {:>12.3} {:>12.3}",
+            p.name, p.mean_makespan, p.stderr, ratio, p.mean_plan_ms, p.max_plan_ms
         );
         for a in &p.agents {
             let _ = writeln!(

@@ -3,7 +3,7 @@
 
 use std::process::{Command, Output};
 
-const SUBCOMMANDS: [&str; 4] = ["run", "validate", "eval", "journal"];
+const SUBCOMMANDS: [&str; 5] = ["run", "validate", "eval", "journal", "gen"];
 
 fn generate(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_base_daemon"))
@@ -100,6 +100,7 @@ fn all_writes_every_asset_into_a_directory() {
             "_base_daemon",
             "_base_daemon.ps1",
             "base_daemon-eval.1",
+            "base_daemon-gen.1",
             "base_daemon-journal-export.1",
             "base_daemon-journal.1",
             "base_daemon-run.1",

@@ -100,7 +100,7 @@ fn eval_exits_1_on_an_unknown_planner_naming_the_known_ones() {
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     assert_eq!(
         stderr(&o).trim_end(),
-        "eval: unknown planner `greedy` (known: collab, baseline, clairvoyant, exact)"
+        "eval: unknown planner `greedy` (known: collab, baseline, baseline-sync, clairvoyant, clairvoyant-sync, exact)"
     );
 }
 

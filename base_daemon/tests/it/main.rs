@@ -19,6 +19,7 @@ mod load_validate;
 mod monitor;
 mod monitor_feed;
 mod planner_baseline;
+mod planner_bound;
 mod planner_eval;
 mod planner_exact;
 mod planner_fig1;

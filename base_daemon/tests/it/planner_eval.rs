@@ -139,10 +139,9 @@ fn errors_name_the_problem() {
     assert!(
         matches!(err, EvalError::Plan(PlanError::UnknownPlanner { ref name, .. }) if name == "greedy")
     );
-    assert!(
-        err.to_string()
-            .contains("collab, baseline, clairvoyant, exact"),
-        "{err}"
+    assert_eq!(
+        err.to_string(),
+        "unknown planner `greedy` (known: collab, baseline, baseline-sync, clairvoyant, clairvoyant-sync, exact)"
     );
     let err = evaluate(&m, &["exact"], 1, 1, None, |_| {}).unwrap_err();
     assert!(

@@ -3,6 +3,7 @@
 //! ([`team`]), and the true speeds `eval` may give agents ([`pace`]). The
 //! evaluation engine and the rollout-based planners both run on it.
 
+pub mod optimistic;
 pub mod pace;
 pub mod random;
 pub mod team;
