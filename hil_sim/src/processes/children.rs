@@ -48,6 +48,70 @@ pub fn find_binary(name: &str, env: &str) -> Result<PathBuf, ProcessError> {
     })
 }
 
+/// Where a cargo-built executable lives: the target directory and the profile
+/// flag that builds into its directory (`target/release/hil_sim` →
+/// `(target, Some("--release"))`, `target/debug/…` → `(target, None)`);
+/// `None` for an installed binary.
+pub fn cargo_layout(exe: &Path) -> Option<(PathBuf, Option<&'static str>)> {
+    let dir = exe.parent()?;
+    let profile = match dir.file_name()?.to_str()? {
+        "release" => Some("--release"),
+        "debug" => None,
+        _ => return None,
+    };
+    Some((dir.parent()?.to_path_buf(), profile))
+}
+
+/// [`find_binary`] for both children; when a cargo-built simulator finds them
+/// missing beside it (a fresh clone: `cargo run -p hil_sim` builds only
+/// itself), builds them with the same profile into the same target directory
+/// first, with cargo's progress on stderr. An installed simulator, or one
+/// pointed at other binaries through the environment, never builds.
+pub fn find_or_build_children() -> Result<(PathBuf, PathBuf), ProcessError> {
+    let find = || {
+        Ok::<_, ProcessError>((
+            find_binary("base_daemon", BASE_DAEMON_ENV)?,
+            find_binary("agent_fw", AGENT_FW_ENV)?,
+        ))
+    };
+    let missing = match find() {
+        Ok(found) => return Ok(found),
+        Err(e) => e,
+    };
+    let overridden =
+        std::env::var_os(BASE_DAEMON_ENV).is_some() || std::env::var_os(AGENT_FW_ENV).is_some();
+    let layout = std::env::current_exe()
+        .ok()
+        .as_deref()
+        .and_then(cargo_layout);
+    let (Some((target, profile)), false) = (layout, overridden) else {
+        return Err(missing);
+    };
+    let manifest = Path::new(env!("CARGO_MANIFEST_DIR")).join("../Cargo.toml");
+    if !manifest.is_file() {
+        return Err(missing);
+    }
+    eprintln!(
+        "hil_sim: base_daemon and agent_fw are not built yet; building them (cargo build{} -p base_daemon -p agent_fw)",
+        profile.map_or(String::new(), |p| format!(" {p}"))
+    );
+    let mut cmd = Command::new(std::env::var_os("CARGO").unwrap_or_else(|| "cargo".into()));
+    cmd.arg("build")
+        .args(profile)
+        .args(["-p", "base_daemon", "-p", "agent_fw", "--manifest-path"])
+        .arg(&manifest)
+        .env("CARGO_TARGET_DIR", &target);
+    match cmd.status() {
+        Ok(s) if s.success() => find(),
+        Ok(s) => Err(ProcessError::Setup(format!(
+            "building base_daemon and agent_fw failed ({s}); see cargo's output above"
+        ))),
+        Err(e) => Err(ProcessError::Setup(format!(
+            "cannot run cargo to build base_daemon and agent_fw: {e}"
+        ))),
+    }
+}
+
 /// Asks the kernel to SIGKILL the child when the thread that started it dies, so
 /// even a SIGKILLed simulator (whose guards cannot run) leaves no orphans.
 fn die_with_parent(cmd: &mut Command) {
@@ -168,6 +232,20 @@ impl Drop for ChildGuard {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_cargo_built_executable_tells_its_target_dir_and_profile() {
+        assert_eq!(
+            cargo_layout(Path::new("/w/target/release/hil_sim")),
+            Some((PathBuf::from("/w/target"), Some("--release")))
+        );
+        assert_eq!(
+            cargo_layout(Path::new("/w/target/debug/hil_sim")),
+            Some((PathBuf::from("/w/target"), None))
+        );
+        assert_eq!(cargo_layout(Path::new("/usr/local/bin/hil_sim")), None);
+        assert_eq!(cargo_layout(Path::new("/w/target/debug/deps/it-123")), None);
+    }
 
     #[test]
     fn a_missing_binary_names_where_it_looked_and_how_to_build_it() {

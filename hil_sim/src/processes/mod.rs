@@ -40,7 +40,7 @@ use crate::lockstep::{
 };
 use crate::setup::Setup;
 use bridge::Bridge;
-use children::{AGENT_FW_ENV, BASE_DAEMON_ENV, ChildGuard, find_binary};
+use children::{ChildGuard, find_or_build_children};
 use robot::{SensorLink, encode_tick};
 
 /// Default ratio of simulated to wall time.
@@ -176,8 +176,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
     if !(scale.is_finite() && (MIN_TIME_SCALE..=MAX_TIME_SCALE).contains(&scale)) {
         return Err(ProcessError::TimeScale(scale));
     }
-    let daemon_bin = find_binary("base_daemon", BASE_DAEMON_ENV)?;
-    let agent_bin = find_binary("agent_fw", AGENT_FW_ENV)?;
+    let (daemon_bin, agent_bin) = find_or_build_children()?;
     let stop = agent_fw::host::signals::stop_flag()
         .map_err(|e| ProcessError::Setup(format!("installing signal handlers: {e}")))?;
     let work = tempfile::tempdir().map_err(|source| ProcessError::Write {
