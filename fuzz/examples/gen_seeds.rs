@@ -12,7 +12,7 @@ use heapless::Vec as HVec;
 use outrider_fuzz::input::Seed;
 use outrider_fuzz::session::{hs_flag, key_sel, op};
 use outrider_fuzz::{FWIMAGE_KEY_SEED, auth_for, journal_record};
-use shared_msgs::frame::{self, Header, WIRE_VERSION};
+use shared_msgs::frame::{self, Header, WIRE_VERSION, Width, Widths};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::msg::*;
 use shared_msgs::{AgentId, CommandId, EdgeId, Enu, Epoch, GeoPoint, NodeId};
@@ -79,6 +79,7 @@ fn messages() -> Vec<Message> {
                 frames_received: 38,
                 ..LinkStats::default()
             },
+            rx_seq: 37,
         }),
         Message::Telemetry(Telemetry {
             pos: Enu::new(12.5, -3.25),
@@ -144,11 +145,16 @@ fn header(m: &Message, seq: u32) -> Header {
             SEED_SESSION
         },
         seq,
-        ack: 0,
-        ack_bits: 0,
         class: m.class(),
         tag: m.tag(),
-        rseq: seq,
+        // As a session sends them: 1-byte counters, the rseq (a reliable
+        // message's, or the send base), no acks.
+        rseq: Some(seq),
+        ack: None,
+        widths: Widths {
+            ack: Width::U32,
+            ..Widths::COMPACT
+        },
     }
 }
 
@@ -192,15 +198,18 @@ fn main() {
         let sealed = Seed::new()
             .u8(1)
             .u8(h.version)
-            .u8(u8::from(h.class == TrafficClass::Telemetry))
+            // bit 0 telemetry class, bit 1 rseq present, bit 2 ack present.
+            .u8(u8::from(h.class == TrafficClass::Telemetry) | 2)
             .u8(h.src.0)
             .u8(h.dst.0)
             .u8(tag_index(h.tag))
             .u32(h.session)
             .u32(h.seq)
-            .u32(h.ack)
-            .u64(h.ack_bits)
-            .u32(h.rseq)
+            .u32(0)
+            .u64(0)
+            .u32(h.rseq.unwrap_or(0))
+            // Widths: seq, rseq, ack all 1 byte (0 → U8 in each base-3 digit).
+            .u8(0)
             .u16(u16::MAX)
             .raw(&body(m));
         out.put("frame_decode", &format!("sealed-{name}"), &sealed.0);

@@ -27,7 +27,8 @@ use std::sync::OnceLock;
 use std::sync::atomic::{AtomicBool, Ordering};
 
 use shared_msgs::frame::{
-    self, AeadKey, FrameAccumulator, FrameAuth, Header, LinkAccumulator, LinkKey, MacKey,
+    self, Acks, AeadKey, Expect, FrameAccumulator, FrameAuth, Header, LinkAccumulator, LinkKey,
+    MacKey, Width, Widths,
 };
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::{AgentId, MessageTag, TrafficClass};
@@ -138,7 +139,7 @@ fn frame_stream(bytes: &[u8]) {
         assert!(!f.is_empty() && f.len() <= MAX_WIRE_FRAME && !f.contains(&0));
         frames += 1;
         if let Ok(sealed) = frame::parse(f) {
-            let _ = sealed.open(auth_for(sealed.header().tag));
+            let _ = sealed.open(auth_for(sealed.wire().tag));
         }
     });
     assert!(link.pending() <= MAX_WIRE_FRAME);
@@ -150,29 +151,88 @@ fn frame_stream(bytes: &[u8]) {
     assert!(tiny.pending() <= 8);
 }
 
+fn width_of(b: u8) -> Width {
+    match b % 3 {
+        0 => Width::U8,
+        1 => Width::U16,
+        _ => Width::U32,
+    }
+}
+
+/// A header from the input: any counters, optional fields and widths (a
+/// reliable frame always has its rseq; an absent field's width is U32, as
+/// decoding gives it back; a handshake frame has no session).
 fn header_from(inp: &mut Input<'_>) -> Header {
     let version = inp.u8();
     let class_byte = inp.u8();
+    let src = AgentId(inp.u8());
+    let dst = AgentId(inp.u8());
+    let tag = tag_of(inp.u8());
+    let session = inp.u32();
+    let seq = inp.u32();
+    let ack = inp.u32();
+    let ack_bits = inp.u64();
+    let rseq = inp.u32();
+    let widths = inp.u8();
+    let class = if class_byte & 1 == 0 {
+        TrafficClass::Reliable
+    } else {
+        TrafficClass::Telemetry
+    };
+    let rseq = (class == TrafficClass::Reliable || class_byte & 2 != 0).then_some(rseq);
+    let ack = (class_byte & 4 != 0).then_some(Acks {
+        ack,
+        bits: ack_bits,
+    });
     Header {
         version,
-        src: AgentId(inp.u8()),
-        dst: AgentId(inp.u8()),
-        tag: tag_of(inp.u8()),
-        session: inp.u32(),
-        seq: inp.u32(),
-        ack: inp.u32(),
-        ack_bits: inp.u64(),
-        rseq: inp.u32(),
-        class: if class_byte & 1 == 0 {
-            TrafficClass::Reliable
-        } else {
-            TrafficClass::Telemetry
+        src,
+        dst,
+        class,
+        tag,
+        session: if tag.is_handshake() { 0 } else { session },
+        seq,
+        rseq,
+        ack,
+        widths: Widths {
+            seq: width_of(widths),
+            rseq: if rseq.is_some() {
+                width_of(widths / 3)
+            } else {
+                Width::U32
+            },
+            ack: if ack.is_some() {
+                width_of(widths / 9)
+            } else {
+                Width::U32
+            },
         },
     }
 }
 
+/// What a receiver that knows the stream exactly expects of `h`: expanding
+/// around a counter's own value always gives it back.
+fn expect_of(h: &Header) -> Expect {
+    Expect {
+        session: h.session,
+        seq: h.seq,
+        rseq: h.rseq.unwrap_or(0),
+        ack: h.ack.map_or(0, |a| a.ack),
+    }
+}
+
+/// `parse` then `open_with` around `expect`.
+fn decode_with<'k>(
+    auth: impl Into<FrameAuth<'k>>,
+    cobs: &[u8],
+    expect: &Expect,
+) -> Result<(Header, shared_msgs::Message), frame::DecodeError> {
+    frame::parse(cobs)?.open_with(auth.into(), expect)
+}
+
 fn frame_sealed(inp: &mut Input<'_>) {
     let header = header_from(inp);
+    let expect = expect_of(&header);
     let flip = inp.u16();
     let body = inp.rest();
     let body = &body[..body.len().min(frame::MAX_PAYLOAD)];
@@ -186,7 +246,7 @@ fn frame_sealed(inp: &mut Input<'_>) {
     };
     let n = frame::encode_raw(auth, &header, body, &mut wire)
         .expect("a body of at most MAX_PAYLOAD bytes always fits one frame");
-    assert!((frame::FRAME_OVERHEAD..=MAX_WIRE_FRAME).contains(&n));
+    assert!((frame::MIN_FRAME_OVERHEAD..=MAX_WIRE_FRAME).contains(&n));
     assert_eq!(wire[n - 1], 0);
     let cobs = &wire[..n - 1];
     assert!(!cobs.contains(&0));
@@ -200,14 +260,14 @@ fn frame_sealed(inp: &mut Input<'_>) {
 
     if header.version == frame::WIRE_VERSION {
         let sealed = frame::parse(cobs).expect("a sealed frame parses");
-        assert_eq!(*sealed.header(), header);
+        assert_eq!(sealed.wire().expand(&expect), header);
         assert_eq!(
-            sealed.open(other).err(),
+            sealed.open_with(other, &expect).err(),
             Some(frame::DecodeError::Auth),
             "a frame opened under the other kind of key"
         );
     }
-    match frame::decode(auth, cobs) {
+    match decode_with(auth, cobs, &expect) {
         Ok((h, msg)) => {
             assert_eq!(h, header, "the header must survive a round trip");
             assert_eq!(msg.tag(), header.tag);
@@ -240,7 +300,7 @@ fn frame_sealed(inp: &mut Input<'_>) {
         let mut bad = cobs.to_vec();
         bad[bit / 8] ^= 1 << (bit % 8);
         assert!(
-            frame::decode(auth, &bad).is_err(),
+            decode_with(auth, &bad, &expect).is_err(),
             "a frame with bit {bit} flipped decoded"
         );
     }
@@ -286,13 +346,16 @@ fn payload_round_trip(tag: MessageTag, body: &[u8]) {
         version: frame::WIRE_VERSION,
         src: AgentId(1),
         dst: AgentId::BASE,
-        session: 7,
-        seq: 9,
-        ack: 0,
-        ack_bits: 0,
         class: tag.class(),
         tag,
-        rseq: 3,
+        session: if tag.is_handshake() { 0 } else { 7 },
+        seq: 9,
+        rseq: Some(3),
+        ack: None,
+        widths: Widths {
+            ack: Width::U32,
+            ..Widths::COMPACT
+        },
     };
     let mut wire = [0u8; MAX_WIRE_FRAME];
     let n = frame::encode(auth_for(tag), &header, &msg, &mut wire).expect("fits one frame");
@@ -846,9 +909,10 @@ fn encode_records(rs: &[base_core::coordinator::Record]) -> Vec<Vec<u8>> {
 pub fn journal_record(payload: &[u8]) -> Vec<u8> {
     let len = (payload.len() as u32).to_le_bytes();
     let mut out = len.to_vec();
-    out.extend_from_slice(&frame::crc32c(&len).to_le_bytes());
+    let crc32c = crc::Crc::<u32>::new(&crc::CRC_32_ISCSI);
+    out.extend_from_slice(&crc32c.checksum(&len).to_le_bytes());
     out.extend_from_slice(payload);
-    out.extend_from_slice(&frame::crc32c(payload).to_le_bytes());
+    out.extend_from_slice(&crc32c.checksum(payload).to_le_bytes());
     out
 }
 

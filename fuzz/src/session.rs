@@ -40,7 +40,7 @@
 
 use std::collections::{HashMap, HashSet};
 
-use shared_msgs::frame::{self, AeadKey, Header, MacKey};
+use shared_msgs::frame::{self, Acks, AeadKey, Expect, Header, MacKey, Width, Widths};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::msg::{HandshakeInit, HandshakeResponse};
 use shared_msgs::session::{Event, FrameKind, SendError, Session, SessionConfig};
@@ -137,6 +137,9 @@ struct Harness<const W: usize> {
     seen_reliable: bool,
     /// The fake peer's reliable stream position.
     peer_rseq: u32,
+    /// The rseq fields of the latest authentic frames injected (newest last):
+    /// the session truncates an ack only near the latest it accepted.
+    rseq_refs: Vec<u32>,
     restarts_seen: usize,
     restarts_of: Vec<u32>,
     /// Distinct (session, rseq) of sealed reliable frames injected, and deliveries.
@@ -153,13 +156,13 @@ fn handshake_header(tag: MessageTag) -> Header {
         version: frame::WIRE_VERSION,
         src: PEER,
         dst: LOCAL,
-        session: 0,
-        seq: 0,
-        ack: 0,
-        ack_bits: 0,
         class: TrafficClass::Telemetry,
         tag,
-        rseq: 0,
+        session: 0,
+        seq: 0,
+        rseq: None,
+        ack: None,
+        widths: Widths::COMPACT,
     }
 }
 
@@ -183,6 +186,7 @@ impl<const W: usize> Harness<W> {
             our_base: 0,
             seen_reliable: false,
             peer_rseq: 0,
+            rseq_refs: Vec::new(),
             restarts_seen: 0,
             restarts_of: Vec::new(),
             reliable_sent: HashSet::new(),
@@ -319,13 +323,13 @@ impl<const W: usize> Harness<W> {
             version: frame::WIRE_VERSION,
             src: PEER,
             dst: LOCAL,
-            session: id,
-            seq: p.seq,
-            ack: 0,
-            ack_bits: 0,
             class: TrafficClass::Telemetry,
             tag: MessageTag::Ack,
-            rseq: self.peer_rseq,
+            session: id,
+            seq: p.seq,
+            rseq: Some(self.peer_rseq),
+            ack: None,
+            widths: Widths::FULL,
         };
         p.seq = p.seq.wrapping_add(1);
         let mut out = [0u8; MAX_WIRE_FRAME];
@@ -409,18 +413,44 @@ impl<const W: usize> Harness<W> {
         } else {
             (PEER, LOCAL)
         };
+        // Optional fields and truncation: a telemetry-class frame may omit
+        // its base, any frame its acks; counters go in full or truncated
+        // (the session expands them around its own state).
+        let rseq = (class == TrafficClass::Reliable || flags & 4 == 0).then_some(rseq);
+        let ack = (flags & 8 == 0).then_some(Acks {
+            ack,
+            bits: ack_bits,
+        });
+        let width = |b: u8| match b % 4 {
+            1 => Width::U8,
+            2 => Width::U16,
+            _ => Width::U32,
+        };
+        let widths = Widths {
+            seq: width(flags >> 4),
+            rseq: if rseq.is_some() {
+                width(flags >> 6)
+            } else {
+                Width::U32
+            },
+            ack: if ack.is_some() {
+                width(flags >> 5)
+            } else {
+                Width::U32
+            },
+        };
         let body = inp.bytes8();
         let header = Header {
             version: frame::WIRE_VERSION,
             src,
             dst,
-            session,
-            seq,
-            ack,
-            ack_bits,
             class,
             tag,
+            session,
+            seq,
             rseq,
+            ack,
+            widths,
         };
         let forged;
         let auth: frame::FrameAuth<'_> = if tag.is_handshake() || sel == key_sel::MAC_FOR_DATA {
@@ -442,8 +472,27 @@ impl<const W: usize> Harness<W> {
         if authentic_data {
             self.confirmed.insert(session);
         }
-        let decodes = frame::decode(auth, &out[..n - 1]).is_ok();
+        // Whether it decodes for a receiver that expands every counter right.
+        let expect = Expect {
+            session,
+            seq,
+            rseq: rseq.unwrap_or(0),
+            ack: ack.map_or(0, |a| a.ack),
+        };
+        let decodes = frame::parse(&out[..n - 1])
+            .and_then(|f| f.open_with(auth, &expect))
+            .is_ok();
         if authentic_data
+            && decodes
+            && let Some(r) = rseq
+        {
+            if self.rseq_refs.len() >= 64 {
+                self.rseq_refs.remove(0);
+            }
+            self.rseq_refs.push(r);
+        }
+        if let Some(rseq) = rseq
+            && authentic_data
             && decodes
             && class == TrafficClass::Reliable
             && tag.class() == TrafficClass::Reliable
@@ -514,10 +563,11 @@ impl<const W: usize> Harness<W> {
             );
             assert!((1..=MAX_WIRE_FRAME).contains(&n) && buf[n - 1] == 0);
             let sealed = frame::parse(&buf[..n - 1]).expect("own frame parses");
-            let h = *sealed.header();
-            assert_eq!((h.src, h.dst), (LOCAL, PEER));
-            assert_eq!(kind == FrameKind::Handshake, h.tag.is_handshake());
-            if h.tag.is_handshake() {
+            let w = *sealed.wire();
+            assert_eq!((w.src, w.dst), (LOCAL, PEER));
+            assert_eq!(kind == FrameKind::Handshake, w.tag.is_handshake());
+            assert_eq!(w.key_id.is_none(), w.tag.is_handshake());
+            if w.tag.is_handshake() {
                 match sealed
                     .open(&self.mac)
                     .expect("own handshake frame verifies")
@@ -531,13 +581,28 @@ impl<const W: usize> Harness<W> {
                     .s
                     .session_id()
                     .expect("a data frame before a handshake");
-                assert_eq!(h.session, id, "a data frame under another session id");
                 let p = self
                     .sessions
                     .iter()
                     .find(|p| p.id == id)
                     .expect("live session derived by the harness");
-                let msg = sealed.open(&p.r2i).expect("own data frame opens");
+                // Expand as the peer would: seq after the last one, rseq near
+                // our stream, the ack near an rseq field the harness sent.
+                let expect = |ack: u32| Expect {
+                    session: id,
+                    seq: self.last_seq.get(&id).map_or(0, |s| s.wrapping_add(1)),
+                    rseq: if self.seen_reliable {
+                        self.our_top_rseq
+                    } else {
+                        self.our_base
+                    },
+                    ack,
+                };
+                let (h, msg) = std::iter::once(self.peer_rseq)
+                    .chain(self.rseq_refs.iter().rev().copied())
+                    .find_map(|r| sealed.open_with(&p.r2i, &expect(r)).ok())
+                    .expect("own data frame opens");
+                assert_eq!(h.session, id, "a data frame under another session id");
                 assert_eq!(h.class, msg.class());
                 if let Some(&last) = self.last_seq.get(&id) {
                     assert!(
@@ -549,13 +614,18 @@ impl<const W: usize> Harness<W> {
                 self.last_seq.insert(id, h.seq);
                 match h.class {
                     TrafficClass::Reliable => {
+                        let r = h.rseq.expect("a reliable frame carries its rseq");
                         // Serial-number order: a retransmission does not move it back.
-                        if h.rseq.wrapping_sub(self.our_top_rseq) < 1 << 31 || !self.seen_reliable {
-                            self.our_top_rseq = h.rseq;
+                        if r.wrapping_sub(self.our_top_rseq) < 1 << 31 || !self.seen_reliable {
+                            self.our_top_rseq = r;
                             self.seen_reliable = true;
                         }
                     }
-                    TrafficClass::Telemetry => self.our_base = h.rseq,
+                    TrafficClass::Telemetry => {
+                        if let Some(b) = h.rseq {
+                            self.our_base = b;
+                        }
+                    }
                 }
             }
             if self.sent.len() < 64 {

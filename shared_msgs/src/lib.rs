@@ -4,7 +4,7 @@
 //! - [`ids`]: typed identifiers (agents, nodes, edges, commands, epochs).
 //! - [`geo`]: WGS84 positions in fixed point and local ENU metres.
 //! - [`msg`]: every message exchanged between an agent and the base.
-//! - [`frame`]: the authenticated wire codec (COBS, CRC-32C, ChaCha20-Poly1305).
+//! - [`frame`]: the authenticated wire codec (COBS, compact header, AES-256-CCM-8).
 //! - [`schema`]: the schema hash and the Hello version check.
 //! - [`nvstore`]: the persisted boot counter (a hint in the handshake) and small blobs.
 //! - [`session`]: the sans-IO link session (handshake, selective repeat, telemetry, heartbeats).
@@ -35,4 +35,4 @@ pub use ids::{AgentId, CommandId, EdgeId, Epoch, NodeId};
 pub use msg::*;
 
 /// Version of the wire protocol; exchanged in [`msg::Hello`], mismatches are refused.
-pub const PROTOCOL_VERSION: u16 = 2;
+pub const PROTOCOL_VERSION: u16 = 3;

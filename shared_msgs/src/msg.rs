@@ -346,6 +346,10 @@ pub struct LinkStats {
 pub struct Heartbeat {
     pub uptime_ms: u32,
     pub stats: LinkStats,
+    /// The highest frame `seq` this side has accepted from the peer in the
+    /// current session (0 before any): the peer may truncate its `seq`
+    /// relative to it (`frame::header`).
+    pub rx_seq: u32,
 }
 
 /// A pure acknowledgement frame (the ack fields live in the frame header).
@@ -378,9 +382,10 @@ pub struct HandshakeResponse {
 /// so a recorded request replayed later is ignored.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
 pub struct HandshakeRequest {
-    /// Session key id of the frame that could not be opened.
+    /// Session key id of the frame that could not be opened, as its header
+    /// carried it: the id's low byte.
     pub session: u32,
-    /// Its frame number.
+    /// Its frame number as its header carried it: the low 1, 2 or 4 bytes.
     pub seq: u32,
 }
 

@@ -17,7 +17,7 @@ pub const SCHEMA: &str = concat!(
     "0x0001 reliable Hello{protocol_version:u16,schema_hash:u32,agent:AgentId(u8),vehicle:VehicleClass[Scout|Heavy|Other],boot:u32,state:Option<AgentState{node:NodeId(u16),last_command:Option<CommandId(u32)>,pending_result:Option<MacroResult{command:CommandId(u32),epoch:Epoch(u32),outcome:Outcome[Succeeded|Failed|Interrupted],final_node:NodeId(u16),observations:[Observation{edge:EdgeId(u16),traversable:bool}],elapsed_ms:u32,waited_ms:u32,distance_dm:u32,failure:Option<Failure{reason:FailureReason[NavigationFailed|Stalled|GoalUnreachable|EstimatorUnhealthy|InvalidCommand|Aborted|PathBlocked],edge:Option<EdgeId(u16)>}>}>}>};\n",
     "0x0002 reliable Welcome{protocol_version:u16,schema_hash:u32,epoch:Epoch(u32),result_accepted:Option<CommandId(u32)>};\n",
     "0x0003 telemetry Ack;\n",
-    "0x0004 telemetry Heartbeat{uptime_ms:u32,stats:LinkStats{frames_sent:u32,frames_received:u32,frames_rejected:u32,retransmits:u32,srtt_ms:u32,loss_permille:u16}};\n",
+    "0x0004 telemetry Heartbeat{uptime_ms:u32,stats:LinkStats{frames_sent:u32,frames_received:u32,frames_rejected:u32,retransmits:u32,srtt_ms:u32,loss_permille:u16},rx_seq:u32};\n",
     "0x0005 telemetry HandshakeInit{nonce:(u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8),boot:u32};\n",
     "0x0006 telemetry HandshakeResponse{init_nonce:(u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8),nonce:(u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8,u8)};\n",
     "0x0007 telemetry HandshakeRequest{session:u32,seq:u32};\n",

@@ -5,7 +5,11 @@
 //! the link key and both sides' nonces, so linkdump follows the handshakes in
 //! the capture: a base's `HandshakeResponse` (which carries both nonces) makes
 //! the frames of that session readable. Frames of a session whose handshake
-//! is not in the capture are counted as `stale_session`.
+//! is not in the capture are counted as `stale_session`. Headers carry the
+//! session key id's low byte and truncated counters (protocol version 3):
+//! linkdump follows each session's two streams (the last seq and rseq of each
+//! direction) and expands every header around them, as the receiving
+//! session does, so it prints the full values.
 //!
 //! The key file is loaded by the loader every Outrider program shares
 //! (`shared_msgs::keyfile`): 64 hex digits (whitespace ignored) or 32 raw
@@ -23,8 +27,8 @@ use std::path::Path;
 
 use shared_msgs::files::{self, FileError, MAX_JOURNAL_FILE};
 use shared_msgs::frame::{
-    self, DecodeError, Header, LinkAccumulator, LinkKey, MacKey, RejectCounts, RejectReason,
-    SessionSecrets,
+    self, DecodeError, Expect, Header, LinkAccumulator, LinkKey, MacKey, RejectCounts,
+    RejectReason, SessionSecrets,
 };
 use shared_msgs::keyfile::{self, KeyFileError};
 use shared_msgs::{AgentId, Message, TrafficClass};
@@ -98,13 +102,16 @@ struct Sessions<'k> {
     mac: MacKey,
     /// Session id → (initiator, its keys).
     known: HashMap<u32, (AgentId, SessionSecrets)>,
+    /// (session id, sender) → the latest (seq, rseq) accepted from that sender.
+    streams: HashMap<(u32, AgentId), (u32, Option<u32>)>,
 }
 
 impl Sessions<'_> {
     fn decode(&mut self, body: &[u8]) -> Result<(Header, Message), DecodeError> {
         let sealed = frame::parse(body)?;
-        let h = *sealed.header();
-        if h.tag.is_handshake() {
+        let wire = *sealed.wire();
+        let Some(key_id) = wire.key_id else {
+            let h = sealed.header();
             let msg = sealed.open(&self.mac)?;
             if let Message::HandshakeResponse(r) = &msg {
                 // The response goes responder → initiator and carries both nonces.
@@ -112,17 +119,46 @@ impl Sessions<'_> {
                 self.known.insert(secrets.id, (h.dst, secrets));
             }
             return Ok((h, msg));
-        }
-        let (initiator, secrets) = self
-            .known
-            .get(&h.session)
-            .ok_or(DecodeError::UnknownSession(h.session))?;
-        let key = if h.src == *initiator {
-            &secrets.initiator_to_responder
-        } else {
-            &secrets.responder_to_initiator
         };
-        Ok((h, sealed.open(key)?))
+        // Every known session whose id has this low byte, oldest id first.
+        let mut ids: Vec<u32> = self
+            .known
+            .keys()
+            .filter(|id| **id as u8 == key_id)
+            .copied()
+            .collect();
+        ids.sort_unstable();
+        let mut error = DecodeError::UnknownSession(u32::from(key_id));
+        for id in ids {
+            let Some((initiator, secrets)) = self.known.get(&id) else {
+                continue;
+            };
+            let key = if wire.src == *initiator {
+                &secrets.initiator_to_responder
+            } else {
+                &secrets.responder_to_initiator
+            };
+            let tx = self.streams.get(&(id, wire.src)).copied();
+            let rx = self.streams.get(&(id, wire.dst)).copied();
+            let expect = Expect {
+                session: id,
+                seq: tx.map_or(0, |(seq, _)| seq.wrapping_add(1)),
+                rseq: tx.and_then(|(_, r)| r).unwrap_or(0),
+                ack: rx.and_then(|(_, r)| r).map_or(0, |r| r.wrapping_add(1)),
+            };
+            match sealed.open_with(key, &expect) {
+                Ok((h, msg)) => {
+                    let entry = self.streams.entry((id, h.src)).or_insert((h.seq, None));
+                    entry.0 = entry.0.max(h.seq);
+                    if h.rseq.is_some() {
+                        entry.1 = h.rseq;
+                    }
+                    return Ok((h, msg));
+                }
+                Err(e) => error = e,
+            }
+        }
+        Err(error)
     }
 }
 
@@ -132,6 +168,7 @@ pub fn dump(key: &LinkKey, stream: &[u8], out: &mut impl Write) -> Result<Summar
         key,
         mac: key.handshake_key(),
         known: HashMap::new(),
+        streams: HashMap::new(),
     };
     let mut acc = LinkAccumulator::new();
     let mut summary = Summary::default();
@@ -170,9 +207,9 @@ pub fn dump(key: &LinkKey, stream: &[u8], out: &mut impl Write) -> Result<Summar
                     h.dst,
                     h.session,
                     h.seq,
-                    h.rseq,
-                    h.ack,
-                    h.ack_bits,
+                    h.rseq.map_or_else(|| "-".to_string(), |r| r.to_string()),
+                    h.ack.map_or_else(|| "-".to_string(), |a| a.ack.to_string()),
+                    h.ack.map_or(0, |a| a.bits),
                     h.tag,
                     msg
                 );

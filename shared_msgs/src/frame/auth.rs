@@ -1,20 +1,34 @@
-//! How a frame is authenticated: data frames with ChaCha20-Poly1305 under the
-//! session's directional key (header as associated data, in place, tag
-//! detached); handshake frames with HMAC-SHA256 under the link's handshake
-//! key, truncated to the same 16-byte tag, so every frame has one shape.
+//! How a frame is authenticated: data frames with AES-256-CCM and an 8-byte
+//! tag (CCM-8: NIST SP 800-38C with Tlen = 64, as TLS's `*_CCM_8` suites,
+//! RFC 6655, and IPsec ESP, RFC 4309) under the session's directional key,
+//! the header and the expanded counters as associated data, in place, tag
+//! detached; handshake frames with HMAC-SHA256 under the link's handshake key,
+//! truncated to 16 bytes.
+//!
+//! Why CCM-8: a 64-bit tag from a mode that is specified with it, rather than
+//! a truncated Poly1305 or GCM tag (whose forgery bounds degrade with
+//! truncation in ways the standards warn about). An attacker gets one forgery
+//! attempt per radio frame (at most a few hundred per second at 57600 baud),
+//! so 2^-64 per attempt is ample; there is no decryption oracle to amplify it
+//! (a failed frame is dropped silently, counted only).
 //!
 //! HMAC needs no nonce, so the handshake — the only thing sent before a
-//! session has fresh keys — cannot repeat a (key, nonce) pair.
+//! session has fresh keys — cannot repeat a (key, nonce) pair. Handshake
+//! frames are rare and keep a 16-byte tag.
 
-use chacha20poly1305::aead::AeadInOut;
-use chacha20poly1305::{Nonce, Tag};
+use aes::cipher::array::Array;
+use ccm::aead::AeadInOut;
 use hmac::Mac;
 
 use super::header::NONCE_LEN;
 use super::key::{AeadKey, MacKey};
 
-/// Bytes of the authentication tag (Poly1305, or HMAC-SHA256 truncated).
-pub const TAG_LEN: usize = 16;
+/// Bytes of a data frame's tag (AES-256-CCM-8).
+pub const DATA_TAG_LEN: usize = 8;
+/// Bytes of a handshake frame's tag (HMAC-SHA256 truncated).
+pub const HANDSHAKE_TAG_LEN: usize = 16;
+/// The longest tag.
+pub const MAX_TAG_LEN: usize = HANDSHAKE_TAG_LEN;
 
 /// The key a frame is sealed or opened with.
 #[derive(Clone, Copy, Debug)]
@@ -37,7 +51,28 @@ impl<'a> From<&'a MacKey> for FrameAuth<'a> {
     }
 }
 
+/// A tag of either length.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct FrameTag {
+    bytes: [u8; MAX_TAG_LEN],
+    len: usize,
+}
+
+impl FrameTag {
+    pub fn as_slice(&self) -> &[u8] {
+        self.bytes.get(..self.len).unwrap_or_default()
+    }
+}
+
 impl FrameAuth<'_> {
+    /// Bytes of the tag this key makes.
+    pub const fn tag_len(self) -> usize {
+        match self {
+            FrameAuth::Aead(_) => DATA_TAG_LEN,
+            FrameAuth::Mac(_) => HANDSHAKE_TAG_LEN,
+        }
+    }
+
     /// Seals `buf` in place (AEAD encrypts it; MAC leaves it clear) and
     /// returns the tag over `aad` and `buf`.
     pub(crate) fn seal(
@@ -45,34 +80,52 @@ impl FrameAuth<'_> {
         nonce: &[u8; NONCE_LEN],
         aad: &[u8],
         buf: &mut [u8],
-    ) -> Option<[u8; TAG_LEN]> {
+    ) -> Option<FrameTag> {
+        let mut tag = FrameTag {
+            bytes: [0; MAX_TAG_LEN],
+            len: self.tag_len(),
+        };
         match self {
             FrameAuth::Aead(key) => {
-                let tag = key
+                let t = key
                     .0
-                    .encrypt_inout_detached(&Nonce::from(*nonce), aad, buf.into())
+                    .encrypt_inout_detached(&Array::from(*nonce), aad, buf.into())
                     .ok()?;
-                Some(tag.into())
+                tag.bytes.get_mut(..DATA_TAG_LEN)?.copy_from_slice(&t);
             }
-            FrameAuth::Mac(key) => Some(mac_tag(key, aad, buf)),
+            FrameAuth::Mac(key) => {
+                let mut mac = key.0.clone();
+                mac.update(aad);
+                mac.update(buf);
+                let full = mac.finalize().into_bytes();
+                tag.bytes.copy_from_slice(full.get(..HANDSHAKE_TAG_LEN)?);
+            }
         }
+        Some(tag)
     }
 
     /// Verifies `tag` (constant time) and, for AEAD, decrypts `buf` in place;
-    /// `false` if the frame is not authentic.
+    /// `false` if the frame is not authentic (or the tag has the wrong length).
     pub(crate) fn open(
         self,
         nonce: &[u8; NONCE_LEN],
         aad: &[u8],
         buf: &mut [u8],
-        tag: &[u8; TAG_LEN],
+        tag: &[u8],
     ) -> bool {
         match self {
-            FrameAuth::Aead(key) => key
-                .0
-                .decrypt_inout_detached(&Nonce::from(*nonce), aad, buf.into(), &Tag::from(*tag))
-                .is_ok(),
+            FrameAuth::Aead(key) => {
+                let Ok(t) = <[u8; DATA_TAG_LEN]>::try_from(tag) else {
+                    return false;
+                };
+                key.0
+                    .decrypt_inout_detached(&Array::from(*nonce), aad, buf.into(), &Array::from(t))
+                    .is_ok()
+            }
             FrameAuth::Mac(key) => {
+                if tag.len() != HANDSHAKE_TAG_LEN {
+                    return false;
+                }
                 let mut mac = key.0.clone();
                 mac.update(aad);
                 mac.update(buf);
@@ -80,14 +133,4 @@ impl FrameAuth<'_> {
             }
         }
     }
-}
-
-fn mac_tag(key: &MacKey, aad: &[u8], body: &[u8]) -> [u8; TAG_LEN] {
-    let mut mac = key.0.clone();
-    mac.update(aad);
-    mac.update(body);
-    let full = mac.finalize().into_bytes();
-    let mut tag = [0u8; TAG_LEN];
-    tag.copy_from_slice(&full[..TAG_LEN]);
-    tag
 }

@@ -1,53 +1,59 @@
 //! Encode a message into one wire frame and decode one frame back.
 //!
-//! Unstuffed frame: `header (31) ‖ ciphertext (n) ‖ Poly1305 tag (16) ‖ CRC-32C (4)`,
-//! CRC over everything before it. On the wire: COBS of that, then 0x00.
-//! Decoding checks, cheapest first: length, COBS, CRC (drops line noise
-//! before any crypto), header (version, flags, tag, length), AEAD, postcard.
+//! Unstuffed frame: `header (6..=30) ‖ ciphertext (n) ‖ tag` — an 8-byte
+//! AES-256-CCM tag for data frames, a 16-byte HMAC-SHA256 tag for handshake
+//! frames. No length field and no CRC: the frame's length gives the payload's,
+//! and the tag covers every byte (line noise costs one AEAD verify and is
+//! counted as [`DecodeError::Auth`]). On the wire: COBS of that, then 0x00.
+//! Decoding checks, cheapest first: length, COBS, header (version, flags,
+//! tag, varints), then — after the caller has chosen a key and expanded the
+//! counters ([`SealedFrame::open_with`]) — the AEAD and postcard.
 
-use crc::{CRC_32_ISCSI, Crc};
 use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use crate::limits::MAX_WIRE_FRAME;
 use crate::msg::Message;
 
-use super::auth::{FrameAuth, TAG_LEN};
+use super::auth::{DATA_TAG_LEN, FrameAuth, HANDSHAKE_TAG_LEN};
 use super::error::{DecodeError, EncodeError};
-use super::header::{HEADER_LEN, Header};
+use super::header::{AAD_SUFFIX_LEN, Expect, Header, MAX_AAD_LEN, MAX_HEADER_LEN, WireHeader};
 
-/// Bytes of the CRC-32C trailer.
-pub const CRC_LEN: usize = 4;
 /// Largest unstuffed frame: COBS adds one byte below 254 bytes, plus the delimiter.
 pub const MAX_UNSTUFFED: usize = MAX_WIRE_FRAME - 2;
 /// Largest COBS-encoded frame without its delimiter (what [`decode`] accepts).
 pub const MAX_ENCODED: usize = MAX_WIRE_FRAME - 1;
-/// Largest postcard payload that still fits [`MAX_WIRE_FRAME`].
-pub const MAX_PAYLOAD: usize = MAX_UNSTUFFED - HEADER_LEN - TAG_LEN - CRC_LEN;
-/// Bytes every frame adds to its payload on the wire
-/// (header, AEAD tag, CRC, one COBS code byte, the delimiter).
-pub const FRAME_OVERHEAD: usize = HEADER_LEN + TAG_LEN + CRC_LEN + 2;
+/// Largest postcard payload that fits [`MAX_WIRE_FRAME`] under any header.
+pub const MAX_PAYLOAD: usize = MAX_UNSTUFFED - MAX_HEADER_LEN - DATA_TAG_LEN;
+/// Bytes a data frame adds to its payload on the wire besides its header:
+/// the tag, one COBS code byte and the delimiter.
+pub const FRAME_TRAILER: usize = DATA_TAG_LEN + 2;
+/// Least overhead of a data frame (7-byte header: no acks, 1-byte seq and rseq
+/// absent — a telemetry frame to a synchronised peer).
+pub const MIN_FRAME_OVERHEAD: usize = 7 + FRAME_TRAILER;
+/// Most overhead of a data frame (every counter in full, a 10-byte bitmap).
+pub const MAX_FRAME_OVERHEAD: usize = MAX_HEADER_LEN + FRAME_TRAILER;
 
 // COBS adds exactly one byte only while no run reaches 254 bytes.
 const _: () = assert!(MAX_UNSTUFFED < 254);
 const _: () = assert!(MAX_PAYLOAD <= u8::MAX as usize);
-const _: () = assert!(MAX_PAYLOAD + FRAME_OVERHEAD == MAX_WIRE_FRAME);
-
-const CRC32C: Crc<u32> = Crc::<u32>::new(&CRC_32_ISCSI);
-
-/// CRC-32C (Castagnoli) of `bytes`, as the frame trailer carries it.
-pub fn crc32c(bytes: &[u8]) -> u32 {
-    CRC32C.checksum(bytes)
-}
+const _: () = assert!(MAX_PAYLOAD + MAX_FRAME_OVERHEAD == MAX_WIRE_FRAME);
+// A handshake body is tiny; its longer tag must still fit with any header.
+const _: () = assert!(MAX_HEADER_LEN + HANDSHAKE_TAG_LEN + 64 <= MAX_UNSTUFFED);
 
 /// Bytes on the wire (delimiter included) of an unstuffed frame of `unstuffed` bytes.
 const fn wire_len(unstuffed: usize) -> usize {
     cobs::max_encoding_length(unstuffed) + 1
 }
 
-/// Wire bytes of a frame carrying a `payload`-byte body.
+/// Wire bytes of a frame carrying a `payload`-byte body under the largest header.
 const fn wire_len_for_payload(payload: usize) -> usize {
-    wire_len(HEADER_LEN + payload + TAG_LEN + CRC_LEN)
+    wire_len(MAX_HEADER_LEN + payload + DATA_TAG_LEN)
+}
+
+/// Bytes on the wire of a data frame with this header and a `payload`-byte body.
+pub fn frame_len(header: &Header, payload: usize) -> usize {
+    wire_len(header.len() + payload + DATA_TAG_LEN)
 }
 
 fn serialize<T: Serialize>(value: &T, buf: &mut [u8]) -> Result<usize, EncodeError> {
@@ -122,7 +128,7 @@ pub fn decode_payload(tag: crate::MessageTag, bytes: &[u8]) -> Result<Message, D
     })
 }
 
-/// Encodes, seals and frames `msg`: writes `COBS(header ‖ ciphertext ‖ tag ‖ crc)`
+/// Encodes, seals and frames `msg`: writes `COBS(header ‖ ciphertext ‖ tag)`
 /// and the trailing 0x00 into `out`, returns the bytes written.
 ///
 /// Refuses (never truncates) a frame above [`MAX_WIRE_FRAME`] with
@@ -140,10 +146,9 @@ pub fn encode<'k>(
             message: msg.tag(),
         });
     }
-    let mut frame = [0u8; MAX_UNSTUFFED];
-    let body = frame.get_mut(HEADER_LEN..).unwrap_or_default();
-    let n = serialize_message(msg, body)?;
-    seal_and_frame(auth.into(), header, &mut frame, n, out)
+    let mut body = [0u8; MAX_PAYLOAD];
+    let n = serialize_message(msg, &mut body)?;
+    seal_and_frame(auth.into(), header, body.get(..n).unwrap_or_default(), out)
 }
 
 /// Like [`encode`], for a payload already serialized by [`encode_payload`]
@@ -156,63 +161,72 @@ pub fn encode_raw<'k>(
     body: &[u8],
     out: &mut [u8],
 ) -> Result<usize, EncodeError> {
-    let n = body.len();
-    if n > MAX_PAYLOAD {
+    if body.len() > MAX_PAYLOAD {
         return Err(EncodeError::TooLarge {
-            needed: wire_len_for_payload(n),
+            needed: wire_len_for_payload(body.len()),
             limit: MAX_WIRE_FRAME,
         });
     }
-    let mut frame = [0u8; MAX_UNSTUFFED];
-    frame
-        .get_mut(HEADER_LEN..HEADER_LEN + n)
-        .ok_or(EncodeError::Payload)?
-        .copy_from_slice(body);
-    seal_and_frame(auth.into(), header, &mut frame, n, out)
+    seal_and_frame(auth.into(), header, body, out)
 }
 
-/// `frame[HEADER_LEN..HEADER_LEN + n]` holds the plaintext payload: writes the
-/// header, seals, appends tag and CRC, COBS-encodes into `out` with the delimiter.
+/// The associated data of a frame: its wire header, then the expanded counters.
+fn aad(wire: &[u8], header: &Header) -> ([u8; MAX_AAD_LEN], usize) {
+    let mut aad = [0u8; MAX_AAD_LEN];
+    let n = wire.len().min(MAX_HEADER_LEN);
+    for (d, s) in aad.iter_mut().zip(wire.iter().take(n)) {
+        *d = *s;
+    }
+    for (d, s) in aad.iter_mut().skip(n).zip(header.aad_suffix()) {
+        *d = s;
+    }
+    (aad, n + AAD_SUFFIX_LEN)
+}
+
+/// Writes the header, seals `body`, appends the tag, COBS-encodes into `out`
+/// with the delimiter.
 fn seal_and_frame(
     auth: FrameAuth<'_>,
     header: &Header,
-    frame: &mut [u8; MAX_UNSTUFFED],
-    n: usize,
+    body: &[u8],
     out: &mut [u8],
 ) -> Result<usize, EncodeError> {
-    let payload_len = u8::try_from(n).map_err(|_| EncodeError::Payload)?;
-    let unstuffed_len = HEADER_LEN + n + TAG_LEN + CRC_LEN;
+    let head = header.write()?;
+    let head = head.as_slice();
+    let (h, n, t) = (head.len(), body.len(), auth.tag_len());
+    let unstuffed_len = h + n + t;
     let needed = wire_len(unstuffed_len);
-    if n > MAX_PAYLOAD || needed > MAX_WIRE_FRAME {
+    if unstuffed_len > MAX_UNSTUFFED || needed > MAX_WIRE_FRAME {
         return Err(EncodeError::TooLarge {
             needed,
             limit: MAX_WIRE_FRAME,
         });
     }
-    let (head, rest) = frame.split_at_mut(HEADER_LEN);
-    head.copy_from_slice(&header.to_bytes(payload_len));
+    let mut frame = [0u8; MAX_UNSTUFFED];
+    let (head_area, rest) = frame.split_at_mut(h);
+    head_area.copy_from_slice(head);
     let (payload, trailer) = rest.split_at_mut(n);
+    payload.copy_from_slice(body);
+    let (aad, aad_len) = aad(head, header);
     let tag = auth
-        .seal(&header.nonce(), head, payload)
+        .seal(
+            &header.nonce(),
+            aad.get(..aad_len).unwrap_or_default(),
+            payload,
+        )
         .ok_or(EncodeError::Seal)?;
-    let (tag_area, crc_area) = trailer.split_at_mut(TAG_LEN);
-    tag_area.copy_from_slice(&tag);
-    let mut digest = CRC32C.digest();
-    digest.update(head);
-    digest.update(payload);
-    digest.update(tag_area);
-    crc_area
-        .get_mut(..CRC_LEN)
+    trailer
+        .get_mut(..t)
         .ok_or(EncodeError::Payload)?
-        .copy_from_slice(&digest.finalize().to_le_bytes());
+        .copy_from_slice(tag.as_slice());
 
     let got = out.len();
     let dest = out
         .get_mut(..needed)
         .ok_or(EncodeError::BufferTooSmall { needed, got })?;
     let unstuffed = frame.get(..unstuffed_len).ok_or(EncodeError::Payload)?;
-    let (body, delimiter) = dest.split_at_mut(needed - 1);
-    let written = cobs::try_encode(unstuffed, body)
+    let (stuffed, delimiter) = dest.split_at_mut(needed - 1);
+    let written = cobs::try_encode(unstuffed, stuffed)
         .map_err(|_| EncodeError::BufferTooSmall { needed, got })?;
     if written != needed - 1 {
         return Err(EncodeError::Payload);
@@ -221,51 +235,68 @@ fn seal_and_frame(
     Ok(needed)
 }
 
-/// A frame whose framing, CRC and header checked out, not yet authenticated:
-/// the receiver picks the key from its [`Header`] (the message tag says
-/// handshake or data, the session field names the session key), then
-/// [`SealedFrame::open`]s it.
+/// A frame whose framing and header checked out, not yet authenticated: the
+/// receiver picks the key from its [`WireHeader`] (the message tag says
+/// handshake or data, the key id byte names the session key), expands the
+/// truncated counters around what it expects, then opens it
+/// ([`SealedFrame::open_with`]).
 pub struct SealedFrame {
-    header: Header,
+    wire: WireHeader,
     buf: [u8; MAX_UNSTUFFED],
-    body_len: usize,
+    len: usize,
 }
 
 impl SealedFrame {
-    /// The cleartext header (authenticated only once [`Self::open`] succeeds).
-    pub fn header(&self) -> &Header {
-        &self.header
+    /// The header as on the wire (authenticated only once opened).
+    pub fn wire(&self) -> &WireHeader {
+        &self.wire
     }
 
-    /// Verifies the tag under `auth`, decrypts and decodes the payload.
+    /// The header expanded around zero: exact for full-width counters.
+    pub fn header(&self) -> Header {
+        self.wire.expand(&Expect::default())
+    }
+
+    /// Verifies the tag under `auth` with the counters expanded around `expect`,
+    /// decrypts and decodes the payload; returns the authenticated header too.
     /// The frame is left as it was, so a caller may try another key.
-    pub fn open<'k>(&self, auth: impl Into<FrameAuth<'k>>) -> Result<Message, DecodeError> {
+    pub fn open_with<'k>(
+        &self,
+        auth: impl Into<FrameAuth<'k>>,
+        expect: &Expect,
+    ) -> Result<(Header, Message), DecodeError> {
         let auth = auth.into();
-        let n = self.body_len;
-        let head = self
-            .buf
-            .get(..HEADER_LEN)
-            .ok_or(DecodeError::Short { len: n })?;
-        let mut payload = [0u8; MAX_PAYLOAD];
-        let body = payload.get_mut(..n).ok_or(DecodeError::Short { len: n })?;
-        body.copy_from_slice(
-            self.buf
-                .get(HEADER_LEN..HEADER_LEN + n)
-                .ok_or(DecodeError::Short { len: n })?,
-        );
-        let tag: &[u8; TAG_LEN] = self
-            .buf
-            .get(HEADER_LEN + n..HEADER_LEN + n + TAG_LEN)
-            .and_then(|t| t.try_into().ok())
-            .ok_or(DecodeError::Short { len: n })?;
-        if !auth.open(&self.header.nonce(), head, body, tag) {
+        let header = self.wire.expand(expect);
+        let short = DecodeError::Short { len: self.len };
+        let h = self.wire.len;
+        let t = auth.tag_len();
+        // Too short for this key's tag (a data frame tried under the 16-byte
+        // MAC): not authentic under it.
+        let n = self.len.checked_sub(h + t).ok_or(DecodeError::Auth)?;
+        let head = self.buf.get(..h).ok_or(short)?;
+        let mut payload = [0u8; MAX_UNSTUFFED];
+        let body = payload.get_mut(..n).ok_or(short)?;
+        body.copy_from_slice(self.buf.get(h..h + n).ok_or(short)?);
+        let tag = self.buf.get(h + n..h + n + t).ok_or(short)?;
+        let (aad, aad_len) = aad(head, &header);
+        if !auth.open(
+            &header.nonce(),
+            aad.get(..aad_len).unwrap_or_default(),
+            body,
+            tag,
+        ) {
             return Err(DecodeError::Auth);
         }
-        decode_payload(self.header.tag, body)
+        Ok((header, decode_payload(header.tag, body)?))
+    }
+
+    /// [`Self::open_with`] expanding around zero.
+    pub fn open<'k>(&self, auth: impl Into<FrameAuth<'k>>) -> Result<Message, DecodeError> {
+        self.open_with(auth, &Expect::default()).map(|(_, m)| m)
     }
 }
 
-/// Checks one frame's framing, CRC and header: the COBS bytes of one frame
+/// Checks one frame's framing and header: the COBS bytes of one frame
 /// *without* its 0x00 delimiter (as [`super::FrameAccumulator`] yields them).
 pub fn parse(frame: &[u8]) -> Result<SealedFrame, DecodeError> {
     if frame.len() > MAX_ENCODED {
@@ -277,41 +308,25 @@ pub fn parse(frame: &[u8]) -> Result<SealedFrame, DecodeError> {
     let mut buf = [0u8; MAX_UNSTUFFED];
     let report = cobs::decode(frame, &mut buf).map_err(|_| DecodeError::Cobs)?;
     let len = report.frame_size();
-    let short = DecodeError::Short { len };
     let unstuffed = buf.get(..len).ok_or(DecodeError::Cobs)?;
-    let body_len = len
-        .checked_sub(HEADER_LEN + TAG_LEN + CRC_LEN)
-        .ok_or(short)?;
-    let (covered, crc_bytes) = unstuffed.split_at_checked(len - CRC_LEN).ok_or(short)?;
-    let expected = u32::from_le_bytes(crc_bytes.try_into().map_err(|_| short)?);
-    let got = crc32c(covered);
-    if expected != got {
-        return Err(DecodeError::Crc { expected, got });
+    let wire = WireHeader::parse(unstuffed).map_err(|e| match e {
+        DecodeError::Short { .. } => DecodeError::Short { len },
+        other => other,
+    })?;
+    // The key (and so the tag's length) is the opener's choice; no tag is
+    // shorter than a data frame's.
+    if len < wire.len + DATA_TAG_LEN {
+        return Err(DecodeError::Short { len });
     }
-    let head: &[u8; HEADER_LEN] = covered
-        .get(..HEADER_LEN)
-        .and_then(|h| h.try_into().ok())
-        .ok_or(short)?;
-    let (header, declared) = Header::parse(head)?;
-    if usize::from(declared) != body_len {
-        return Err(DecodeError::Length {
-            declared: declared.into(),
-            actual: body_len,
-        });
-    }
-    Ok(SealedFrame {
-        header,
-        buf,
-        body_len,
-    })
+    Ok(SealedFrame { wire, buf, len })
 }
 
-/// Decodes one frame under a known key: [`parse`], then [`SealedFrame::open`].
+/// Decodes one frame under a known key, counters expanded around zero:
+/// [`parse`], then [`SealedFrame::open_with`] (tests, tools; a session
+/// expands around its own state).
 pub fn decode<'k>(
     auth: impl Into<FrameAuth<'k>>,
     frame: &[u8],
 ) -> Result<(Header, Message), DecodeError> {
-    let sealed = parse(frame)?;
-    let msg = sealed.open(auth.into())?;
-    Ok((sealed.header, msg))
+    parse(frame)?.open_with(auth.into(), &Expect::default())
 }

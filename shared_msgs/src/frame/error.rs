@@ -24,6 +24,17 @@ pub enum EncodeError {
     Payload,
     /// The AEAD refused to seal (cannot happen for frame-sized payloads).
     Seal,
+    /// A reliable frame's header has no `rseq`.
+    MissingRseq,
+}
+
+/// A variable-length header field.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Field {
+    /// The message tag (LEB128 u16).
+    Tag,
+    /// The selective-ack bitmap (LEB128 u64, non-zero).
+    AckBits,
 }
 
 impl fmt::Display for EncodeError {
@@ -43,6 +54,9 @@ impl fmt::Display for EncodeError {
             ),
             EncodeError::Payload => f.write_str("postcard could not serialize the payload"),
             EncodeError::Seal => f.write_str("AEAD sealing failed"),
+            EncodeError::MissingRseq => {
+                f.write_str("a reliable frame's header must carry its rseq")
+            }
         }
     }
 }
@@ -54,19 +68,20 @@ pub enum DecodeError {
     Cobs,
     /// The COBS bytes are longer than any frame can be.
     TooLong { len: usize },
-    /// The unstuffed frame is shorter than header + AEAD tag + CRC.
+    /// The unstuffed frame is shorter than its header and tag.
     Short { len: usize },
-    /// CRC-32C mismatch (line noise).
-    Crc { expected: u32, got: u32 },
+    /// A header varint is overlong, not minimal, or (the bitmap) zero.
+    Varint { field: Field },
     /// Another protocol version.
     Version { got: u8 },
-    /// Reserved header flag bits set.
+    /// Invalid header flags: a seq width code of 3, a bitmap without an ack,
+    /// or a reliable frame without `rseq`.
     Flags { flags: u8 },
     /// Tag not known to this protocol version.
     UnknownTag(u16),
-    /// The header's payload length disagrees with the frame's length.
-    Length { declared: usize, actual: usize },
-    /// AEAD verification failed: wrong key, forged or spliced frame.
+    /// AEAD verification failed: wrong key, forged, spliced or corrupted
+    /// frame (line noise lands here: there is no separate checksum), or a
+    /// counter expanded to another value than the sender's.
     Auth,
     /// Authentic, but the payload is not a valid postcard encoding of the tag's type.
     Payload,
@@ -81,11 +96,10 @@ impl DecodeError {
             DecodeError::Cobs => RejectReason::Cobs,
             DecodeError::TooLong { .. } => RejectReason::TooLong,
             DecodeError::Short { .. } => RejectReason::Short,
-            DecodeError::Crc { .. } => RejectReason::Crc,
+            DecodeError::Varint { .. } => RejectReason::Varint,
             DecodeError::Version { .. } => RejectReason::Version,
             DecodeError::Flags { .. } => RejectReason::Flags,
             DecodeError::UnknownTag(_) => RejectReason::UnknownTag,
-            DecodeError::Length { .. } => RejectReason::Length,
             DecodeError::Auth => RejectReason::Auth,
             DecodeError::Payload => RejectReason::Payload,
             DecodeError::UnknownSession(_) => RejectReason::StaleSession,
@@ -99,22 +113,13 @@ impl fmt::Display for DecodeError {
             DecodeError::Cobs => f.write_str("invalid COBS framing"),
             DecodeError::TooLong { len } => write!(f, "frame of {len} bytes is too long"),
             DecodeError::Short { len } => write!(f, "frame of {len} bytes is too short"),
-            DecodeError::Crc { expected, got } => {
-                write!(
-                    f,
-                    "CRC-32C mismatch: frame says {expected:#010x}, computed {got:#010x}"
-                )
-            }
+            DecodeError::Varint { field } => write!(f, "malformed header varint ({field:?})"),
             DecodeError::Version { got } => write!(
                 f,
                 "protocol version {got}, this build speaks {WIRE_VERSION}"
             ),
-            DecodeError::Flags { flags } => write!(f, "reserved header flags set: {flags:#04x}"),
+            DecodeError::Flags { flags } => write!(f, "invalid header flags: {flags:#04x}"),
             DecodeError::UnknownTag(t) => write!(f, "unknown message tag {t:#06x}"),
-            DecodeError::Length { declared, actual } => write!(
-                f,
-                "header declares a {declared}-byte payload, frame carries {actual}"
-            ),
             DecodeError::Auth => f.write_str("authentication failed (wrong key or forged frame)"),
             DecodeError::Payload => f.write_str("payload does not decode as its tag's message"),
             DecodeError::UnknownSession(id) => write!(
@@ -132,7 +137,7 @@ impl std::error::Error for DecodeError {}
 
 /// Why a received frame was dropped: a counter index.
 ///
-/// The first ten mirror [`DecodeError`]; the last ones are for the session
+/// The first nine mirror [`DecodeError`]; the last ones are for the session
 /// layer, which rejects authentic frames that are replayed, addressed to
 /// someone else, or from a stale session.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, PartialOrd, Ord)]
@@ -140,11 +145,10 @@ pub enum RejectReason {
     Cobs,
     TooLong,
     Short,
-    Crc,
+    Varint,
     Version,
     Flags,
     UnknownTag,
-    Length,
     Auth,
     Payload,
     /// Seq already seen or older than the replay window.
@@ -163,17 +167,16 @@ pub enum RejectReason {
 
 impl RejectReason {
     /// Number of reasons (length of a counter table).
-    pub const COUNT: usize = 15;
+    pub const COUNT: usize = 14;
     /// Every reason, in index order.
     pub const ALL: [RejectReason; RejectReason::COUNT] = [
         RejectReason::Cobs,
         RejectReason::TooLong,
         RejectReason::Short,
-        RejectReason::Crc,
+        RejectReason::Varint,
         RejectReason::Version,
         RejectReason::Flags,
         RejectReason::UnknownTag,
-        RejectReason::Length,
         RejectReason::Auth,
         RejectReason::Payload,
         RejectReason::Replay,
@@ -194,11 +197,10 @@ impl RejectReason {
             RejectReason::Cobs => "cobs",
             RejectReason::TooLong => "too_long",
             RejectReason::Short => "short",
-            RejectReason::Crc => "crc",
+            RejectReason::Varint => "varint",
             RejectReason::Version => "version",
             RejectReason::Flags => "flags",
             RejectReason::UnknownTag => "unknown_tag",
-            RejectReason::Length => "length",
             RejectReason::Auth => "auth",
             RejectReason::Payload => "payload",
             RejectReason::Replay => "replay",

@@ -4,7 +4,7 @@
 //!   It never encrypts a frame itself: it only feeds HKDF-SHA256.
 //! - [`MacKey`]: HKDF(link key) for the handshake messages, which are
 //!   authenticated with HMAC-SHA256 (no nonce, so nothing can repeat).
-//! - [`SessionKeys`]: per-session ChaCha20-Poly1305 keys, one per direction,
+//! - [`SessionKeys`]: per-session AES-256-CCM-8 keys, one per direction,
 //!   derived from the link key and *both* sides' fresh handshake nonces
 //!   (Noise/WireGuard-style key separation). Every session has new keys, so a
 //!   (key, nonce) pair can never repeat even if a device forgets every counter.
@@ -15,7 +15,10 @@
 
 use core::fmt;
 
-use chacha20poly1305::{ChaCha20Poly1305, KeyInit};
+use aes::Aes256Enc;
+use ccm::Ccm;
+use ccm::aead::KeyInit;
+use ccm::aead::consts::{U8, U12};
 use hkdf::Hkdf;
 use hmac::Hmac;
 use sha2::Sha256;
@@ -31,7 +34,7 @@ pub const KEY_HEX_LEN: usize = 2 * KEY_LEN;
 pub const HANDSHAKE_NONCE_LEN: usize = 16;
 
 /// HKDF salt of the link key's extract step: names the protocol and version.
-const LINK_SALT: &[u8] = b"outrider link v2";
+const LINK_SALT: &[u8] = b"outrider link v3";
 const INFO_HANDSHAKE: &[u8] = b"outrider handshake mac";
 const INFO_I2R: &[u8] = b"outrider initiator->responder";
 const INFO_R2I: &[u8] = b"outrider responder->initiator";
@@ -149,6 +152,19 @@ impl LinkKey {
         initiator_nonce: &[u8; HANDSHAKE_NONCE_LEN],
         responder_nonce: &[u8; HANDSHAKE_NONCE_LEN],
     ) -> SessionSecrets {
+        self.session_key_bytes(initiator, responder, initiator_nonce, responder_nonce)
+            .secrets()
+    }
+
+    /// [`Self::session_keys`] as raw key bytes (68 bytes instead of two key
+    /// schedules: what a responder keeps for a pending session).
+    pub fn session_key_bytes(
+        &self,
+        initiator: AgentId,
+        responder: AgentId,
+        initiator_nonce: &[u8; HANDSHAKE_NONCE_LEN],
+        responder_nonce: &[u8; HANDSHAKE_NONCE_LEN],
+    ) -> SessionKeyBytes {
         let mut salt = [0u8; 2 * HANDSHAKE_NONCE_LEN];
         salt[..HANDSHAKE_NONCE_LEN].copy_from_slice(initiator_nonce);
         salt[HANDSHAKE_NONCE_LEN..].copy_from_slice(responder_nonce);
@@ -160,14 +176,14 @@ impl LinkKey {
         let _ = hk.expand_multi_info(&[INFO_I2R, &ids], &mut i2r);
         let _ = hk.expand_multi_info(&[INFO_R2I, &ids], &mut r2i);
         let _ = hk.expand_multi_info(&[INFO_SESSION_ID, &ids], &mut id);
-        let secrets = SessionSecrets {
+        let bytes = SessionKeyBytes {
             id: u32::from_le_bytes(id),
-            initiator_to_responder: AeadKey::new(&i2r),
-            responder_to_initiator: AeadKey::new(&r2i),
+            i2r,
+            r2i,
         };
         i2r.zeroize();
         r2i.zeroize();
-        secrets
+        bytes
     }
 }
 
@@ -185,14 +201,19 @@ impl fmt::Debug for LinkKey {
     }
 }
 
-/// A ChaCha20-Poly1305 cipher keyed once for one direction of one session.
-/// The cipher zeroizes its key on drop.
-pub struct AeadKey(pub(super) ChaCha20Poly1305);
+/// The data frames' AEAD: AES-256-CCM with an 8-byte tag and a 12-byte nonce
+/// (CCM only ever runs the block cipher forwards: the encryption key
+/// schedule alone, 240 bytes, is kept).
+pub type FrameCipher = Ccm<Aes256Enc, U8, U12>;
+
+/// An AES-256-CCM-8 cipher keyed once for one direction of one session.
+/// The cipher zeroizes its key schedule on drop.
+pub struct AeadKey(pub(super) FrameCipher);
 
 impl AeadKey {
     /// A cipher under `key` (tests and tools; sessions derive theirs).
     pub fn new(key: &[u8; KEY_LEN]) -> AeadKey {
-        AeadKey(ChaCha20Poly1305::new(&(*key).into()))
+        AeadKey(FrameCipher::new(&(*key).into()))
     }
 }
 
@@ -223,6 +244,49 @@ impl MacKey {
 impl fmt::Debug for MacKey {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         f.write_str("MacKey(<redacted>)")
+    }
+}
+
+/// A session's key id and its two directional keys as bytes; zeroized on drop.
+pub struct SessionKeyBytes {
+    pub id: u32,
+    i2r: [u8; KEY_LEN],
+    r2i: [u8; KEY_LEN],
+}
+
+impl SessionKeyBytes {
+    /// Both ciphers.
+    pub fn secrets(&self) -> SessionSecrets {
+        SessionSecrets {
+            id: self.id,
+            initiator_to_responder: AeadKey::new(&self.i2r),
+            responder_to_initiator: AeadKey::new(&self.r2i),
+        }
+    }
+
+    /// The cipher that opens what the peer of `role` sends.
+    pub fn rx(&self, role: Role) -> AeadKey {
+        match role {
+            Role::Initiator => AeadKey::new(&self.r2i),
+            Role::Responder => AeadKey::new(&self.i2r),
+        }
+    }
+}
+
+impl Drop for SessionKeyBytes {
+    fn drop(&mut self) {
+        self.i2r.zeroize();
+        self.r2i.zeroize();
+    }
+}
+
+impl ZeroizeOnDrop for SessionKeyBytes {}
+
+impl fmt::Debug for SessionKeyBytes {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.debug_struct("SessionKeyBytes")
+            .field("id", &self.id)
+            .finish_non_exhaustive()
     }
 }
 

@@ -1,11 +1,13 @@
-//! The authenticated radio frame codec (DESIGN.md "Wire contract").
+//! The authenticated radio frame codec (DESIGN.md "Wire contract"; protocol
+//! version 3, the compact frame).
 //!
-//! One frame = `COBS(header ‖ ChaCha20-Poly1305(postcard(payload)) ‖ tag ‖ CRC-32C)`
-//! (handshake frames: cleartext payload, HMAC-SHA256 tag)
+//! One frame = `COBS(header ‖ AES-256-CCM(postcard(payload)) ‖ tag 8)`
+//! (handshake frames: cleartext payload, 16-byte HMAC-SHA256 tag)
 //! followed by a 0x00 delimiter, at most [`crate::limits::MAX_WIRE_FRAME`] bytes.
-//! - [`header`]: the fixed 31-byte little-endian header and the nonce;
+//! - [`header`]: the compact header (varints, truncated counters, optional
+//!   ack fields), their expansion, the nonce and the associated data;
 //! - [`version`]: the protocol version byte ([`WIRE_VERSION`]);
-//! - [`codec`]: [`encode`] / [`decode`] of one frame;
+//! - [`codec`]: [`encode`] / [`parse`] + [`SealedFrame::open_with`] of one frame;
 //! - [`accumulator`]: byte stream → frames, resync at the next 0x00;
 //! - [`replay`]: the 64-frame sliding replay window;
 //! - [`key`], [`auth`]: the link key, the key schedule (HKDF), the AEAD
@@ -24,16 +26,18 @@ pub mod replay;
 pub mod version;
 
 pub use accumulator::{FrameAccumulator, LinkAccumulator};
-pub use auth::{FrameAuth, TAG_LEN};
+pub use auth::{DATA_TAG_LEN, FrameAuth, HANDSHAKE_TAG_LEN};
 pub use codec::{
-    CRC_LEN, FRAME_OVERHEAD, MAX_ENCODED, MAX_PAYLOAD, MAX_UNSTUFFED, SealedFrame, crc32c, decode,
-    decode_payload, encode, encode_payload, encode_raw, parse,
+    FRAME_TRAILER, MAX_ENCODED, MAX_FRAME_OVERHEAD, MAX_PAYLOAD, MAX_UNSTUFFED, MIN_FRAME_OVERHEAD,
+    SealedFrame, decode, decode_payload, encode, encode_payload, encode_raw, frame_len, parse,
 };
-pub use error::{DecodeError, EncodeError, RejectCounts, RejectReason};
-pub use header::{HEADER_LEN, Header, NONCE_LEN};
+pub use error::{DecodeError, EncodeError, Field, RejectCounts, RejectReason};
+pub use header::{
+    Acks, Expect, Header, MAX_HEADER_LEN, MIN_HEADER_LEN, NONCE_LEN, Width, Widths, WireHeader,
+};
 pub use key::{
     AeadKey, HANDSHAKE_NONCE_LEN, KEY_HEX_LEN, KEY_LEN, KeyError, LinkKey, MacKey, Role,
-    SessionKeys, SessionSecrets,
+    SessionKeyBytes, SessionKeys, SessionSecrets,
 };
 pub use replay::ReplayWindow;
 pub use version::WIRE_VERSION;

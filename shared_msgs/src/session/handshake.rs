@@ -30,7 +30,9 @@
 use chacha20::ChaCha20Rng;
 use rand_core::{Rng, SeedableRng};
 
-use crate::frame::{HANDSHAKE_NONCE_LEN, LinkKey, MacKey, Role, SessionKeys};
+use crate::frame::{
+    AeadKey, HANDSHAKE_NONCE_LEN, LinkKey, MacKey, Role, SessionKeyBytes, SessionKeys,
+};
 use crate::ids::AgentId;
 use crate::msg::{HandshakeInit, HandshakeRequest, HandshakeResponse, Message};
 
@@ -54,7 +56,8 @@ pub const PENDING_SESSIONS: usize = 2;
 /// A session the responder answered and awaits confirmation of.
 struct Pending {
     response: HandshakeResponse,
-    keys: SessionKeys,
+    /// As bytes: a key schedule is built only to try a frame and to install it.
+    keys: SessionKeyBytes,
 }
 
 /// What an authentic handshake message did.
@@ -64,8 +67,9 @@ pub(super) enum HandshakeOutcome {
     Refused,
     /// Nothing to do, but the message was fine.
     Ignored,
-    /// Initiator: the session keys of a completed handshake.
-    Established(SessionKeys),
+    /// Initiator: the session keys of a completed handshake (as bytes; the
+    /// session builds its ciphers from them).
+    Established(SessionKeyBytes),
 }
 
 /// The handshake half of a [`super::Session`].
@@ -131,13 +135,16 @@ impl Handshake {
         n
     }
 
-    /// The responder's pending (not yet confirmed) session with key id `id`.
-    pub(super) fn pending(&self, id: u32) -> Option<&SessionKeys> {
+    /// The responder's pending (not yet confirmed) sessions whose key id has
+    /// the low byte `key_id` (what a data frame's header carries), newest first.
+    /// Each comes as its id and the cipher that opens the initiator's frames.
+    pub(super) fn pending_with(&self, key_id: u8) -> impl Iterator<Item = (u32, AeadKey)> + '_ {
         self.pending
             .iter()
             .flatten()
             .map(|p| &p.keys)
-            .find(|k| k.id == id)
+            .filter(move |k| k.id as u8 == key_id)
+            .map(|k| (k.id, k.rx(Role::Responder)))
     }
 
     /// The responder's pending session `id`, now confirmed by a frame sealed
@@ -149,7 +156,7 @@ impl Handshake {
                 && p.keys.id == id
                 && found.is_none()
             {
-                found = Some(p.keys);
+                found = Some(SessionKeys::for_role(p.keys.secrets(), Role::Responder));
             }
         }
         found
@@ -165,7 +172,9 @@ impl Handshake {
     }
 
     /// Responder: a data frame under a key it does not hold arrived while it
-    /// has no session: ask the initiator for a handshake (rate-limited).
+    /// has no session: ask the initiator for a handshake (rate-limited). The
+    /// request names the frame as its header did: the key id byte and the
+    /// (possibly truncated) seq.
     pub(super) fn on_unknown_session(&mut self, now: u64, session: u32, seq: u32) {
         if self.role != Role::Responder || self.request_due.is_some() {
             return;
@@ -204,7 +213,7 @@ impl Handshake {
                     return HandshakeOutcome::Ignored;
                 }
                 let nonce = self.nonce();
-                let secrets = key.session_keys(self.peer, self.local, &init.nonce, &nonce);
+                let secrets = key.session_key_bytes(self.peer, self.local, &init.nonce, &nonce);
                 let response = HandshakeResponse {
                     init_nonce: init.nonce,
                     nonce,
@@ -212,7 +221,7 @@ impl Handshake {
                 self.pending.rotate_right(1);
                 self.pending[0] = Some(Pending {
                     response,
-                    keys: SessionKeys::for_role(secrets, Role::Responder),
+                    keys: secrets,
                 });
                 self.response_due = Some(response);
                 HandshakeOutcome::Ignored
@@ -224,10 +233,11 @@ impl Handshake {
                         self.outstanding = None;
                         self.wanted = false;
                         self.backoff_ms = self.retry_ms;
-                        let secrets = key.session_keys(self.local, self.peer, &ni, &resp.nonce);
-                        HandshakeOutcome::Established(SessionKeys::for_role(
-                            secrets,
-                            Role::Initiator,
+                        HandshakeOutcome::Established(key.session_key_bytes(
+                            self.local,
+                            self.peer,
+                            &ni,
+                            &resp.nonce,
                         ))
                     }
                     _ => HandshakeOutcome::Refused,
@@ -236,10 +246,19 @@ impl Handshake {
             (Role::Initiator, Message::HandshakeRequest(req)) => {
                 let fresh = match current {
                     None => true,
+                    // The request names the frame by what its header carried:
+                    // the key id's low byte and the seq, perhaps truncated to
+                    // its low byte(s). Fresh if some frame among the last
+                    // REQUEST_FRESH_FRAMES had those low bytes.
                     Some((id, next_seq)) => {
-                        req.session == id
-                            && req.seq < next_seq
-                            && next_seq - req.seq <= REQUEST_FRESH_FRAMES
+                        let mask = match req.seq {
+                            0..=0xff => 0xff,
+                            0x100..=0xffff => 0xffff,
+                            _ => u32::MAX,
+                        };
+                        req.session == u32::from(id as u8)
+                            && (1..=REQUEST_FRESH_FRAMES.min(next_seq))
+                                .any(|back| (next_seq - back) & mask == req.seq)
                     }
                 };
                 if !fresh {

@@ -50,8 +50,8 @@ use core::fmt;
 use heapless::Deque;
 
 use crate::frame::{
-    self, EncodeError, FrameAuth, Header, LinkAccumulator, LinkKey, RejectReason, ReplayWindow,
-    SessionKeys, WIRE_VERSION,
+    self, Acks, DecodeError, EncodeError, Expect, FrameAuth, Header, LinkAccumulator, LinkKey,
+    RejectReason, ReplayWindow, SessionKeys, WIRE_VERSION, Width, Widths,
 };
 use crate::limits::MAX_WIRE_FRAME;
 use crate::msg::{Ack, Heartbeat, Message, MessageTag, Telemetry, TrafficClass};
@@ -65,6 +65,11 @@ pub use stats::{LossEstimator, SessionStats};
 
 /// Control events (link state changes) held until polled; beyond this the oldest is dropped and counted.
 pub const EVENT_CAPACITY: usize = 4;
+
+/// Frames that repeat a changed acknowledgement state after the first one
+/// carried it (so one lost frame does not lose the ack); heartbeats and pure
+/// Acks always carry it.
+pub const ACK_REPEATS: u8 = 2;
 
 /// Why [`Session::send`] refused a message. Nothing is ever queued partially or dropped silently.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -150,6 +155,21 @@ pub struct Session<const W: usize> {
     clock: u64,
     next_seq: u32,
     seq_exhausted: bool,
+    /// A `seq` of ours the peer is known to have accepted in this session (a
+    /// lower bound of its highest: from its heartbeats and its acks); our
+    /// `seq` is truncated relative to it.
+    peer_seq_floor: u32,
+    /// The peer's receive stream is synchronised to ours (it sent an ack
+    /// field in this session): `rseq` and the send base go out truncated,
+    /// and non-reliable frames other than heartbeats omit the base.
+    peer_synced: bool,
+    /// The `rseq` field of the latest frame accepted from the peer (its
+    /// message's rseq or its send base): its next rseq is within `W` of it,
+    /// so an ack near it goes out truncated.
+    peer_rseq_ref: Option<u32>,
+    /// The ack fields last sent and how many more frames repeat them.
+    last_acks: Option<Acks>,
+    ack_repeats: u8,
 
     tx: TxWindow<W>,
     rtt: RttEstimator,
@@ -201,6 +221,11 @@ impl<const W: usize> Session<W> {
             clock: now,
             next_seq: 0,
             seq_exhausted: false,
+            peer_seq_floor: 0,
+            peer_synced: false,
+            peer_rseq_ref: None,
+            last_acks: None,
+            ack_repeats: 0,
             tx: TxWindow::starting_at(isn),
             rtt: RttEstimator::new(
                 config.min_rto_ms.into(),
@@ -376,36 +401,69 @@ impl<const W: usize> Session<W> {
         self.clock = self.clock.max(now);
     }
 
+    /// What this side expects of the peer's next frame under session `id`
+    /// (`live`: the current session; else a pending one, which starts afresh).
+    fn expect(&self, id: u32, live: bool) -> Expect {
+        Expect {
+            session: id,
+            seq: if live {
+                self.replay.highest().map_or(0, |h| h.wrapping_add(1))
+            } else {
+                0
+            },
+            rseq: if live { self.rx.expected() } else { 0 },
+            ack: self.tx.next_rseq(),
+        }
+    }
+
     fn on_frame(&mut self, now: u64, bytes: &[u8]) {
         let sealed = match frame::parse(bytes) {
             Ok(v) => v,
             Err(e) => return self.stats.rejects.record(e.reason()),
         };
-        let header = *sealed.header();
-        if header.src != self.config.peer || header.dst != self.config.local {
+        let wire = *sealed.wire();
+        if wire.src != self.config.peer || wire.dst != self.config.local {
             return self.stats.rejects.record(RejectReason::Misaddressed);
         }
-        if header.tag.is_handshake() {
+        let Some(key_id) = wire.key_id else {
             return match sealed.open(FrameAuth::Mac(self.handshake.mac())) {
                 Ok(msg) => self.on_handshake(now, &msg),
                 Err(e) => self.stats.rejects.record(e.reason()),
             };
-        }
-        // A data frame: under the live session's keys, or confirming the
-        // responder's pending session.
-        let live = self.keys.as_ref().filter(|k| k.id == header.session);
-        let pending = self.handshake.pending(header.session);
-        let Some(keys) = live.or(pending) else {
-            if self.keys.is_none() {
-                self.handshake
-                    .on_unknown_session(now, header.session, header.seq);
-            }
-            return self.stats.rejects.record(RejectReason::StaleSession);
         };
-        let confirms_pending = live.is_none();
-        let msg = match sealed.open(FrameAuth::Aead(&keys.rx)) {
-            Ok(m) => m,
-            Err(e) => return self.stats.rejects.record(e.reason()),
+        // A data frame: under the live session's keys, or confirming one of
+        // the responder's pending sessions. The header names the key by the
+        // low byte of its id; every key with that byte is tried (at most
+        // 1 + PENDING_SESSIONS verifies).
+        let mut opened: Option<(Header, Message, bool)> = None;
+        let mut error: Option<DecodeError> = None;
+        if let Some(keys) = self.keys.as_ref().filter(|k| k.id as u8 == key_id) {
+            match sealed.open_with(&keys.rx, &self.expect(keys.id, true)) {
+                Ok((h, m)) => opened = Some((h, m, false)),
+                Err(e) => error = Some(e),
+            }
+        }
+        if opened.is_none() {
+            for (id, rx) in self.handshake.pending_with(key_id) {
+                match sealed.open_with(&rx, &self.expect(id, false)) {
+                    Ok((h, m)) => {
+                        opened = Some((h, m, true));
+                        break;
+                    }
+                    Err(e) => error = Some(e),
+                }
+            }
+        }
+        let (header, msg, confirms_pending) = match (opened, error) {
+            (Some(v), _) => v,
+            (None, Some(e)) => return self.stats.rejects.record(e.reason()),
+            (None, None) => {
+                if self.keys.is_none() {
+                    self.handshake
+                        .on_unknown_session(now, u32::from(key_id), wire.seq);
+                }
+                return self.stats.rejects.record(RejectReason::StaleSession);
+            }
         };
         if confirms_pending && let Some(keys) = self.handshake.take_pending(header.session) {
             self.install(now, keys);
@@ -424,21 +482,38 @@ impl<const W: usize> Session<W> {
         if let Some(state) = self.link.heard(now) {
             self.push_event(state);
         }
-        self.on_ack(now, header.ack, header.ack_bits);
+        if header.rseq.is_some() {
+            self.peer_rseq_ref = header.rseq;
+        }
+        if let Some(acks) = header.ack {
+            // The peer acknowledges only once its receive stream is in sync with ours.
+            self.peer_synced = true;
+            self.on_ack(now, acks.ack, acks.bits);
+        }
 
         match header.class {
             TrafficClass::Reliable => self.on_reliable(now, &header, &msg),
             TrafficClass::Telemetry => {
-                self.stats.skipped = self.stats.skipped.saturating_add(self.rx.sync(header.rseq));
+                if let Some(base) = header.rseq {
+                    self.stats.skipped = self.stats.skipped.saturating_add(self.rx.sync(base));
+                }
                 match msg {
                     Message::Telemetry(t) => self.on_telemetry(header.seq, t),
                     Message::Heartbeat(hb) => {
                         bump(&mut self.stats.heartbeats_received);
+                        self.raise_seq_floor(hb.rx_seq);
                         self.heartbeat_in = Some(hb);
                     }
                     _ => {}
                 }
             }
+        }
+    }
+
+    /// The peer has accepted our frame `seq` (a value beyond anything we sent is ignored).
+    fn raise_seq_floor(&mut self, seq: u32) {
+        if seq < self.next_seq && seq > self.peer_seq_floor {
+            self.peer_seq_floor = seq;
         }
     }
 
@@ -453,7 +528,7 @@ impl<const W: usize> Session<W> {
                 if let Some(state) = self.link.heard(now) {
                     self.push_event(state);
                 }
-                self.install(now, keys);
+                self.install(now, SessionKeys::for_role(keys.secrets(), self.config.role));
             }
         }
     }
@@ -465,6 +540,11 @@ impl<const W: usize> Session<W> {
         let replaced = self.keys.replace(keys).is_some();
         self.next_seq = 0;
         self.seq_exhausted = false;
+        self.peer_seq_floor = 0;
+        self.peer_synced = false;
+        self.peer_rseq_ref = None;
+        self.last_acks = None;
+        self.ack_repeats = 0;
         self.replay.reset();
         self.loss.reset_sequence();
         self.last_telemetry_seq = None;
@@ -495,16 +575,23 @@ impl<const W: usize> Session<W> {
             return;
         }
         let out = self.tx.on_ack(now, ack, ack_bits, &mut self.rtt);
+        if let Some(seq) = out.highest_seq {
+            self.raise_seq_floor(seq);
+        }
         self.stats.reliable_acked = self.stats.reliable_acked.saturating_add(out.newly_acked);
         self.stats.fast_retransmits = self.stats.fast_retransmits.saturating_add(out.fast_lost);
     }
 
     fn on_reliable(&mut self, now: u64, header: &Header, msg: &Message) {
-        match self.rx.offer(header.rseq) {
+        // The header parser refuses a reliable frame without rseq.
+        let Some(rseq) = header.rseq else {
+            return self.stats.rejects.record(RejectReason::Flags);
+        };
+        match self.rx.offer(rseq) {
             reliable::Offer::New => {
                 match Payload::build(header.tag, |buf| frame::encode_payload(msg, buf)) {
                     Ok(p) => {
-                        self.rx.store(header.rseq, &p);
+                        self.rx.store(rseq, &p);
                         self.owe_ack(now, false);
                     }
                     // Cannot happen (it was just decoded from a frame of this size).
@@ -704,6 +791,7 @@ impl<const W: usize> Session<W> {
         let hb = Heartbeat {
             uptime_ms: u32::try_from(now.saturating_sub(self.started_at)).unwrap_or(u32::MAX),
             stats,
+            rx_seq: self.replay.highest().unwrap_or(0),
         };
         let n = self.transmit_control(&Message::Heartbeat(hb), out)?;
         self.heartbeat_urgent = false;
@@ -721,14 +809,15 @@ impl<const W: usize> Session<W> {
     ) -> Option<usize> {
         let rseq = self.tx.rseq_of(pick.slot)?;
         let payload = *self.tx.payload(pick.slot)?;
+        let seq = self.next_seq;
         let n = self.transmit(
             TrafficClass::Reliable,
-            rseq,
+            Some(rseq),
             payload.tag,
             Body::Raw(payload.body()),
             out,
         )?;
-        self.tx.mark_sent(pick.slot, now);
+        self.tx.mark_sent(pick.slot, now, seq);
         if pick.retransmit {
             bump(&mut self.stats.link.retransmits);
         }
@@ -742,13 +831,13 @@ impl<const W: usize> Session<W> {
             version: WIRE_VERSION,
             src: self.config.local,
             dst: self.config.peer,
-            session: 0,
-            seq: 0,
-            ack: 0,
-            ack_bits: 0,
             class: TrafficClass::Telemetry,
             tag: msg.tag(),
-            rseq: 0,
+            session: 0,
+            seq: 0,
+            rseq: None,
+            ack: None,
+            widths: Widths::COMPACT,
         };
         let n = frame::encode(FrameAuth::Mac(self.handshake.mac()), &header, msg, out).ok()?;
         bump(&mut self.stats.link.frames_sent);
@@ -757,9 +846,11 @@ impl<const W: usize> Session<W> {
         Some(n)
     }
 
-    /// A non-reliable frame: carries our reliable send base in `rseq`.
+    /// A non-reliable frame: carries our reliable send base in `rseq` until
+    /// the peer is known to be synchronised, then in heartbeats only.
     fn transmit_control(&mut self, msg: &Message, out: &mut [u8]) -> Option<usize> {
-        let base = self.tx.base();
+        let base =
+            (!self.peer_synced || msg.tag() == MessageTag::Heartbeat).then(|| self.tx.base());
         self.transmit(
             TrafficClass::Telemetry,
             base,
@@ -773,24 +864,48 @@ impl<const W: usize> Session<W> {
     fn transmit(
         &mut self,
         class: TrafficClass,
-        rseq: u32,
+        rseq: Option<u32>,
         tag: MessageTag,
         body: Body<'_>,
         out: &mut [u8],
     ) -> Option<usize> {
+        let acks = self.acks_to_send(tag);
         let keys = self.keys.as_ref()?;
-        let (ack, ack_bits) = self.rx.ack_fields();
+        // Widths the peer is sure to expand: our seq is at most this far past
+        // a seq it has accepted; rseq lies within W of what it expects once
+        // its stream is in sync (before that, rseq goes in full); the ack lies
+        // within W of the peer's next rseq when it is near the peer's latest
+        // rseq field (else, e.g. long after a resync, it goes in full).
+        let ack_near = |a: &Acks| {
+            self.peer_rseq_ref.is_some_and(|r| {
+                let d = a.ack.wrapping_sub(r);
+                !(64..=u32::MAX - 64).contains(&d)
+            })
+        };
+        let widths = Widths {
+            seq: Width::for_distance(self.next_seq.wrapping_sub(self.peer_seq_floor)),
+            rseq: if self.peer_synced {
+                Width::U8
+            } else {
+                Width::U32
+            },
+            ack: if acks.as_ref().is_some_and(ack_near) {
+                Width::U8
+            } else {
+                Width::U32
+            },
+        };
         let header = Header {
             version: WIRE_VERSION,
             src: self.config.local,
             dst: self.config.peer,
-            session: keys.id,
-            seq: self.next_seq,
-            ack,
-            ack_bits,
             class,
             tag,
+            session: keys.id,
+            seq: self.next_seq,
             rseq,
+            ack: acks,
+            widths,
         };
         let auth = FrameAuth::Aead(&keys.tx);
         let n = match body {
@@ -806,11 +921,38 @@ impl<const W: usize> Session<W> {
         if self.next_seq >= REKEY_AFTER_FRAMES {
             self.handshake.want(self.clock);
         }
-        self.ack_owed_since = None;
-        self.ack_immediate = false;
+        if acks.is_some() {
+            self.ack_owed_since = None;
+            self.ack_immediate = false;
+            self.ack_repeats = if acks == self.last_acks {
+                self.ack_repeats.saturating_sub(1)
+            } else {
+                ACK_REPEATS
+            };
+            self.last_acks = acks;
+        }
         bump(&mut self.stats.link.frames_sent);
         self.stats.bytes_sent = self.stats.bytes_sent.saturating_add(n as u64);
         Some(n)
+    }
+}
+
+impl<const W: usize> Session<W> {
+    /// The ack fields a frame of type `tag` carries: only once our receive
+    /// stream is in sync, and only when there is something to acknowledge —
+    /// an ack owed, a state not yet repeated [`ACK_REPEATS`] times — or in
+    /// heartbeats and pure Acks.
+    fn acks_to_send(&self, tag: MessageTag) -> Option<Acks> {
+        if !self.rx.is_synced() {
+            return None;
+        }
+        let (ack, bits) = self.rx.ack_fields();
+        let acks = Acks { ack, bits };
+        let wanted = self.ack_owed_since.is_some()
+            || self.ack_repeats > 0
+            || self.last_acks != Some(acks)
+            || matches!(tag, MessageTag::Heartbeat | MessageTag::Ack);
+        wanted.then_some(acks)
     }
 }
 

@@ -138,6 +138,10 @@ enum TxState {
         timeouts: u8,
         /// Order of the latest transmission among all reliable transmissions.
         tx_ord: u32,
+        /// Frame `seq` of the first transmission in the current session (None
+        /// after a peer restart until it is sent again): once the message is
+        /// acknowledged, the peer has accepted a frame at least this new.
+        first_seq: Option<u32>,
         mark: Mark,
     },
 }
@@ -172,6 +176,9 @@ pub struct AckOutcome {
     pub newly_acked: u32,
     /// Messages newly declared lost by the fast-retransmit rule.
     pub fast_lost: u32,
+    /// The newest frame `seq` the peer must have accepted (the first
+    /// transmission of the newest newly acknowledged message).
+    pub highest_seq: Option<u32>,
 }
 
 /// Which transmission [`TxWindow::next`] picked.
@@ -320,8 +327,8 @@ impl<const W: usize> TxWindow<W> {
         }
     }
 
-    /// Records that `slot` went on the wire at `now`.
-    pub fn mark_sent(&mut self, slot: usize, now: u64) {
+    /// Records that `slot` went on the wire at `now` in the frame numbered `seq`.
+    pub fn mark_sent(&mut self, slot: usize, now: u64, seq: u32) {
         let tx_ord = self.next_tx_ord;
         let next_rseq = self.next_rseq;
         let Some(s) = self.slots.get_mut(slot) else {
@@ -335,6 +342,7 @@ impl<const W: usize> TxWindow<W> {
                     tx_count: 1,
                     timeouts: 0,
                     tx_ord,
+                    first_seq: Some(seq),
                     mark: Mark::Sent,
                 };
                 self.next_rseq = next_rseq.wrapping_add(1);
@@ -343,12 +351,14 @@ impl<const W: usize> TxWindow<W> {
                 last_sent,
                 tx_count,
                 tx_ord: ord,
+                first_seq,
                 mark,
                 ..
             } => {
                 *last_sent = clock32(now);
                 *tx_count = tx_count.saturating_add(1);
                 *ord = tx_ord;
+                first_seq.get_or_insert(seq);
                 *mark = Mark::Sent;
             }
             TxState::Free => return,
@@ -374,6 +384,7 @@ impl<const W: usize> TxWindow<W> {
                 last_sent,
                 tx_count,
                 tx_ord,
+                first_seq,
                 mark,
                 ..
             } = &mut s.state
@@ -392,6 +403,11 @@ impl<const W: usize> TxWindow<W> {
                 }
                 if newest_acked_ord.is_none_or(|o| seq_before(o, *tx_ord)) {
                     newest_acked_ord = Some(*tx_ord);
+                }
+                if let Some(f) = *first_seq
+                    && out.highest_seq.is_none_or(|h| h < f)
+                {
+                    out.highest_seq = Some(f);
                 }
             }
             if cumulative {
@@ -431,8 +447,13 @@ impl<const W: usize> TxWindow<W> {
     /// restarted: its reorder buffer, and with it every selective ack, is gone).
     pub fn resend_all(&mut self) {
         for s in self.slots.iter_mut() {
-            if let TxState::InFlight { mark, .. } = &mut s.state {
+            if let TxState::InFlight {
+                mark, first_seq, ..
+            } = &mut s.state
+            {
                 *mark = Mark::Resend;
+                // Frames of the old session say nothing about the new one's seq.
+                *first_seq = None;
             }
         }
     }
@@ -788,7 +809,7 @@ mod tests {
             let rseq = tx.rseq_of(pick.slot).unwrap_or(u32::MAX);
             let b = tx.payload(pick.slot).map_or(0, |p| p.body()[0]);
             let _ = order.push((b, rseq));
-            tx.mark_sent(pick.slot, 0);
+            tx.mark_sent(pick.slot, 0, 0);
         }
         assert_eq!(&order[..], &[(3, 0), (1, 1), (2, 2)]);
         assert_eq!(tx.in_flight(), 3);
@@ -801,7 +822,7 @@ mod tests {
         for i in 0..6 {
             let _ = tx.enqueue(p(i), false);
             if let Some(pick) = tx.next() {
-                tx.mark_sent(pick.slot, u64::from(i) * 10);
+                tx.mark_sent(pick.slot, u64::from(i) * 10, 0);
             }
         }
         // rseq 0 lost; 1..=4 received: ack=0, bits for 1..4.
@@ -821,7 +842,7 @@ mod tests {
         assert!(pick.retransmit);
         assert_eq!(tx.rseq_of(pick.slot), Some(0));
         assert_eq!(tx.base(), 0);
-        tx.mark_sent(pick.slot, 110);
+        tx.mark_sent(pick.slot, 110, 0);
         // Karn: acking the retransmitted rseq 0 gives no sample.
         let out = tx.on_ack(300, 1, 0, &mut rtt);
         assert_eq!(out.newly_acked, 1);
@@ -845,7 +866,7 @@ mod tests {
         for i in 0..3 {
             let _ = tx.enqueue(p(i), false);
             let s = tx.next().map_or(0, |p| p.slot);
-            tx.mark_sent(s, 0);
+            tx.mark_sent(s, 0, 0);
         }
         tx.on_ack(5, 0, 0b11, &mut rtt); // 1 and 2 buffered by the peer, 0 missing
         assert_eq!(
@@ -858,7 +879,7 @@ mod tests {
         while let Some(pick) = tx.next() {
             assert!(pick.retransmit);
             let _ = resent.push(tx.rseq_of(pick.slot).unwrap_or(99));
-            tx.mark_sent(pick.slot, 6);
+            tx.mark_sent(pick.slot, 6, 0);
         }
         assert_eq!(&resent[..], &[0, 1, 2]);
     }
@@ -869,7 +890,7 @@ mod tests {
         let rtt = RttEstimator::new(100, 100, 10_000);
         let _ = tx.enqueue(p(0), false);
         let pick = tx.next().map_or(0, |p| p.slot);
-        tx.mark_sent(pick, 0);
+        tx.mark_sent(pick, 0, 0);
         assert_eq!(tx.next_deadline(0, &rtt, NO_PTO), Some(100));
         assert_eq!(tx.next_deadline(40, &rtt, NO_PTO), Some(100));
         assert_eq!(tx.on_timeout(99, &rtt, NO_PTO), 0);
@@ -879,10 +900,10 @@ mod tests {
             None,
             "waiting for resend"
         );
-        tx.mark_sent(pick, 100);
+        tx.mark_sent(pick, 100, 0);
         assert_eq!(tx.next_deadline(100, &rtt, NO_PTO), Some(300));
         assert_eq!(tx.on_timeout(300, &rtt, NO_PTO), 1);
-        tx.mark_sent(pick, 300);
+        tx.mark_sent(pick, 300, 0);
         assert_eq!(tx.next_deadline(300, &rtt, NO_PTO), Some(700));
     }
 
@@ -895,9 +916,9 @@ mod tests {
                 let _ = tx.enqueue(p(i), false);
                 let _ = tx3.enqueue(p(i), false);
                 let s = tx.next().map_or(0, |p| p.slot);
-                tx.mark_sent(s, i.into());
+                tx.mark_sent(s, i.into(), 0);
                 let s = tx3.next().map_or(0, |p| p.slot);
-                tx3.mark_sent(s, i.into());
+                tx3.mark_sent(s, i.into(), 0);
             }
         };
         let mut full: TxWindow<2> = TxWindow::new();
@@ -914,7 +935,7 @@ mod tests {
         assert_eq!(full.on_timeout(70, &rtt, 70), 1);
         let pick = full.next().map_or(99, |p| p.slot);
         assert_eq!(full.rseq_of(pick), Some(0));
-        full.mark_sent(pick, 70);
+        full.mark_sent(pick, 70, 0);
         full.on_ack(75, 0, 0b1, &mut rtt); // rseq 1 sacked: only the base has a timer
         assert!(full.blocked(), "sacked messages keep their slots");
         assert_eq!(
@@ -930,15 +951,15 @@ mod tests {
         let mut rtt = RttEstimator::new(100, 100, 10_000);
         let t0 = u64::from(u32::MAX) - 30;
         let _ = tx.enqueue(p(0), false);
-        tx.mark_sent(0, t0);
+        tx.mark_sent(0, t0, 0);
         assert_eq!(tx.next_deadline(t0 + 50, &rtt, NO_PTO), Some(t0 + 100));
         assert_eq!(tx.on_timeout(t0 + 99, &rtt, NO_PTO), 0);
         assert_eq!(tx.on_timeout(t0 + 100, &rtt, NO_PTO), 1);
-        tx.mark_sent(0, t0 + 100);
+        tx.mark_sent(0, t0 + 100, 0);
         tx.on_ack(t0 + 180, 1, 0, &mut rtt);
         assert_eq!(rtt.samples(), 0, "retransmitted: no sample (Karn)");
         let _ = tx.enqueue(p(1), false);
-        tx.mark_sent(0, t0 + 200);
+        tx.mark_sent(0, t0 + 200, 0);
         tx.on_ack(t0 + 260, 2, 0, &mut rtt);
         assert_eq!(rtt.srtt_ms(), Some(60));
     }
@@ -950,7 +971,7 @@ mod tests {
         for i in 0..2 {
             let _ = tx.enqueue(p(i), false);
             let s = tx.next().map_or(0, |p| p.slot);
-            tx.mark_sent(s, 0);
+            tx.mark_sent(s, 0, 0);
         }
         // rseq 1 selectively acked, 0 outstanding: rseq 2 would lie W past the
         // base, and the sacked message keeps its slot, so the window is full.

@@ -1,14 +1,15 @@
 //! Every damaged or hostile frame is rejected (never mis-decoded), with the
 //! reason named: bit flips, truncations, splices, wrong key, downgraded
-//! version, tampered header with a repaired CRC, arbitrary bytes.
+//! version, tampered header under re-done framing, arbitrary bytes. There is
+//! no CRC: the AEAD tag covers every byte of the frame.
 
 use std::sync::OnceLock;
 
 use crate::support::common::*;
 use proptest::prelude::*;
 use shared_msgs::frame::{
-    self, AeadKey, CRC_LEN, DecodeError, HEADER_LEN, Header, MAX_ENCODED, RejectCounts,
-    RejectReason, crc32c,
+    self, AeadKey, DATA_TAG_LEN, DecodeError, Field, Header, MAX_ENCODED, RejectCounts,
+    RejectReason, WireHeader,
 };
 use shared_msgs::*;
 
@@ -19,6 +20,7 @@ fn sample_frames() -> &'static [(Header, Message, Vec<u8>)] {
         let key = test_key();
         let largest =
             macro_action_of_payload(frame::MAX_PAYLOAD).expect("a frame of exactly 240 bytes");
+        assert_eq!(frame::MAX_PAYLOAD + frame::MAX_FRAME_OVERHEAD, 240);
         sample_messages()
             .into_iter()
             .chain([Message::MacroAction(largest)])
@@ -40,12 +42,14 @@ fn unstuff(body: &[u8]) -> Vec<u8> {
     out
 }
 
-/// Re-frames unstuffed bytes, recomputing the CRC so only the AEAD (or the
-/// header checks) can catch the change.
-fn restuff_with_crc(mut raw: Vec<u8>) -> Vec<u8> {
-    let n = raw.len() - CRC_LEN;
-    let crc = crc32c(&raw[..n]);
-    raw[n..].copy_from_slice(&crc.to_le_bytes());
+/// Bytes of the header of an unstuffed frame.
+fn header_len(raw: &[u8]) -> usize {
+    WireHeader::parse(raw).expect("valid header").len
+}
+
+/// Re-frames unstuffed bytes (valid COBS again), so only the header checks or
+/// the AEAD can catch the change.
+fn restuff(raw: Vec<u8>) -> Vec<u8> {
     let mut out = vec![0u8; cobs::max_encoding_length(raw.len())];
     let len = cobs::encode(&raw, &mut out);
     out.truncate(len);
@@ -79,23 +83,25 @@ fn every_single_bit_flip_is_rejected() {
         }
     }
     assert_eq!(counts.total(), flips);
-    // Noise is caught by the CRC or the framing, before any crypto.
-    assert_eq!(counts.get(RejectReason::Auth), 0, "{counts:?}");
-    assert!(counts.get(RejectReason::Crc) > 0);
+    // No CRC: noise that survives the framing and the header checks is
+    // caught by the tag (one AEAD verify per noisy frame).
+    assert!(counts.get(RejectReason::Auth) > 0, "{counts:?}");
+    assert!(counts.get(RejectReason::Cobs) > 0, "{counts:?}");
 }
 
 #[test]
-fn flips_behind_a_repaired_crc_are_caught_by_the_header_checks_or_the_aead() {
+fn flips_under_valid_framing_are_caught_by_the_header_checks_or_the_aead() {
     let key = test_key();
     for (_, _, body) in sample_frames() {
         let raw = unstuff(body);
-        for i in 0..raw.len() - CRC_LEN {
+        let header_len = header_len(&raw);
+        for i in 0..raw.len() {
             for bit in 0..8 {
                 let mut bad = raw.clone();
                 bad[i] ^= 1 << bit;
-                let err = frame::decode(&key, &restuff_with_crc(bad))
-                    .expect_err("tampered frame must not decode");
-                if i >= HEADER_LEN {
+                let err =
+                    frame::decode(&key, &restuff(bad)).expect_err("tampered frame must not decode");
+                if i >= header_len {
                     assert_eq!(err, DecodeError::Auth, "byte {i} bit {bit}");
                 } else {
                     assert!(
@@ -105,7 +111,8 @@ fn flips_behind_a_repaired_crc_are_caught_by_the_header_checks_or_the_aead() {
                                 | DecodeError::Version { .. }
                                 | DecodeError::Flags { .. }
                                 | DecodeError::UnknownTag(_)
-                                | DecodeError::Length { .. }
+                                | DecodeError::Varint { .. }
+                                | DecodeError::Short { .. }
                         ),
                         "header byte {i} bit {bit}: {err:?}"
                     );
@@ -169,9 +176,11 @@ fn splice_of_unstuffed_parts_with_repaired_crc_fails_authentication() {
     let m = Message::Telemetry(typical_telemetry());
     let a = unstuff(&encode_body(&key, &header_for(&m, 7, 1), &m));
     let b = unstuff(&encode_body(&key, &header_for(&m, 7, 2), &m));
-    let spliced = [&a[..HEADER_LEN], &b[HEADER_LEN..]].concat();
+    let h = header_len(&a);
+    assert_eq!(h, header_len(&b));
+    let spliced = [&a[..h], &b[h..]].concat();
     assert_eq!(
-        frame::decode(&key, &restuff_with_crc(spliced)),
+        frame::decode(&key, &restuff(spliced)),
         Err(DecodeError::Auth)
     );
 }
@@ -207,21 +216,51 @@ fn downgraded_version_is_refused() {
 }
 
 #[test]
-fn reserved_flags_and_unknown_tags_are_refused() {
+fn invalid_flags_unknown_tags_and_bad_varints_are_refused() {
     let key = test_key();
     let m = Message::Ack(Ack);
     let raw = unstuff(&encode_body(&key, &header_for(&m, 1, 1), &m));
+    // seq width code 3 is undefined.
     let mut flags = raw.clone();
-    flags[1] |= 0x80;
+    flags[1] |= 0x06;
+    let got = flags[1];
     assert_eq!(
-        frame::decode(&key, &restuff_with_crc(flags)),
-        Err(DecodeError::Flags { flags: 0x81 })
+        frame::decode(&key, &restuff(flags)),
+        Err(DecodeError::Flags { flags: got })
     );
-    let mut tag = raw;
-    tag[4..6].copy_from_slice(&0x7777u16.to_le_bytes());
+    // A bitmap without an ack.
+    let mut flags = raw.clone();
+    flags[1] &= !0x60;
+    let got = flags[1];
     assert_eq!(
-        frame::decode(&key, &restuff_with_crc(tag)),
-        Err(DecodeError::UnknownTag(0x7777))
+        frame::decode(&key, &restuff(flags)),
+        Err(DecodeError::Flags { flags: got })
+    );
+    // A reliable frame without rseq.
+    let mut flags = raw.clone();
+    flags[1] &= !0x19;
+    let got = flags[1];
+    assert_eq!(
+        frame::decode(&key, &restuff(flags)),
+        Err(DecodeError::Flags { flags: got })
+    );
+    let mut tag = raw.clone();
+    tag[4] = 0x77;
+    assert_eq!(
+        frame::decode(&key, &restuff(tag)),
+        Err(DecodeError::UnknownTag(0x77))
+    );
+    // Tag 0x0003 written in two bytes: not minimal.
+    let mut tag = raw[..4].to_vec();
+    tag.extend([0x83, 0x00]);
+    tag.extend(&raw[5..]);
+    assert_eq!(
+        frame::decode(&key, &restuff(tag)),
+        Err(DecodeError::Varint { field: Field::Tag })
+    );
+    assert_eq!(
+        DecodeError::Varint { field: Field::Tag }.reason(),
+        RejectReason::Varint
     );
 }
 
@@ -236,9 +275,17 @@ fn framing_errors_are_named() {
             len: MAX_ENCODED + 1
         })
     );
+    // A valid header followed by less than a tag.
+    let m = Message::Ack(Ack);
+    let raw = unstuff(&encode_body(&key, &header_for(&m, 1, 1), &m));
+    let cut = header_len(&raw) + DATA_TAG_LEN - 1;
     assert_eq!(
-        frame::decode(&key, &[5, 1, 2, 3, 4]),
-        Err(DecodeError::Short { len: 4 })
+        frame::decode(&key, &restuff(raw[..cut].to_vec())),
+        Err(DecodeError::Short { len: cut })
+    );
+    assert_eq!(
+        frame::decode(&key, &restuff(raw[..3].to_vec())),
+        Err(DecodeError::Short { len: 3 })
     );
 }
 
@@ -248,7 +295,7 @@ proptest! {
     #[test]
     fn arbitrary_bytes_never_panic_and_never_decode(bytes in proptest::collection::vec(any::<u8>(), 0..300)) {
         let key = test_key();
-        // Random bytes pass CRC-32C and Poly1305 with negligible probability.
+        // Random bytes pass the header checks and a 64-bit tag with negligible probability.
         prop_assert!(frame::decode(&key, &bytes).is_err());
     }
 

@@ -3,7 +3,7 @@
 
 use crate::support::common::*;
 use proptest::prelude::*;
-use shared_msgs::frame::{self, EncodeError, FRAME_OVERHEAD, MAX_PAYLOAD};
+use shared_msgs::frame::{self, EncodeError, MAX_FRAME_OVERHEAD, MAX_PAYLOAD};
 use shared_msgs::limits::{MAX_PATH_NODES, MAX_WIRE_FRAME};
 use shared_msgs::{Message, MessageTag, TrafficClass};
 
@@ -21,7 +21,7 @@ proptest! {
             Ok(n) => {
                 prop_assert!(payload <= MAX_PAYLOAD);
                 prop_assert!(n <= MAX_WIRE_FRAME);
-                prop_assert_eq!(n, payload + FRAME_OVERHEAD);
+                prop_assert_eq!(n, frame::frame_len(&header, payload));
                 prop_assert_eq!(out[n - 1], 0);
                 prop_assert!(!out[..n - 1].contains(&0));
                 let (h, m) = frame::decode(&key, &out[..n - 1]).unwrap();
@@ -90,9 +90,14 @@ fn oversize_macro_action_is_refused_at_encode_time_never_truncated() {
         m.path.push(last).unwrap();
     }
     let msg = Message::MacroAction(m);
-    // Above 254 unstuffed bytes COBS needs a second code byte.
-    let needed = cobs::max_encoding_length(payload_len(&msg) + FRAME_OVERHEAD - 2) + 1;
-    assert!(needed > payload_len(&msg) + FRAME_OVERHEAD);
+    // Above 254 unstuffed bytes COBS needs a second code byte (the sample
+    // header is a largest one: every counter in full, a 10-byte bitmap).
+    assert_eq!(
+        frame::frame_len(&header_for(&msg, 1, 1), 0),
+        MAX_FRAME_OVERHEAD
+    );
+    let needed = cobs::max_encoding_length(payload_len(&msg) + MAX_FRAME_OVERHEAD - 2) + 1;
+    assert!(needed > payload_len(&msg) + MAX_FRAME_OVERHEAD);
     let mut out = [0xAAu8; 4 * MAX_WIRE_FRAME];
     let err = frame::encode(&test_key(), &header_for(&msg, 1, 1), &msg, &mut out).unwrap_err();
     assert_eq!(
@@ -132,7 +137,7 @@ fn tag_mismatch_and_small_buffers_are_refused() {
         })
     );
     let header = header_for(&msg, 1, 1);
-    let needed = payload_len(&msg) + FRAME_OVERHEAD;
+    let needed = frame::frame_len(&header, payload_len(&msg));
     assert_eq!(
         frame::encode(&key, &header, &msg, &mut out[..needed - 1]),
         Err(EncodeError::BufferTooSmall {

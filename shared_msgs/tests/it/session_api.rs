@@ -2,7 +2,9 @@
 //! window limits, latest-value telemetry, attacks and reboots.
 
 use crate::support::session::*;
-use shared_msgs::frame::{self, AeadKey, FrameAuth, Header, RejectReason, WIRE_VERSION};
+use shared_msgs::frame::{
+    self, AeadKey, FrameAuth, Header, RejectReason, WIRE_VERSION, Widths, WireHeader,
+};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::session::{Event, LinkState, SendError, Session};
 use shared_msgs::{Ack, AgentId, Message, MessageTag, TrafficClass};
@@ -39,7 +41,7 @@ fn headers(frames: &[Vec<u8>]) -> Vec<Header> {
     frames
         .iter()
         .filter_map(|f| frame::parse(&f[..f.len() - 1]).ok())
-        .map(|s| *s.header())
+        .map(|s| s.header())
         .collect()
 }
 
@@ -88,7 +90,11 @@ fn handshake_comes_first_then_heartbeats_bring_the_link_up() {
     assert_eq!(drain_events(&mut b), vec![Event::LinkState(LinkState::Ok)]);
     let confirm = drain_tx(&mut b, 0);
     assert_eq!(headers(&confirm)[0].tag, MessageTag::Heartbeat);
-    assert_eq!(headers(&confirm)[0].session, b.session_id().unwrap());
+    // The wire names the session key by its id's low byte.
+    assert_eq!(
+        headers(&confirm)[0].session,
+        u32::from(b.session_id().unwrap() as u8)
+    );
     confirm.iter().for_each(|f| a.handle_bytes(0, f));
     assert!(a.is_established());
     assert_eq!(a.session_id(), b.session_id());
@@ -269,13 +275,13 @@ fn agent_header(session: u32, seq: u32, tag: MessageTag) -> Header {
         version: WIRE_VERSION,
         src: AGENT,
         dst: AgentId::BASE,
-        session,
-        seq,
-        ack: 0,
-        ack_bits: 0,
         class: tag.class(),
         tag,
-        rseq: 0,
+        session,
+        seq,
+        rseq: Some(0),
+        ack: None,
+        widths: Widths::FULL,
     }
 }
 
@@ -305,15 +311,14 @@ fn wrong_key_replay_forgery_downgrade_misaddress_and_stale_session_are_refused()
     legit.iter().for_each(|f| a.handle_bytes(7, f));
     assert_eq!(rejected(&a, RejectReason::Replay), legit.len() as u32);
 
-    // Forgery: flip a ciphertext bit, fix the CRC so it reaches the AEAD check.
+    // Forgery: flip a ciphertext bit under valid framing: the AEAD check catches it.
     let mut raw = [0u8; MAX_WIRE_FRAME];
     let f = &legit[0];
     let n = cobs::decode(&f[..f.len() - 1], &mut raw)
         .map(|r| r.frame_size())
         .unwrap_or(0);
-    raw[frame::HEADER_LEN] ^= 0x01;
-    let crc = frame::crc32c(&raw[..n - 4]).to_le_bytes();
-    raw[n - 4..n].copy_from_slice(&crc);
+    let header_len = WireHeader::parse(&raw[..n]).map_or(0, |h| h.len);
+    raw[header_len] ^= 0x01;
     let mut forged = vec![0u8; MAX_WIRE_FRAME];
     let m = cobs::try_encode(&raw[..n], &mut forged).unwrap_or(0);
     forged.truncate(m);

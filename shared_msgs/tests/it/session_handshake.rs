@@ -38,7 +38,7 @@ fn run(
 }
 
 fn header(f: &[u8]) -> frame::Header {
-    *frame::parse(&f[..f.len() - 1])
+    frame::parse(&f[..f.len() - 1])
         .expect("own frame parses")
         .header()
 }

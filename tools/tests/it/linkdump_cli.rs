@@ -7,7 +7,7 @@ use std::io::Write;
 use std::path::Path;
 use std::process::{Command, Output, Stdio};
 
-use shared_msgs::frame::{self, AeadKey, FrameAuth, Header, LinkKey, WIRE_VERSION};
+use shared_msgs::frame::{self, Acks, AeadKey, FrameAuth, Header, LinkKey, WIRE_VERSION, Widths};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::*;
 
@@ -30,31 +30,44 @@ fn handshake_frame(src: AgentId, dst: AgentId, msg: &Message) -> Vec<u8> {
         version: WIRE_VERSION,
         src,
         dst,
-        session: 0,
-        seq: 0,
-        ack: 0,
-        ack_bits: 0,
         class: msg.class(),
         tag: msg.tag(),
-        rseq: 0,
+        session: 0,
+        seq: 0,
+        rseq: None,
+        ack: None,
+        widths: Widths::COMPACT,
     };
     let mut out = [0u8; MAX_WIRE_FRAME];
     let n = frame::encode(&key().handshake_key(), &header, msg, &mut out).unwrap();
     out[..n].to_vec()
 }
 
+/// A data frame as a session sends it: 1-byte seq and rseq, a 1-byte ack
+/// (linkdump expands them around the stream it has followed).
 fn framed<'k>(key: impl Into<FrameAuth<'k>>, seq: u32, msg: &Message) -> Vec<u8> {
     let header = Header {
         version: WIRE_VERSION,
         src: AgentId(3),
         dst: AgentId::BASE,
-        session: session().id,
-        seq,
-        ack: 4,
-        ack_bits: 0b101,
         class: msg.class(),
         tag: msg.tag(),
-        rseq: seq + 100,
+        session: session().id,
+        seq,
+        rseq: Some(seq + 100),
+        ack: Some(Acks {
+            ack: 4,
+            bits: 0b101,
+        }),
+        widths: Widths {
+            seq: frame::Width::U8,
+            rseq: if seq == 1 {
+                frame::Width::U32
+            } else {
+                frame::Width::U8
+            },
+            ack: frame::Width::U8,
+        },
     };
     let mut out = [0u8; MAX_WIRE_FRAME];
     let n = frame::encode(key, &header, msg, &mut out).unwrap();
@@ -173,9 +186,10 @@ fn check_dump(out: &Output) {
     );
     assert!(ok_lines[2].contains("seq=5"));
     assert!(stdout.contains("accepted: 5"), "{stdout}");
-    // garbage → cobs, corrupted byte → crc, other key → auth.
+    // garbage → cobs; corrupted byte and other key → auth (no CRC: the tag
+    // catches corruption).
     let rejected = stdout.lines().find(|l| l.starts_with("rejected:")).unwrap();
-    assert_eq!(rejected, "rejected: 3 cobs=1 crc=1 auth=1");
+    assert_eq!(rejected, "rejected: 3 cobs=1 auth=2");
 }
 
 #[test]
@@ -210,7 +224,9 @@ fn wrong_key_rejects_the_handshake_by_auth_and_so_every_frame() {
     assert!(out.status.success());
     assert!(stdout.contains("accepted: 0"), "{stdout}");
     let rejected = stdout.lines().find(|l| l.starts_with("rejected:")).unwrap();
-    assert_eq!(rejected, "rejected: 8 cobs=1 crc=1 auth=2 stale_session=4");
+    // The corrupted frame too: without a CRC it is only known to be bad once
+    // a key opens it, and no key is known.
+    assert_eq!(rejected, "rejected: 8 cobs=1 auth=2 stale_session=5");
 }
 
 fn assert_fails(out: &Output, needle: &str) {

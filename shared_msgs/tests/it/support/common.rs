@@ -6,7 +6,7 @@
 
 use heapless::Vec as HVec;
 use proptest::prelude::*;
-use shared_msgs::frame::{self, AeadKey, Header, WIRE_VERSION};
+use shared_msgs::frame::{self, Acks, AeadKey, Header, WIRE_VERSION, Widths};
 use shared_msgs::limits::{MAX_OBSERVATIONS, MAX_PATH_NODES, MAX_SENSE_PER_NODE, MAX_WIRE_FRAME};
 use shared_msgs::*;
 
@@ -23,19 +23,23 @@ pub fn test_key() -> AeadKey {
     AeadKey::new(&test_key_bytes())
 }
 
-/// A header for `msg` with the message's own class.
+/// A header for `msg` with the message's own class, every counter in full
+/// (so that `frame::decode`, expanding around zero, gives it back).
 pub fn header_for(msg: &Message, session: u32, seq: u32) -> Header {
     Header {
         version: WIRE_VERSION,
         src: AgentId::BASE,
         dst: AgentId(1),
-        session,
-        seq,
-        ack: seq.wrapping_sub(3),
-        ack_bits: 0x8000_0000_0000_0005,
         class: msg.class(),
         tag: msg.tag(),
-        rseq: seq / 2,
+        session,
+        seq,
+        rseq: Some(seq / 2),
+        ack: Some(Acks {
+            ack: seq.wrapping_sub(3),
+            bits: 0x8000_0000_0000_0005,
+        }),
+        widths: Widths::FULL,
     }
 }
 
@@ -166,6 +170,7 @@ pub fn sample_messages() -> Vec<Message> {
                 srtt_ms: 180,
                 loss_permille: 55,
             },
+            rx_seq: 4_321,
         }),
         Message::Telemetry(typical_telemetry()),
         Message::MacroAction(typical_macro_action()),
@@ -424,7 +429,13 @@ pub fn arb_link_stats() -> impl Strategy<Value = LinkStats> {
 }
 
 pub fn arb_heartbeat() -> impl Strategy<Value = Heartbeat> {
-    (any::<u32>(), arb_link_stats()).prop_map(|(uptime_ms, stats)| Heartbeat { uptime_ms, stats })
+    (any::<u32>(), arb_link_stats(), any::<u32>()).prop_map(|(uptime_ms, stats, rx_seq)| {
+        Heartbeat {
+            uptime_ms,
+            stats,
+            rx_seq,
+        }
+    })
 }
 
 pub fn arb_telemetry() -> impl Strategy<Value = Telemetry> {
@@ -485,36 +496,45 @@ pub fn arb_message() -> impl Strategy<Value = Message> {
     ]
 }
 
-/// Any header (arbitrary addressing, counters and class) for a given message.
+/// Any header (arbitrary addressing, counters, optional fields and class) for
+/// a given message, counters in full (the wire carries the session key id's
+/// low byte only, and a handshake frame none, so `session` is what decoding
+/// around zero gives back).
 pub fn arb_header_for(msg: &Message) -> impl Strategy<Value = Header> + use<> {
     let tag = msg.tag();
     (
-        any::<u8>(),
-        any::<u8>(),
+        (any::<u8>(), any::<u8>(), any::<u8>()),
         any::<u32>(),
-        any::<u32>(),
-        any::<u32>(),
-        any::<u64>(),
+        proptest::option::of(any::<u32>()),
+        proptest::option::of((any::<u32>(), any::<u64>())),
         any::<bool>(),
     )
-        .prop_map(
-            move |(src, dst, session, seq, ack, ack_bits, tele)| Header {
-                rseq: seq ^ ack,
+        .prop_map(move |((src, dst, session), seq, rseq, ack, tele)| {
+            let class = if tele {
+                TrafficClass::Telemetry
+            } else {
+                TrafficClass::Reliable
+            };
+            Header {
                 version: WIRE_VERSION,
                 src: AgentId(src),
                 dst: AgentId(dst),
-                session,
-                seq,
-                ack,
-                ack_bits,
-                class: if tele {
-                    TrafficClass::Telemetry
-                } else {
-                    TrafficClass::Reliable
-                },
+                class,
                 tag,
-            },
-        )
+                session: if tag.is_handshake() {
+                    0
+                } else {
+                    u32::from(session)
+                },
+                seq,
+                rseq: match class {
+                    TrafficClass::Reliable => Some(rseq.unwrap_or(seq ^ 0x5a5a)),
+                    TrafficClass::Telemetry => rseq,
+                },
+                ack: ack.map(|(ack, bits)| Acks { ack, bits }),
+                widths: Widths::FULL,
+            }
+        })
 }
 
 /// A message with a header that matches it.
