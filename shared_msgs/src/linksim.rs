@@ -186,6 +186,38 @@ pub trait SimApp<const W: usize> {
     }
 }
 
+/// Runs until both sessions have completed their handshake and the link is
+/// up both ways (each has heard the other since), or `deadline_ms` passes;
+/// returns whether it is. A goodput measurement starts from there, so that it
+/// measures the reliable stream, not the handshake's retry timer.
+pub fn establish<const W: usize, const N: usize>(
+    sim: &mut LinkSim<W, N>,
+    deadline_ms: u64,
+) -> bool {
+    struct Up;
+    impl<const W: usize> SimApp<W> for Up {
+        fn on_event(&mut self, _: Side, _: u64, _: Event, _: &mut Session<W>) {}
+    }
+    let end = sim.now().saturating_add(deadline_ms);
+    let up = |sim: &LinkSim<W, N>| {
+        sim.a.is_established()
+            && sim.b.is_established()
+            && sim.a.link_state() == crate::session::LinkState::Ok
+            && sim.b.link_state() == crate::session::LinkState::Ok
+    };
+    let mut app = Up;
+    sim.process(&mut app);
+    while !up(sim) {
+        if sim.now() >= end {
+            return false;
+        }
+        let next = sim.next_instant().min(end);
+        sim.now = next;
+        sim.process(&mut app);
+    }
+    true
+}
+
 /// Result of [`bulk_transfer`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct GoodputReport {
@@ -198,6 +230,13 @@ pub struct GoodputReport {
     /// Bytes A put on the line (frames, retransmissions, heartbeats, acks).
     pub wire_bytes: u64,
     pub retransmits: u32,
+    /// Retransmissions B had already received (its duplicate count): spurious.
+    pub spurious: u32,
+    /// Frames A put on the line (every kind).
+    pub frames_sent: u32,
+    /// A's retransmission timer expiries and fast-retransmit declarations.
+    pub timeouts: u32,
+    pub fast_retransmits: u32,
     /// Whether every message arrived before the deadline.
     pub finished: bool,
 }
@@ -255,7 +294,7 @@ pub fn bulk_transfer<const W: usize, const N: usize>(
 ) -> GoodputReport {
     let start = sim.now();
     let wire_before = sim.a.stats().bytes_sent;
-    let retx_before = sim.a.stats().link.retransmits;
+    let (a0, b0) = (sim.a.stats(), sim.b.stats());
     let mut app = Bulk {
         msg,
         count,
@@ -271,7 +310,25 @@ pub fn bulk_transfer<const W: usize, const N: usize>(
         payload_bytes: u64::from(app.delivered) * body_len,
         elapsed_ms: app.last_delivery.saturating_sub(start),
         wire_bytes: sim.a.stats().bytes_sent.saturating_sub(wire_before),
-        retransmits: sim.a.stats().link.retransmits.saturating_sub(retx_before),
+        retransmits: sim
+            .a
+            .stats()
+            .link
+            .retransmits
+            .saturating_sub(a0.link.retransmits),
+        spurious: sim.b.stats().duplicates.saturating_sub(b0.duplicates),
+        frames_sent: sim
+            .a
+            .stats()
+            .link
+            .frames_sent
+            .saturating_sub(a0.link.frames_sent),
+        timeouts: sim.a.stats().timeouts.saturating_sub(a0.timeouts),
+        fast_retransmits: sim
+            .a
+            .stats()
+            .fast_retransmits
+            .saturating_sub(a0.fast_retransmits),
         finished,
     }
 }

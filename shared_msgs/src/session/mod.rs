@@ -14,7 +14,10 @@
 //! - Reliable (Hello, Welcome, MacroAction, Interrupt, MacroResult, Control):
 //!   selective repeat ([`reliable`]), cumulative ack + 64-bit bitmap in every
 //!   header, RFC 6298 RTO ([`rtt`]) with per-message exponential backoff and
-//!   Karn's rule, fast retransmit (RFC 9002 packet and time thresholds). Delivered IN ORDER and
+//!   Karn's rule, fast retransmit (RFC 9002 packet and time thresholds), a
+//!   probe timeout for the message holding up a full window and for the tail
+//!   (the first re-probes not backed off), immediate acks while the receiver
+//!   holds a hole, and one echo of every pure Ack with news. Delivered IN ORDER and
 //!   exactly once per peer incarnation. Interrupts jump the queue.
 //! - Telemetry: latest value only; never retransmitted; sent only when no
 //!   reliable data waits, so under congestion it is superseded or expires first.
@@ -180,6 +183,12 @@ pub struct Session<const W: usize> {
     /// Instant an acknowledgement became owed (None = nothing owed).
     ack_owed_since: Option<u64>,
     ack_immediate: bool,
+    /// When a pure Ack that carried a new acknowledgement state is sent again
+    /// (once, if no other frame carried that state meanwhile): on a lossy
+    /// radio the lone ack of a stalled sender is otherwise lost with the
+    /// frame's loss rate, and the sender waits out a timeout to resend what
+    /// was received.
+    ack_echo_at: Option<u64>,
 
     acc: LinkAccumulator,
     acc_overflows: u32,
@@ -237,6 +246,7 @@ impl<const W: usize> Session<W> {
             heartbeat_urgent: true,
             ack_owed_since: None,
             ack_immediate: false,
+            ack_echo_at: None,
             acc: LinkAccumulator::new(),
             acc_overflows: 0,
             replay: ReplayWindow::new(),
@@ -394,7 +404,13 @@ impl<const W: usize> Session<W> {
     /// Probe timeout for a window-blocking message: the peer delays acks by up
     /// to its `ack_delay_ms` (assumed equal to ours).
     fn pto_ms(&self) -> u64 {
-        self.rtt.pto_ms(self.config.ack_delay_ms.into())
+        let delay = u64::from(self.config.ack_delay_ms);
+        let pto = self.rtt.pto_ms(delay);
+        // The peer acks at once while it holds a hole (and the blocking base
+        // is one), so one smoothed RTT with a quarter margin is enough.
+        self.rtt
+            .srtt_ms()
+            .map_or(pto, |s| (s + s / 4 + delay).min(pto))
     }
 
     fn tick(&mut self, now: u64) {
@@ -545,6 +561,7 @@ impl<const W: usize> Session<W> {
         self.peer_rseq_ref = None;
         self.last_acks = None;
         self.ack_repeats = 0;
+        self.ack_echo_at = None;
         self.replay.reset();
         self.loss.reset_sequence();
         self.last_telemetry_seq = None;
@@ -589,10 +606,15 @@ impl<const W: usize> Session<W> {
         };
         match self.rx.offer(rseq) {
             reliable::Offer::New => {
+                // Out of order (a hole before it), or while holes exist: ack
+                // at once, so the sender's SACK-driven fast retransmit runs
+                // without waiting for the ack delay (RFC 5681 §4.2).
+                let (expected, holes) = self.rx.ack_fields();
+                let immediate = rseq != expected || holes != 0;
                 match Payload::build(header.tag, |buf| frame::encode_payload(msg, buf)) {
                     Ok(p) => {
                         self.rx.store(rseq, &p);
-                        self.owe_ack(now, false);
+                        self.owe_ack(now, immediate);
                     }
                     // Cannot happen (it was just decoded from a frame of this size).
                     Err(_) => self.stats.rejects.record(RejectReason::Payload),
@@ -689,13 +711,18 @@ impl<const W: usize> Session<W> {
                 .flatten()
                 .min();
         }
-        let ack = self.ack_owed_since.map(|t| {
-            if self.ack_immediate {
-                t
-            } else {
-                t.saturating_add(self.config.ack_delay_ms.into())
-            }
-        });
+        let ack = self
+            .ack_owed_since
+            .map(|t| {
+                if self.ack_immediate {
+                    t
+                } else {
+                    t.saturating_add(self.config.ack_delay_ms.into())
+                }
+            })
+            .into_iter()
+            .chain(self.ack_echo_at)
+            .min();
         [
             handshake,
             self.tx.next_deadline(self.clock, &self.rtt, self.pto_ms()),
@@ -777,9 +804,15 @@ impl<const W: usize> Session<W> {
         let due = self.ack_owed_since.is_some_and(|t| {
             self.ack_immediate || now >= t.saturating_add(self.config.ack_delay_ms.into())
         });
-        if due {
+        let echo = self.ack_echo_at.is_some_and(|t| now >= t);
+        if due || echo {
+            // At most one echo per state: `transmit` re-arms it only for news.
+            self.ack_echo_at = None;
             let n = self.transmit_control(&Message::Ack(Ack), out)?;
             bump(&mut self.stats.acks_sent);
+            if echo && !due {
+                bump(&mut self.stats.ack_echoes);
+            }
             return Some(n);
         }
         None
@@ -924,11 +957,18 @@ impl<const W: usize> Session<W> {
         if acks.is_some() {
             self.ack_owed_since = None;
             self.ack_immediate = false;
-            self.ack_repeats = if acks == self.last_acks {
-                self.ack_repeats.saturating_sub(1)
-            } else {
+            let changed = acks != self.last_acks;
+            self.ack_repeats = if changed {
                 ACK_REPEATS
+            } else {
+                self.ack_repeats.saturating_sub(1)
             };
+            // A pure Ack with news is echoed once, ack_delay later; any other
+            // frame carrying the acks makes the echo unnecessary.
+            self.ack_echo_at = (changed && tag == MessageTag::Ack).then(|| {
+                self.clock
+                    .saturating_add(u64::from(self.config.ack_delay_ms.max(1)))
+            });
             self.last_acks = acks;
         }
         bump(&mut self.stats.link.frames_sent);

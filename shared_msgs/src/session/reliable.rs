@@ -56,6 +56,11 @@ pub const fn initial_rseq(session_id: u32) -> u32 {
 
 /// Reliable transmissions after which an unacknowledged message is declared lost.
 pub const LOSS_THRESHOLD: u32 = 3;
+/// Probe timeouts of one message that are not backed off: a radio loses
+/// frames at random, not from congestion, so the first re-probes of a message
+/// holding up the window go at the probe interval (RFC 9002 backs off from the
+/// first; the RTO of messages not probed still does).
+pub const PROBE_RETRIES_UNBACKED: u8 = 2;
 /// Width of the selective-ack bitmap carried in every header.
 pub const ACK_BITS: u32 = 64;
 
@@ -473,18 +478,25 @@ impl<const W: usize> TxWindow<W> {
         timeouts: u8,
         rtt: &RttEstimator,
         pto_ms: u64,
-        blocked_base: Option<u32>,
+        probe: Option<Probe>,
     ) -> u64 {
         let rto = rtt.backed_off(timeouts);
-        if blocked_base == Some(rseq) {
-            rto.min(rtt.backed_off_from(pto_ms, timeouts))
+        if probe == Some(Probe::All) || probe == Some(Probe::Base(rseq)) {
+            rto.min(rtt.backed_off_from(pto_ms, timeouts.saturating_sub(PROBE_RETRIES_UNBACKED)))
         } else {
             rto
         }
     }
 
-    fn blocked_base(&self) -> Option<u32> {
-        self.blocked().then(|| self.base())
+    /// Which messages use the probe timer: the base of a full window, and
+    /// every message once nothing is queued (no later transmission will come
+    /// to trigger a fast retransmit: the tail of a transfer, RFC 9002 §6.2).
+    fn blocked_base(&self) -> Option<Probe> {
+        if self.queued() == 0 {
+            Some(Probe::All)
+        } else {
+            self.blocked().then(|| Probe::Base(self.base()))
+        }
     }
 
     /// Earliest retransmission deadline (an instant at or after `now`) of a
@@ -538,6 +550,13 @@ impl<const W: usize> TxWindow<W> {
         }
         expired
     }
+}
+
+/// Which in-flight messages the probe timeout applies to.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Probe {
+    Base(u32),
+    All,
 }
 
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
@@ -925,7 +944,15 @@ mod tests {
         let mut roomy: TxWindow<3> = TxWindow::new();
         send_two(&mut full, &mut roomy);
         assert!(!roomy.blocked());
-        assert_eq!(roomy.next_deadline(1, &rtt, 70), Some(200), "RTO floor");
+        // Nothing queued: no later transmission will trigger a fast
+        // retransmit, so every message in flight probes (the tail).
+        assert_eq!(roomy.next_deadline(1, &rtt, 70), Some(70), "tail: probe");
+        let _ = roomy.enqueue(p(2), false);
+        assert_eq!(
+            roomy.next_deadline(1, &rtt, 70),
+            Some(200),
+            "RTO floor while more is queued and the window is open"
+        );
         assert!(full.blocked());
         assert_eq!(
             full.next_deadline(1, &rtt, 70),
@@ -940,8 +967,17 @@ mod tests {
         assert!(full.blocked(), "sacked messages keep their slots");
         assert_eq!(
             full.next_deadline(75, &rtt, 70),
-            Some(70 + 140),
-            "backed off"
+            Some(70 + 70),
+            "the first PROBE_RETRIES_UNBACKED probes are not backed off"
+        );
+        for t in [140, 210] {
+            assert_eq!(full.on_timeout(t, &rtt, 70), 1);
+            full.mark_sent(pick, t, 0);
+        }
+        assert_eq!(
+            full.next_deadline(210, &rtt, 70),
+            Some(210 + 140),
+            "then backed off"
         );
     }
 

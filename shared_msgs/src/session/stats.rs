@@ -47,6 +47,9 @@ pub struct SessionStats {
     pub heartbeats_received: u32,
     /// Pure Ack frames sent.
     pub acks_sent: u32,
+    /// Of those, echoes: a pure Ack with news sent again because nothing
+    /// else carried it within the ack delay.
+    pub ack_echoes: u32,
     pub bytes_sent: u64,
     pub bytes_received: u64,
     /// Events dropped because the control-event queue was full.

@@ -216,12 +216,13 @@ fn heartbeats_report_the_peers_link_stats() {
     );
 }
 
-/// Only the return path is bad (acks and results lost half the time): the
+/// Only the return path is bad (acks and results lost four times in five:
+/// half the time is no longer enough to lose an ack and its echo often): the
 /// forward stream still completes exactly once, without lost-ack confusion.
 #[test]
 fn lossy_ack_path_only() {
     let forward = FaultConfig::radio_57600(8);
-    let back = faulty(9, 0.5, 0.0, 0.0, 0.0);
+    let back = faulty(9, 0.8, 0.0, 0.0, 0.0);
     let mut sim: Sim =
         shared_msgs::linksim::LinkSim::new(0, base(1, 0), agent(1, 0), forward, back);
     let mut app = Transfer::new(80);
@@ -231,4 +232,83 @@ fn lossy_ack_path_only() {
         sim.b.stats().duplicates > 0,
         "lost acks caused retransmissions the receiver suppressed"
     );
+}
+
+/// Bulk transfers of `n` typical macro-actions from an established session,
+/// one per seed, at frame loss `loss` both ways: what they cost in work.
+fn bulk(
+    loss: f32,
+    seeds: std::ops::Range<u64>,
+    n: u32,
+) -> Vec<shared_msgs::linksim::GoodputReport> {
+    use shared_msgs::linksim::{bulk_transfer, establish};
+    seeds
+        .map(|seed| {
+            let mut sim = sim(&faulty(seed, loss, 0.0, 0.0, 0.0));
+            assert!(establish(&mut sim, DEADLINE_MS), "no session (seed {seed})");
+            let r = bulk_transfer(&mut sim, &action(1), n, DEADLINE_MS);
+            assert!(r.finished && r.delivered == n, "seed {seed}: {r:?}");
+            r
+        })
+        .collect()
+}
+
+/// Loss-free: no retransmission at all, one frame per message plus the
+/// heartbeats, and the line kept busy (simulated time: the payload share of
+/// the line rate is what framing allows, no idle gaps from the window).
+#[test]
+fn a_loss_free_bulk_transfer_retransmits_nothing_and_keeps_the_line_busy() {
+    for r in bulk(0.0, 0..3, 120) {
+        assert_eq!((r.retransmits, r.spurious, r.timeouts), (0, 0, 0), "{r:?}");
+        let heartbeats = r.elapsed_ms / 1_000 + 2;
+        assert!(
+            u64::from(r.frames_sent) <= 120 + heartbeats,
+            "{} frames for 120 messages: {r:?}",
+            r.frames_sent
+        );
+        // Wire bytes A sent over the simulated time: the line (5760 B/s) was
+        // busy at least 95 % of the transfer.
+        let busy = r.wire_bytes as f64 / (r.elapsed_ms as f64 * 5.76);
+        assert!(busy > 0.95, "line busy {busy:.3}: {r:?}");
+    }
+}
+
+/// At 10 % loss both ways the retransmissions are the lost frames, not
+/// more: none is spurious (the ack of a stalled sender is echoed), each
+/// message costs about 1/(1 − p) transmissions, and the goodput (simulated
+/// time) stays within 10 % of the limit `(1 − p) × loss-free` for these small
+/// (72-byte) messages (the bench's 101-byte ones: see ARCHITECTURE.md).
+#[test]
+fn ten_percent_loss_costs_only_the_lost_frames() {
+    let rate = |rs: &[shared_msgs::linksim::GoodputReport]| {
+        rs.iter().map(|r| r.payload_bytes_per_s()).sum::<f64>() / rs.len() as f64
+    };
+    let clean = rate(&bulk(0.0, 0..4, 150));
+    let lossy = bulk(0.1, 0..4, 150);
+    let spurious: u32 = lossy.iter().map(|r| r.spurious).sum();
+    let retransmits: u32 = lossy.iter().map(|r| r.retransmits).sum();
+    assert!(
+        spurious <= 1,
+        "{spurious} spurious retransmissions: {lossy:?}"
+    );
+    // 4 × 150 messages at p = 0.1: 600 × p/(1 − p) ≈ 67 expected.
+    assert!(
+        (40..=100).contains(&retransmits),
+        "{retransmits}: {lossy:?}"
+    );
+    let share = rate(&lossy) / (0.9 * clean);
+    assert!(share >= 0.9, "{share:.3} of the limit");
+}
+
+/// At 30 % loss both ways: few spurious retransmissions (the protocol
+/// before these changes made 11–12 per 300-message transfer of the bench).
+#[test]
+fn thirty_percent_loss_keeps_spurious_retransmissions_rare() {
+    let lossy = bulk(0.3, 0..3, 150);
+    let spurious: u32 = lossy.iter().map(|r| r.spurious).sum();
+    assert!(spurious <= 9, "{spurious} spurious in 3 runs: {lossy:?}");
+    for r in &lossy {
+        assert!(r.retransmits >= 150 * 3 / 10, "{r:?}");
+        assert!(r.fast_retransmits > 0 && r.timeouts > 0, "{r:?}");
+    }
 }
