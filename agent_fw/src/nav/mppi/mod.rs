@@ -23,6 +23,8 @@
 
 mod escape;
 mod noise;
+#[cfg(test)]
+mod reference;
 
 use core::cmp::Ordering;
 
@@ -43,6 +45,9 @@ pub const PATH_POINTS: usize = 64;
 pub const PATH_SAMPLE_SPACING_M: f32 = 0.25;
 /// The path critic looks at every this-many rollout steps.
 pub const PATH_CRITIC_STRIDE: usize = 4;
+/// Samples rolled out together, one per lane (structure of arrays: the compiler turns
+/// each per-lane loop into SIMD: two SSE2 vectors, one AVX vector).
+pub const MPPI_LANES: usize = 8;
 
 /// Controller tuning.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,6 +135,37 @@ pub(crate) fn clampf(v: f32, lo: f32, hi: f32) -> f32 {
     v.max(lo).min(hi)
 }
 
+/// `clampf` for finite operands (then the same value, up to the sign of a zero) as
+/// plain comparisons, which vectorise to one min and one max (`f32::max`'s NaN rule
+/// costs several instructions per vector).
+#[inline(always)]
+fn clamp_finite(v: f32, lo: f32, hi: f32) -> f32 {
+    min_finite(max_finite(v, lo), hi)
+}
+
+#[inline(always)]
+fn min_finite(a: f32, b: f32) -> f32 {
+    if a < b { a } else { b }
+}
+
+#[inline(always)]
+fn max_finite(a: f32, b: f32) -> f32 {
+    if a > b { a } else { b }
+}
+
+/// `⌊f⌋` for `f` in `[0, 2²²)` (the cell index `f as usize` takes there), without a
+/// float-to-int conversion, which does not vectorise with Rust's saturating `as`:
+/// adding 2²³ rounds to an integer held in the mantissa bits; one less where that
+/// rounded up. Outside that range the value is meaningless (callers mask it).
+#[inline(always)]
+fn floor_small(f: f32) -> i32 {
+    const MAGIC: f32 = 8_388_608.0; // 2²³
+    let f = clamp_finite(f, 0.0, 4_194_304.0);
+    let big = f + MAGIC;
+    let rounded = (big.to_bits() as i32).wrapping_sub(MAGIC.to_bits() as i32);
+    rounded.wrapping_sub(i32::from(big - MAGIC > f))
+}
+
 fn finite_or(v: f32, d: f32) -> f32 {
     if v.is_finite() { v } else { d }
 }
@@ -171,10 +207,13 @@ pub struct Mppi<const K: usize = MPPI_SAMPLES, const T: usize = MPPI_HORIZON> {
     nominal: [[f32; 2]; T],
     /// Softmax accumulator.
     acc: [[f32; 2]; T],
-    /// The sample being rolled out: per step the speed it requested within the
-    /// acceleration limit (before the speed limit clips it: see `rollout`) and the
-    /// applied yaw rate.
-    sample: [[f32; 2]; T],
+    /// The block of [`MPPI_LANES`] samples being rolled out together, structure of
+    /// arrays (`[step][lane]`): before the rollout each lane's scaled noise on v and ω,
+    /// which the rollout overwrites step by step with the speed the sample requested
+    /// within the acceleration limit (before the speed limit clips it: see
+    /// `rollout_block`) and the applied yaw rate.
+    block_v: [[f32; MPPI_LANES]; T],
+    block_w: [[f32; MPPI_LANES]; T],
     path_pts: [Waypoint; PATH_POINTS],
     n_path: usize,
 }
@@ -187,7 +226,8 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
             noise: NormalSource::new(cfg.seed),
             nominal: [[0.0; 2]; T],
             acc: [[0.0; 2]; T],
-            sample: [[0.0; 2]; T],
+            block_v: [[0.0; MPPI_LANES]; T],
+            block_w: [[0.0; MPPI_LANES]; T],
             path_pts: [(0.0, 0.0); PATH_POINTS],
             n_path: 0,
         }
@@ -278,12 +318,33 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         };
         let (s_yaw, c_yaw) = libm::sincosf(pose.yaw);
 
+        let (sv, sw) = (
+            finite_or(self.cfg.v_std, 0.0).abs(),
+            finite_or(self.cfg.omega_std, 0.0).abs(),
+        );
+
         let mut min_cost = f32::INFINITY;
         let mut norm = 0.0f32;
         self.acc = [[0.0; 2]; T];
-        for k in 0..K {
-            let cost = self.rollout(
-                k == 0,
+        for k0 in (0..K).step_by(MPPI_LANES) {
+            let lanes = (K - k0).min(MPPI_LANES);
+            // This block's noise, sample after sample in the stream's order (sample 0 is
+            // the nominal itself: no noise; it draws none).
+            for l in 0..MPPI_LANES {
+                if k0 + l == 0 || l >= lanes {
+                    for t in 0..T {
+                        self.block_v[t][l] = 0.0;
+                        self.block_w[t][l] = 0.0;
+                    }
+                    continue;
+                }
+                for t in 0..T {
+                    let (ev, ew) = self.noise.pair();
+                    self.block_v[t][l] = sv * ev;
+                    self.block_w[t][l] = sw * ew;
+                }
+            }
+            let costs = self.rollout_block(
                 (pose.x, pose.y, c_yaw, s_yaw),
                 (v0, w0),
                 &env,
@@ -291,28 +352,35 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
                 &lut,
                 goal,
             );
-            if !cost.is_finite() {
-                continue;
-            }
-            if cost < min_cost {
-                if min_cost.is_finite() {
-                    let scale = libm::expf(-(min_cost - cost) / lambda);
-                    norm *= scale;
-                    for a in self.acc.iter_mut() {
-                        a[0] *= scale;
-                        a[1] *= scale;
-                    }
+            for (l, &cost) in costs.iter().enumerate().take(lanes) {
+                if !cost.is_finite() {
+                    continue;
                 }
-                min_cost = cost;
-            }
-            let w = libm::expf(-(cost - min_cost) / lambda);
-            if w < 1e-12 {
-                continue;
-            }
-            norm += w;
-            for (a, s) in self.acc.iter_mut().zip(self.sample.iter()) {
-                a[0] += w * s[0];
-                a[1] += w * s[1];
+                if cost < min_cost {
+                    if min_cost.is_finite() {
+                        let scale = libm::expf(-(min_cost - cost) / lambda);
+                        norm *= scale;
+                        for a in self.acc.iter_mut() {
+                            a[0] *= scale;
+                            a[1] *= scale;
+                        }
+                    }
+                    min_cost = cost;
+                }
+                let w = libm::expf(-(cost - min_cost) / lambda);
+                if w < 1e-12 {
+                    continue;
+                }
+                norm += w;
+                for ((a, bv), bw) in self
+                    .acc
+                    .iter_mut()
+                    .zip(self.block_v.iter())
+                    .zip(self.block_w.iter())
+                {
+                    a[0] += w * bv[l];
+                    a[1] += w * bw[l];
+                }
             }
         }
         let blocked = min_cost.partial_cmp(&self.cfg.collision_cost) != Some(Ordering::Less);
@@ -437,106 +505,147 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         }
     }
 
-    /// Rolls out one sample (the nominal itself when `nominal_only`), leaving its controls
-    /// in `self.sample` (speeds as requested, yaw rates as applied); returns its cost.
-    #[allow(clippy::too_many_arguments)]
+    /// Rolls out the block of [`MPPI_LANES`] samples whose scaled noise is in
+    /// `block_v`/`block_w`, all lanes step by step together, leaving each lane's controls
+    /// in their place (speeds as requested, yaw rates as applied); returns each lane's
+    /// cost. Per lane the arithmetic is the one-sample rollout's, in the same order
+    /// (`reference::RefMppi::rollout`): the loops over lanes are what vectorises. A lane
+    /// that collides keeps being stepped (its values unused) until every lane has.
     #[inline]
-    fn rollout<const W: usize, const H: usize>(
+    fn rollout_block<const W: usize, const H: usize>(
         &mut self,
-        nominal_only: bool,
         (x0, y0, c0, s0): (f32, f32, f32, f32),
         (v0, w0): (f32, f32),
         env: &Envelope,
         costmap: &CostMap<W, H>,
         lut: &[f32; 256],
         goal: Waypoint,
-    ) -> f32 {
+    ) -> [f32; MPPI_LANES] {
+        const L: usize = MPPI_LANES;
         let (ox, oy) = costmap.origin_world();
         let inv_res = crate::perception::map::GRID_INV_RESOLUTION;
-        let (sv, sw) = (
-            finite_or(self.cfg.v_std, 0.0).abs(),
-            finite_or(self.cfg.omega_std, 0.0).abs(),
-        );
+        let cells = costmap.codes();
         let dt = env.dt;
-        let (mut x, mut y, mut c, mut s) = (x0, y0, c0, s0);
-        let (mut pv, mut pw) = (v0, w0);
-        let mut cost = 0.0f32;
-        let mut effort = 0.0f32;
-        let mut reverse = 0.0f32;
-        let mut path_sum = 0.0f32;
+        let (dv, dw) = (env.dv, env.dw);
+        let (min_v, max_v, max_w) = (env.min_v, env.max_v, env.max_omega);
+        let (mut x, mut y, mut c, mut s) = ([x0; L], [y0; L], [c0; L], [s0; L]);
+        let (mut pv, mut pw) = ([v0; L], [w0; L]);
+        let mut cost = [0.0f32; L];
+        let mut effort = [0.0f32; L];
+        let mut reverse = [0.0f32; L];
+        let mut path_sum = [0.0f32; L];
         let mut path_n = 0u32;
-        let pts = &self.path_pts[..self.n_path.min(PATH_POINTS)];
-        let start_cell = costmap.world_to_cell(x0, y0);
+        // Step of each lane's collision (`T`: none).
+        let never = T as u32;
+        let mut hit_at = [never; L];
+        let n_pts = self.n_path.min(PATH_POINTS);
+        let (mut px, mut py) = ([0.0f32; PATH_POINTS], [0.0f32; PATH_POINTS]);
+        for (i, p) in self.path_pts[..n_pts].iter().enumerate() {
+            px[i] = p.0;
+            py[i] = p.1;
+        }
+        let (px, py) = (&px[..n_pts], &py[..n_pts]);
+        let no_cell = u32::MAX;
+        let start_idx = costmap
+            .world_to_cell(x0, y0)
+            .map_or(no_cell, |(cx, cy)| (cy * W + cx) as u32);
         let lethal_only = lut[usize::from(COST_INSCRIBED)].is_finite();
+        let inscribed_cost = lut[usize::from(COST_INSCRIBED)];
         for t in 0..T {
-            let (ev, ew) = if nominal_only {
-                (0.0, 0.0)
-            } else {
-                self.noise.pair()
-            };
-            let nom = self.nominal[t];
-            // The average keeps the request, not the clipped speed (issue #18): at top
-            // speed the applied samples can only lie at or below the limit, so their
-            // average — and with it the next command — sat one acceleration step under
-            // it (a heavy vehicle with a 0.025 m/s step per 50 ms cruised at 90 %).
-            // Requests either side of the limit average to it; the nominal is clipped.
-            let v_req = clampf(nom[0] + sv * ev, pv - env.dv, pv + env.dv);
-            let v = clampf(v_req, env.min_v, env.max_v);
-            let w = clampf(
-                clampf(nom[1] + sw * ew, pw - env.dw, pw + env.dw),
-                -env.max_omega,
-                env.max_omega,
-            );
-            self.sample[t] = [v_req, w];
-            pv = v;
-            pw = w;
-            (c, s) = rotate(c, s, w * dt);
-            x += v * c * dt;
-            y += v * s * dt;
-            let fx = (x - ox) * inv_res;
-            let fy = (y - oy) * inv_res;
-            let code = if fx >= 0.0 && fy >= 0.0 && fx < W as f32 && fy < H as f32 {
-                costmap
-                    .code(fx as usize, fy as usize)
-                    .unwrap_or(COST_UNKNOWN)
-            } else {
-                COST_UNKNOWN
-            };
-            let mut step_cost = lut[usize::from(code)];
-            if step_cost.is_nan() && code == COST_LETHAL && lethal_only {
-                // Still on the (occupied) start cell: not a collision, just costly.
-                let (cx, cy) = (fx as usize, fy as usize);
-                if Some((cx, cy)) == start_cell {
-                    step_cost = lut[usize::from(COST_INSCRIBED)];
-                }
+            let [nom_v, nom_w] = self.nominal[t];
+            let (bv, bw) = (&mut self.block_v[t], &mut self.block_w[t]);
+            let mut idx = [no_cell; L];
+            for l in 0..L {
+                // The average keeps the request, not the clipped speed (issue #18): at
+                // top speed the applied samples can only lie at or below the limit, so
+                // their average — and with it the next command — sat one acceleration
+                // step under it. Requests either side of the limit average to it; the
+                // nominal is clipped.
+                let v_req = clamp_finite(nom_v + bv[l], pv[l] - dv, pv[l] + dv);
+                let v = clamp_finite(v_req, min_v, max_v);
+                let w = clamp_finite(
+                    clamp_finite(nom_w + bw[l], pw[l] - dw, pw[l] + dw),
+                    -max_w,
+                    max_w,
+                );
+                bv[l] = v_req;
+                bw[l] = w;
+                pv[l] = v;
+                pw[l] = w;
+                let (nc, ns) = rotate(c[l], s[l], w * dt);
+                c[l] = nc;
+                s[l] = ns;
+                x[l] += v * nc * dt;
+                y[l] += v * ns * dt;
+                let fx = (x[l] - ox) * inv_res;
+                let fy = (y[l] - oy) * inv_res;
+                let inside = (fx >= 0.0) & (fy >= 0.0) & (fx < W as f32) & (fy < H as f32);
+                let cell = floor_small(fy)
+                    .wrapping_mul(W as i32)
+                    .wrapping_add(floor_small(fx));
+                idx[l] = if inside { cell as u32 } else { no_cell };
+                effort[l] += w * w * dt;
+                reverse[l] += max_finite(-v, 0.0) * dt;
             }
-            if step_cost.is_nan() {
-                // Collision: earlier is worse; the remaining steps hold the last control.
-                for rest in self.sample.iter_mut().skip(t + 1) {
-                    *rest = [v_req, w];
-                }
-                let early = 1.0 - t as f32 / T as f32;
-                return self.cfg.collision_cost * (1.0 + early);
+            // The cost codes: a gather, one lane at a time.
+            let mut step_cost = [0.0f32; L];
+            for l in 0..L {
+                let i = idx[l];
+                let code = cells.get(i as usize).copied().unwrap_or(COST_UNKNOWN);
+                step_cost[l] = if lethal_only && code == COST_LETHAL && i == start_idx {
+                    // Still on the (occupied) start cell: not a collision, just costly.
+                    inscribed_cost
+                } else {
+                    lut[usize::from(code)]
+                };
             }
-            cost += step_cost;
-            effort += w * w * dt;
-            reverse += (-v).max(0.0) * dt;
-            if !pts.is_empty() && t % PATH_CRITIC_STRIDE == PATH_CRITIC_STRIDE - 1 {
-                let mut d2 = f32::INFINITY;
-                for p in pts {
-                    let (dx, dy) = (p.0 - x, p.1 - y);
-                    d2 = d2.min(dx * dx + dy * dy);
+            let mut alive = 0u32;
+            for l in 0..L {
+                // Collision (NaN): the lane's cost is settled by when it happened.
+                let hit = step_cost[l].is_nan() & (hit_at[l] == never);
+                hit_at[l] = if hit { t as u32 } else { hit_at[l] };
+                cost[l] += step_cost[l];
+                alive |= u32::from(hit_at[l] == never);
+            }
+            if alive == 0 {
+                break;
+            }
+            if n_pts > 0 && t % PATH_CRITIC_STRIDE == PATH_CRITIC_STRIDE - 1 {
+                let mut d2 = [f32::INFINITY; L];
+                for (&qx, &qy) in px.iter().zip(py) {
+                    for l in 0..L {
+                        let (dx, dy) = (qx - x[l], qy - y[l]);
+                        d2[l] = min_finite(d2[l], dx * dx + dy * dy);
+                    }
                 }
-                path_sum += libm::sqrtf(d2);
+                for l in 0..L {
+                    path_sum[l] += libm::sqrtf(d2[l]);
+                }
                 path_n += 1;
             }
         }
-        let goal_d = libm::hypotf(goal.0 - x, goal.1 - y);
-        cost += self.cfg.w_goal * goal_d;
-        if path_n > 0 {
-            cost += self.cfg.w_path * path_sum / path_n as f32;
+        let mut out = [0.0f32; L];
+        for l in 0..L {
+            let t = hit_at[l] as usize;
+            out[l] = if t < T {
+                // Earlier is worse; the remaining steps hold the last control.
+                let (hv, hw) = (self.block_v[t][l], self.block_w[t][l]);
+                for r in t + 1..T {
+                    self.block_v[r][l] = hv;
+                    self.block_w[r][l] = hw;
+                }
+                let early = 1.0 - t as f32 / T as f32;
+                self.cfg.collision_cost * (1.0 + early)
+            } else {
+                let mut total = cost[l];
+                total += self.cfg.w_goal * libm::hypotf(goal.0 - x[l], goal.1 - y[l]);
+                if path_n > 0 {
+                    total += self.cfg.w_path * path_sum[l] / path_n as f32;
+                }
+                total + self.cfg.w_effort * effort[l] + self.cfg.w_reverse * reverse[l]
+            };
         }
-        cost + self.cfg.w_effort * effort + self.cfg.w_reverse * reverse
+        out
     }
 }
 
@@ -563,6 +672,30 @@ pub(crate) fn project(a: Waypoint, b: Waypoint, p: Waypoint) -> (f32, f32) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn floor_small_is_the_cell_index() {
+        for f in [
+            0.0f32,
+            0.49,
+            0.5,
+            0.51,
+            1.0,
+            1.5,
+            2.5,
+            2.999_999_8,
+            3.0,
+            199.99,
+            4_194_303.0,
+        ] {
+            assert_eq!(floor_small(f), f as i32, "{f}");
+        }
+        let mut f = 0.0f32;
+        while f < 256.0 {
+            assert_eq!(floor_small(f), f as i32, "{f}");
+            f += 0.003_7;
+        }
+    }
 
     #[test]
     fn rotate_matches_trig() {

@@ -175,6 +175,13 @@ impl<const W: usize, const H: usize> CostMap<W, H> {
         }
     }
 
+    /// Every cell's code, row after row (`cy * W + cx`): for callers that index the
+    /// layer themselves (MPPI's batched rollout).
+    #[inline]
+    pub fn codes(&self) -> &[u8] {
+        self.cells.as_flattened()
+    }
+
     /// Cost code of a cell (`None` outside).
     #[inline]
     pub fn code(&self, cx: usize, cy: usize) -> Option<u8> {
