@@ -12,10 +12,21 @@
 //! next update (warm start). `K × T` are const generics, so an update's work is fixed at
 //! compile time: the control deadline holds by construction.
 //!
+//! Layout: the samples are rolled out [`MPPI_LANES`] at a time, all lanes step by step
+//! together, structure of arrays (`[step][lane]`), so the per-lane loops vectorise (SSE2
+//! on the default x86-64 target; `-C target-cpu=native` lets the same loops use AVX2's
+//! eight lanes and FMA-free wider vectors). The noise of a block is drawn before its
+//! rollout, one seeded generator per lane ([`NormalSource::fill_block`]); the heading
+//! turns by a Taylor rotation (`rotate`), no `sin`/`cos` in the rollout. Per lane the
+//! arithmetic is the one-sample rollout's, in the same order, and the softmax takes the
+//! samples in order, so the result is that of the one-sample implementation kept in
+//! `reference.rs` (checked there by a test).
+//!
 //! RAM: the softmax is computed in one streaming pass (running minimum, rescaled
 //! accumulators, as in online softmax), so no `K × T` buffer exists: the controller holds
-//! four `T × 2` f32 sequences, a 16 KiB noise table and the path samples —
-//! `size_of::<Mppi<2000, 56>>()` ≈ 18 KiB, independent of `K`.
+//! two `T × 2` f32 sequences, one `T × MPPI_LANES × 2` block (3.5 KiB), a 16 KiB noise
+//! table and the path samples — `size_of::<Mppi<2000, 56>>()` ≈ 21 KiB, independent of
+//! `K`.
 //!
 //! Escape: when every sample collides, [`escape`] tries a few fixed manoeuvres (reverse,
 //! rotate in place, reverse-turn) for one second and returns the safest, and the nominal
@@ -328,22 +339,16 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         self.acc = [[0.0; 2]; T];
         for k0 in (0..K).step_by(MPPI_LANES) {
             let lanes = (K - k0).min(MPPI_LANES);
-            // This block's noise, sample after sample in the stream's order (sample 0 is
-            // the nominal itself: no noise; it draws none).
+            // This block's noise, scaled (sample 0 is the nominal itself: no noise; nor
+            // have the lanes past K).
+            let (mut scale_v, mut scale_w) = ([sv; MPPI_LANES], [sw; MPPI_LANES]);
             for l in 0..MPPI_LANES {
                 if k0 + l == 0 || l >= lanes {
-                    for t in 0..T {
-                        self.block_v[t][l] = 0.0;
-                        self.block_w[t][l] = 0.0;
-                    }
-                    continue;
-                }
-                for t in 0..T {
-                    let (ev, ew) = self.noise.pair();
-                    self.block_v[t][l] = sv * ev;
-                    self.block_w[t][l] = sw * ew;
+                    (scale_v[l], scale_w[l]) = (0.0, 0.0);
                 }
             }
+            self.noise
+                .fill_block((&mut self.block_v, &scale_v), (&mut self.block_w, &scale_w));
             let costs = self.rollout_block(
                 (pose.x, pose.y, c_yaw, s_yaw),
                 (v0, w0),

@@ -1,11 +1,15 @@
-//! Cheap, seeded Gaussian noise for MPPI without std: one `next_u32` from xoshiro128++
-//! gives two 12-bit indices into a table of standard-normal quantiles (inverse CDF at
-//! `(i + ½) / N`, Acklam's approximation, built once). The table's tails stop at ±3.7σ
-//! and its standard deviation is 0.998 — ample for exploration noise, and ≈ 20× cheaper
-//! than Box–Muller with `libm` logs and square roots.
+//! Cheap, seeded Gaussian noise for MPPI without std: one 32-bit draw gives two 12-bit
+//! indices into a table of standard-normal quantiles (inverse CDF at `(i + ½) / N`,
+//! Acklam's approximation, built once). The table's tails stop at ±3.7σ and its
+//! standard deviation is 0.998 — ample for exploration noise, and ≈ 20× cheaper than
+//! Box–Muller with `libm` logs and square roots.
+//!
+//! The draws come a block at a time: [`MPPI_LANES`] xoshiro128++ generators, one per
+//! lane of the batched rollout, kept as a structure of arrays so that one step of all of
+//! them is a handful of vector instructions (shifts, xors, adds); each lane's generator
+//! is seeded from the seed and the lane through SplitMix64.
 
-use rand_core::{Rng, SeedableRng};
-use rand_xoshiro::Xoshiro128PlusPlus;
+use super::MPPI_LANES;
 
 /// log2 of the quantile table size.
 pub const NORMAL_TABLE_BITS: u32 = 12;
@@ -13,10 +17,19 @@ pub const NORMAL_TABLE_BITS: u32 = 12;
 pub const NORMAL_TABLE_SIZE: usize = 1 << NORMAL_TABLE_BITS;
 const MASK: u32 = (NORMAL_TABLE_SIZE as u32) - 1;
 
-/// A seeded source of standard-normal pairs.
+/// A seeded source of standard-normal pairs, [`MPPI_LANES`] streams side by side.
 pub struct NormalSource {
     table: [f32; NORMAL_TABLE_SIZE],
-    rng: Xoshiro128PlusPlus,
+    /// xoshiro128++ state words `s[0..4]`, one column per lane.
+    s: [[u32; MPPI_LANES]; 4],
+}
+
+fn splitmix64(x: &mut u64) -> u64 {
+    *x = x.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = *x;
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
 }
 
 impl NormalSource {
@@ -26,24 +39,140 @@ impl NormalSource {
             let p = (i as f64 + 0.5) / NORMAL_TABLE_SIZE as f64;
             *q = inverse_normal_cdf(p) as f32;
         }
-        NormalSource {
+        let mut n = NormalSource {
             table,
-            rng: Xoshiro128PlusPlus::seed_from_u64(seed),
+            s: [[0; MPPI_LANES]; 4],
+        };
+        n.reseed(seed);
+        n
+    }
+
+    /// Restarts the streams (same seed ⇒ same noise).
+    pub fn reseed(&mut self, seed: u64) {
+        let mut sm = seed;
+        for l in 0..MPPI_LANES {
+            let (a, b) = (splitmix64(&mut sm), splitmix64(&mut sm));
+            let words = [a as u32, (a >> 32) as u32, b as u32, (b >> 32) as u32];
+            for (w, v) in self.s.iter_mut().zip(words) {
+                w[l] = v;
+            }
+            if words == [0; 4] {
+                self.s[0][l] = 1; // xoshiro's one forbidden state
+            }
         }
     }
 
-    /// Restarts the stream (same seed ⇒ same noise).
-    pub fn reseed(&mut self, seed: u64) {
-        self.rng = Xoshiro128PlusPlus::seed_from_u64(seed);
+    /// One 32-bit draw of every lane's generator (xoshiro128++), lane `l` in word `l`.
+    /// With SSE2 (x86-64's baseline) four lanes a vector ([`sse2::next_u32s`]); the
+    /// compiler would not vectorise [`Self::next_u32s_scalar`] (it kept the eight
+    /// generators in scalar registers).
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+    #[inline(always)]
+    fn next_u32s(&mut self) -> [u32; MPPI_LANES] {
+        // SAFETY: compiled only where the whole build targets SSE2 (the `cfg` above),
+        // so every CPU this code runs on has it.
+        unsafe { sse2::next_u32s(&mut self.s) }
     }
 
-    /// Two independent N(0, 1) draws.
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    #[inline(always)]
+    fn next_u32s(&mut self) -> [u32; MPPI_LANES] {
+        self.next_u32s_scalar()
+    }
+
+    /// [`Self::next_u32s`] one lane at a time.
+    #[cfg(any(test, not(all(target_arch = "x86_64", target_feature = "sse2"))))]
+    #[inline(always)]
+    fn next_u32s_scalar(&mut self) -> [u32; MPPI_LANES] {
+        let [s0, s1, s2, s3] = &mut self.s;
+        let mut out = [0u32; MPPI_LANES];
+        for l in 0..MPPI_LANES {
+            out[l] = s0[l].wrapping_add(s3[l]).rotate_left(7).wrapping_add(s0[l]);
+            let t = s1[l] << 9;
+            s2[l] ^= s0[l];
+            s3[l] ^= s1[l];
+            s1[l] ^= s2[l];
+            s0[l] ^= s3[l];
+            s2[l] ^= t;
+            s3[l] = s3[l].rotate_left(11);
+        }
+        out
+    }
+
+    /// Fills `v` and `w` (`[step][lane]`) with independent N(0, 1) draws times each
+    /// lane's scale (`scale_v[l]`, `scale_w[l]`): every step, one draw of each lane's
+    /// generator, whatever its scale.
+    pub fn fill_block<const T: usize>(
+        &mut self,
+        (v, scale_v): (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+        (w, scale_w): (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+    ) {
+        for (vt, wt) in v.iter_mut().zip(w.iter_mut()) {
+            let r = self.next_u32s();
+            for l in 0..MPPI_LANES {
+                vt[l] = self.table[(r[l] & MASK) as usize] * scale_v[l];
+                wt[l] = self.table[((r[l] >> 16) & MASK) as usize] * scale_w[l];
+            }
+        }
+    }
+}
+
+/// The generators' step in SSE2: four lanes a vector.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+mod sse2 {
+    use core::arch::x86_64::{
+        __m128i, _mm_add_epi32, _mm_cvtsi128_si32, _mm_or_si128, _mm_set_epi32, _mm_shuffle_epi32,
+        _mm_slli_epi32, _mm_srli_epi32, _mm_xor_si128,
+    };
+
+    use super::MPPI_LANES;
+
+    const _: () = assert!(MPPI_LANES.is_multiple_of(4));
+
+    #[target_feature(enable = "sse2")]
     #[inline]
-    pub fn pair(&mut self) -> (f32, f32) {
-        let r = self.rng.next_u32();
-        let a = self.table[(r & MASK) as usize];
-        let b = self.table[((r >> 16) & MASK) as usize];
-        (a, b)
+    fn load(w: &[u32; MPPI_LANES], j: usize) -> __m128i {
+        _mm_set_epi32(
+            w[4 * j + 3] as i32,
+            w[4 * j + 2] as i32,
+            w[4 * j + 1] as i32,
+            w[4 * j] as i32,
+        )
+    }
+
+    #[target_feature(enable = "sse2")]
+    #[inline]
+    fn store(v: __m128i, w: &mut [u32; MPPI_LANES], j: usize) {
+        w[4 * j] = _mm_cvtsi128_si32(v) as u32;
+        w[4 * j + 1] = _mm_cvtsi128_si32(_mm_shuffle_epi32::<0b01>(v)) as u32;
+        w[4 * j + 2] = _mm_cvtsi128_si32(_mm_shuffle_epi32::<0b10>(v)) as u32;
+        w[4 * j + 3] = _mm_cvtsi128_si32(_mm_shuffle_epi32::<0b11>(v)) as u32;
+    }
+
+    /// xoshiro128++ on state words `s[0..4]` (one column per lane).
+    #[target_feature(enable = "sse2")]
+    #[inline]
+    pub(super) fn next_u32s(s: &mut [[u32; MPPI_LANES]; 4]) -> [u32; MPPI_LANES] {
+        let mut out = [0u32; MPPI_LANES];
+        for j in 0..MPPI_LANES / 4 {
+            let (mut s0, mut s1) = (load(&s[0], j), load(&s[1], j));
+            let (mut s2, mut s3) = (load(&s[2], j), load(&s[3], j));
+            let sum = _mm_add_epi32(s0, s3);
+            let rot = _mm_or_si128(_mm_slli_epi32::<7>(sum), _mm_srli_epi32::<25>(sum));
+            store(_mm_add_epi32(rot, s0), &mut out, j);
+            let t = _mm_slli_epi32::<9>(s1);
+            s2 = _mm_xor_si128(s2, s0);
+            s3 = _mm_xor_si128(s3, s1);
+            s1 = _mm_xor_si128(s1, s2);
+            s0 = _mm_xor_si128(s0, s3);
+            s2 = _mm_xor_si128(s2, t);
+            s3 = _mm_or_si128(_mm_slli_epi32::<11>(s3), _mm_srli_epi32::<21>(s3));
+            store(s0, &mut s[0], j);
+            store(s1, &mut s[1], j);
+            store(s2, &mut s[2], j);
+            store(s3, &mut s[3], j);
+        }
+        out
     }
 }
 
@@ -107,20 +236,58 @@ mod tests {
     }
 
     #[test]
+    fn vector_and_scalar_generators_agree() {
+        let mut a = NormalSource::new(99);
+        let mut b = NormalSource::new(99);
+        for _ in 0..1000 {
+            assert_eq!(a.next_u32s(), b.next_u32s_scalar());
+        }
+    }
+
+    #[test]
     fn samples_have_unit_variance_and_are_seeded() {
+        const ONE: [f32; MPPI_LANES] = [1.0; MPPI_LANES];
         let mut a = NormalSource::new(7);
         let mut b = NormalSource::new(7);
         let (mut s, mut s2) = (0.0f64, 0.0f64);
-        let n = 20_000;
-        for _ in 0..n {
-            let (x, y) = a.pair();
-            assert_eq!((x, y), b.pair());
-            s += f64::from(x) + f64::from(y);
-            s2 += f64::from(x * x) + f64::from(y * y);
+        // Neighbouring lanes and the two draws of a lane are uncorrelated.
+        let (mut lanes, mut vw) = (0.0f64, 0.0f64);
+        let mut n = 0usize;
+        let (mut va, mut wa) = ([[0.0f32; MPPI_LANES]; 50], [[0.0f32; MPPI_LANES]; 50]);
+        let (mut vb, mut wb) = ([[0.0f32; MPPI_LANES]; 50], [[0.0f32; MPPI_LANES]; 50]);
+        for _ in 0..50 {
+            a.fill_block((&mut va, &ONE), (&mut wa, &ONE));
+            b.fill_block((&mut vb, &ONE), (&mut wb, &ONE));
+            assert_eq!((va, wa), (vb, wb));
+            for (vt, wt) in va.iter().zip(&wa) {
+                for l in 0..MPPI_LANES {
+                    let (x, y) = (f64::from(vt[l]), f64::from(wt[l]));
+                    s += x + y;
+                    s2 += x * x + y * y;
+                    vw += x * y;
+                    lanes += x * f64::from(vt[(l + 1) % MPPI_LANES]);
+                    n += 1;
+                }
+            }
         }
         let mean = s / (2.0 * n as f64);
         let var = s2 / (2.0 * n as f64) - mean * mean;
         assert!(mean.abs() < 0.03, "mean {mean}");
         assert!((var - 1.0).abs() < 0.05, "var {var}");
+        assert!(
+            (vw / n as f64).abs() < 0.03,
+            "v-w correlation {}",
+            vw / n as f64
+        );
+        assert!(
+            (lanes / n as f64).abs() < 0.03,
+            "lane correlation {}",
+            lanes / n as f64
+        );
+        let mut c = NormalSource::new(8);
+        c.fill_block((&mut vb, &ONE), (&mut wb, &ONE));
+        a.reseed(7);
+        a.fill_block((&mut va, &ONE), (&mut wa, &ONE));
+        assert_ne!(va, vb, "another seed, other noise");
     }
 }

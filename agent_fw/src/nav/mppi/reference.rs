@@ -2,9 +2,12 @@
 //! sample at a time, array-of-structs), kept as the reference the batched one is checked
 //! against (`tests` below). Test-only.
 //!
-//! One change from the original: a sample that collides still draws the noise of its
-//! remaining steps (the original stopped drawing, so every later sample's noise depended
-//! on where the samples before it collided, which a batched rollout cannot reproduce).
+//! One change from the original: the noise. The original drew each sample's pairs from
+//! one stream as it went and stopped at a collision, so every later sample's noise
+//! depended on where the samples before it collided, which a batched rollout cannot
+//! reproduce. Here, as in the batched update, the noise is drawn a block of
+//! [`MPPI_LANES`] samples at a time (`NormalSource::fill_block`) and sample `k` takes
+//! lane `k % MPPI_LANES` of its block.
 
 #![allow(dead_code)]
 
@@ -12,8 +15,8 @@ use core::cmp::Ordering;
 
 use super::noise::NormalSource;
 use super::{
-    Envelope, MppiConfig, MppiOutput, PATH_CRITIC_STRIDE, PATH_POINTS, PATH_SAMPLE_SPACING_M,
-    clampf, escape, finite_or, obstacle_lut, project, rotate, wrap_angle,
+    Envelope, MPPI_LANES, MppiConfig, MppiOutput, PATH_CRITIC_STRIDE, PATH_POINTS,
+    PATH_SAMPLE_SPACING_M, clampf, escape, finite_or, obstacle_lut, project, rotate, wrap_angle,
 };
 use crate::nav::gridplan::Waypoint;
 use crate::nav::limits::VehicleLimits;
@@ -25,6 +28,10 @@ pub(super) struct RefMppi<const K: usize, const T: usize> {
     cfg: MppiConfig,
     limits: VehicleLimits,
     noise: NormalSource,
+    /// The noise of the current block of `MPPI_LANES` samples (`[step][lane]`): the
+    /// batched update draws it a block at a time, and sample `k` takes lane `k % L`.
+    noise_v: [[f32; MPPI_LANES]; T],
+    noise_w: [[f32; MPPI_LANES]; T],
     /// Nominal control sequence `[v, ω]` (warm start).
     nominal: [[f32; 2]; T],
     /// Softmax accumulator.
@@ -43,6 +50,8 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
             cfg,
             limits,
             noise: NormalSource::new(cfg.seed),
+            noise_v: [[0.0; MPPI_LANES]; T],
+            noise_w: [[0.0; MPPI_LANES]; T],
             nominal: [[0.0; 2]; T],
             acc: [[0.0; 2]; T],
             sample: [[0.0; 2]; T],
@@ -140,8 +149,13 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         let mut norm = 0.0f32;
         self.acc = [[0.0; 2]; T];
         for k in 0..K {
+            if k % MPPI_LANES == 0 {
+                let one = [1.0; MPPI_LANES];
+                self.noise
+                    .fill_block((&mut self.noise_v, &one), (&mut self.noise_w, &one));
+            }
             let cost = self.rollout(
-                k == 0,
+                k,
                 (pose.x, pose.y, c_yaw, s_yaw),
                 (v0, w0),
                 &env,
@@ -295,13 +309,13 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         }
     }
 
-    /// Rolls out one sample (the nominal itself when `nominal_only`), leaving its controls
+    /// Rolls out sample `k` (the nominal itself when `k` is 0), leaving its controls
     /// in `self.sample` (speeds as requested, yaw rates as applied); returns its cost.
     #[allow(clippy::too_many_arguments)]
     #[inline]
     fn rollout<const W: usize, const H: usize>(
         &mut self,
-        nominal_only: bool,
+        k: usize,
         (x0, y0, c0, s0): (f32, f32, f32, f32),
         (v0, w0): (f32, f32),
         env: &Envelope,
@@ -327,10 +341,13 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         let start_cell = costmap.world_to_cell(x0, y0);
         let lethal_only = lut[usize::from(COST_INSCRIBED)].is_finite();
         for t in 0..T {
-            let (ev, ew) = if nominal_only {
+            let (ev, ew) = if k == 0 {
                 (0.0, 0.0)
             } else {
-                self.noise.pair()
+                (
+                    self.noise_v[t][k % MPPI_LANES],
+                    self.noise_w[t][k % MPPI_LANES],
+                )
             };
             let nom = self.nominal[t];
             // The average keeps the request, not the clipped speed (issue #18): at top
@@ -369,14 +386,6 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
                 }
             }
             if step_cost.is_nan() {
-                // The one change from the original: a colliding sample still uses up
-                // its remaining draws, so a sample's noise never depends on where the
-                // samples before it collided (the batched rollout draws per sample).
-                if !nominal_only {
-                    for _ in t + 1..T {
-                        self.noise.pair();
-                    }
-                }
                 // Collision: earlier is worse; the remaining steps hold the last control.
                 for rest in self.sample.iter_mut().skip(t + 1) {
                     *rest = [v_req, w];
