@@ -1,4 +1,4 @@
-//! One MPPI control update on the benchmark world (target: 2000 × 56 in ≤ 20 ms
+//! One MPPI control update on the benchmark world (issue #16: 2000 × 56 in ≤ 1 ms
 //! on one core), swept over the batch size K = 500 … 8000 at T = 56 to find the largest
 //! batch that fits 20 ms. Also a whole navigation tick and a scan insertion.
 

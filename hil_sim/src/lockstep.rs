@@ -45,8 +45,9 @@ pub const TICK_MS: u64 = 10;
 /// How often a trajectory point is recorded, ms.
 pub const TRACE_PERIOD_MS: u64 = 500;
 /// MPPI samples per control update in simulation (the flight default is 2000; the
-/// batch is a const generic, so the same code runs, only smaller).
-pub const SIM_MPPI_SAMPLES: usize = 64;
+/// batch is a const generic, so the same code runs, only smaller). 512 since the
+/// batched rollout (issue #16; it was 64): MPPI is then about two thirds of a run.
+pub const SIM_MPPI_SAMPLES: usize = 512;
 /// The firmware as the simulator runs it.
 pub type SimFirmware = Agent<GRID_DIM, GRID_DIM, SIM_MPPI_SAMPLES, MPPI_HORIZON>;
 /// A robot stops once its *estimate* is inside the goal region; its true position

@@ -75,6 +75,10 @@ pub struct World {
     pub height: usize,
     /// `true` = impassable (and a LIDAR return).
     blocked: Vec<bool>,
+    /// Per free cell, how many rings of cells round it are free and inside the raster
+    /// (Chebyshev clearance, capped at 255; 0 for a blocked cell): a ray that stands
+    /// in such a cell can take that many steps less one without looking (`ray_cast`).
+    clearance: Vec<u8>,
     slow: Vec<SlowZone>,
     config: WorldConfig,
     barriers: Vec<Barrier>,
@@ -116,6 +120,7 @@ impl World {
             width,
             height,
             blocked: vec![true; width * height],
+            clearance: Vec::new(),
             slow: slow.to_vec(),
             config: cfg.clone(),
             barriers: Vec::new(),
@@ -158,6 +163,7 @@ impl World {
                 Obstacle::Rect { x0, y0, x1, y1 } => w.paint_rect(x0, y0, x1, y1, true),
             }
         }
+        w.clearance = clearance(&w.blocked, w.width, w.height);
         w
     }
 
@@ -181,13 +187,21 @@ impl World {
         &self.slow
     }
 
+    /// The raster index of the cell holding `(x, y)`. `⌊f⌋ ≥ 0` exactly when `f ≥ 0`,
+    /// and there `f as usize` is `⌊f⌋` (saturating beyond): no `floor` call, which the
+    /// baseline x86-64 target makes a libm function (it was 5% of a demo's time).
+    #[inline]
     fn cell(&self, x: f64, y: f64) -> Option<usize> {
-        let cx = ((x - self.origin.0) / WORLD_RES_M).floor();
-        let cy = ((y - self.origin.1) / WORLD_RES_M).floor();
-        if !(cx >= 0.0 && cy >= 0.0) || cx as usize >= self.width || cy as usize >= self.height {
+        let fx = (x - self.origin.0) / WORLD_RES_M;
+        let fy = (y - self.origin.1) / WORLD_RES_M;
+        if !(fx >= 0.0 && fy >= 0.0) {
             return None;
         }
-        Some(cy as usize * self.width + cx as usize)
+        let (cx, cy) = (fx as usize, fy as usize);
+        if cx >= self.width || cy >= self.height {
+            return None;
+        }
+        Some(cy * self.width + cx)
     }
 
     /// Whether the point is impassable (outside the raster counts as impassable).
@@ -205,17 +219,33 @@ impl World {
     }
 
     /// Distance from `(x, y)` along heading `theta` to the first impassable cell, up to `max_range`.
+    ///
+    /// The ray marches in steps of one cell length and returns at the first point in an
+    /// impassable cell. The points are the same as a plain march's (the same running
+    /// sums), but where the raster says the next `r` rings of cells are free the ray
+    /// takes `r − 1` steps without looking: a step moves at most one cell length, so
+    /// those points stay within the rings (one ring spare for the rounding of the sums).
     pub fn ray_cast(&self, x: f64, y: f64, theta: f64, max_range: f64) -> Option<f64> {
         let step = WORLD_RES_M;
         let (dx, dy) = (theta.cos() * step, theta.sin() * step);
         let steps = (max_range / step) as usize;
         let (mut px, mut py) = (x, y);
-        for i in 1..=steps {
+        let mut i = 1;
+        while i <= steps {
             px += dx;
             py += dy;
-            if self.is_blocked(px, py) {
+            let Some(cell) = self.cell(px, py) else {
+                return Some(i as f64 * step);
+            };
+            if self.blocked[cell] {
                 return Some(i as f64 * step);
             }
+            let skip = usize::from(self.clearance[cell].saturating_sub(1)).min(steps - i);
+            for _ in 0..skip {
+                px += dx;
+                py += dy;
+            }
+            i += skip + 1;
         }
         None
     }
@@ -274,6 +304,58 @@ impl World {
             }
         }
     }
+}
+
+/// Chebyshev clearance of every cell (see `World::clearance`): two chamfer passes give
+/// each free cell its distance in cells to the nearest blocked one; the rings that fit
+/// are one fewer, and no more than reach the raster's edge.
+fn clearance(blocked: &[bool], width: usize, height: usize) -> Vec<u8> {
+    let mut d: Vec<u16> = blocked
+        .iter()
+        .map(|&b| if b { 0 } else { u16::MAX })
+        .collect();
+    let at = |cx: usize, cy: usize| cy * width + cx;
+    for cy in 0..height {
+        for cx in 0..width {
+            let mut v = d[at(cx, cy)];
+            if cx > 0 {
+                v = v.min(d[at(cx - 1, cy)].saturating_add(1));
+            }
+            if cy > 0 {
+                for nx in cx.saturating_sub(1)..=(cx + 1).min(width - 1) {
+                    v = v.min(d[at(nx, cy - 1)].saturating_add(1));
+                }
+            }
+            d[at(cx, cy)] = v;
+        }
+    }
+    for cy in (0..height).rev() {
+        for cx in (0..width).rev() {
+            let mut v = d[at(cx, cy)];
+            if cx + 1 < width {
+                v = v.min(d[at(cx + 1, cy)].saturating_add(1));
+            }
+            if cy + 1 < height {
+                for nx in cx.saturating_sub(1)..=(cx + 1).min(width - 1) {
+                    v = v.min(d[at(nx, cy + 1)].saturating_add(1));
+                }
+            }
+            d[at(cx, cy)] = v;
+        }
+    }
+    let mut out = vec![0u8; width * height];
+    for cy in 0..height {
+        for cx in 0..width {
+            let i = at(cx, cy);
+            if blocked[i] {
+                continue;
+            }
+            let edge = cx.min(cy).min(width - 1 - cx).min(height - 1 - cy);
+            let rings = usize::from(d[i].saturating_sub(1)).min(edge).min(255);
+            out[i] = rings as u8;
+        }
+    }
+    out
 }
 
 fn dist_to_segment(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
@@ -366,6 +448,71 @@ mod tests {
             (hit - (cfg.barrier_offset_m - cfg.barrier_thickness_m / 2.0)).abs() < 0.3,
             "{hit}"
         );
+    }
+
+    /// The plain march `ray_cast` skips steps of (the implementation before the
+    /// clearance raster, floor and all).
+    fn ray_cast_reference(w: &World, x: f64, y: f64, theta: f64, max_range: f64) -> Option<f64> {
+        let blocked = |x: f64, y: f64| {
+            let cx = ((x - w.origin.0) / WORLD_RES_M).floor();
+            let cy = ((y - w.origin.1) / WORLD_RES_M).floor();
+            if !(cx >= 0.0 && cy >= 0.0) || cx as usize >= w.width || cy as usize >= w.height {
+                return true;
+            }
+            w.blocked[cy as usize * w.width + cx as usize]
+        };
+        let step = WORLD_RES_M;
+        let (dx, dy) = (theta.cos() * step, theta.sin() * step);
+        let steps = (max_range / step) as usize;
+        let (mut px, mut py) = (x, y);
+        for i in 1..=steps {
+            px += dx;
+            py += dy;
+            if blocked(px, py) {
+                return Some(i as f64 * step);
+            }
+        }
+        None
+    }
+
+    #[test]
+    fn ray_cast_equals_the_plain_march() {
+        let g = crate::testkit::line_graph(&[("A", 0.0), ("B", 60.0), ("C", 120.0)], 0.5);
+        let obstacles = [
+            Obstacle::Disc {
+                x: 30.0,
+                y: 1.0,
+                r: 0.7,
+            },
+            Obstacle::Rect {
+                x0: 80.0,
+                y0: -2.0,
+                x1: 81.0,
+                y1: -0.5,
+            },
+        ];
+        let w = World::build(&g, &[false, true], &WorldConfig::default(), &obstacles, &[]);
+        let mut s = 0x1234_5678_u64;
+        let mut rnd = || {
+            s = s
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (s >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (mut hits, mut misses) = (0, 0);
+        for _ in 0..20_000 {
+            let (x, y) = (-45.0 + 210.0 * rnd(), -12.0 + 24.0 * rnd());
+            let theta = std::f64::consts::TAU * rnd();
+            let range = 60.0 * rnd();
+            let a = w.ray_cast(x, y, theta, range);
+            assert_eq!(
+                a,
+                ray_cast_reference(&w, x, y, theta, range),
+                "({x}, {y}) θ {theta}, {range} m"
+            );
+            if a.is_some() { hits += 1 } else { misses += 1 }
+        }
+        assert!(hits > 1000 && misses > 200, "{hits} hits, {misses} misses");
     }
 
     #[test]
