@@ -62,25 +62,7 @@ impl NormalSource {
         }
     }
 
-    /// One 32-bit draw of every lane's generator (xoshiro128++), lane `l` in word `l`.
-    /// With SSE2 (x86-64's baseline) four lanes a vector ([`sse2::next_u32s`]); the
-    /// compiler would not vectorise [`Self::next_u32s_scalar`] (it kept the eight
-    /// generators in scalar registers).
-    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
-    #[inline(always)]
-    fn next_u32s(&mut self) -> [u32; MPPI_LANES] {
-        // SAFETY: compiled only where the whole build targets SSE2 (the `cfg` above),
-        // so every CPU this code runs on has it.
-        unsafe { sse2::next_u32s(&mut self.s) }
-    }
-
-    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
-    #[inline(always)]
-    fn next_u32s(&mut self) -> [u32; MPPI_LANES] {
-        self.next_u32s_scalar()
-    }
-
-    /// [`Self::next_u32s`] one lane at a time.
+    /// One 32-bit draw of every lane's generator (xoshiro128++), one lane at a time.
     #[cfg(any(test, not(all(target_arch = "x86_64", target_feature = "sse2"))))]
     #[inline(always)]
     fn next_u32s_scalar(&mut self) -> [u32; MPPI_LANES] {
@@ -101,14 +83,37 @@ impl NormalSource {
 
     /// Fills `v` and `w` (`[step][lane]`) with independent N(0, 1) draws times each
     /// lane's scale (`scale_v[l]`, `scale_w[l]`): every step, one draw of each lane's
-    /// generator, whatever its scale.
+    /// generator, whatever its scale. With SSE2 the generators stay in registers for
+    /// the whole block ([`sse2::fill_block`]).
+    #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
     pub fn fill_block<const T: usize>(
+        &mut self,
+        v: (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+        w: (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+    ) {
+        // SAFETY: compiled only where the whole build targets SSE2 (the `cfg` above),
+        // so every CPU this code runs on has it.
+        unsafe { sse2::fill_block(&mut self.s, &self.table, v, w) }
+    }
+
+    #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+    pub fn fill_block<const T: usize>(
+        &mut self,
+        v: (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+        w: (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+    ) {
+        self.fill_block_scalar(v, w)
+    }
+
+    /// [`Self::fill_block`] one lane at a time.
+    #[cfg(any(test, not(all(target_arch = "x86_64", target_feature = "sse2"))))]
+    fn fill_block_scalar<const T: usize>(
         &mut self,
         (v, scale_v): (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
         (w, scale_w): (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
     ) {
         for (vt, wt) in v.iter_mut().zip(w.iter_mut()) {
-            let r = self.next_u32s();
+            let r = self.next_u32s_scalar();
             for l in 0..MPPI_LANES {
                 vt[l] = self.table[(r[l] & MASK) as usize] * scale_v[l];
                 wt[l] = self.table[((r[l] >> 16) & MASK) as usize] * scale_w[l];
@@ -117,15 +122,17 @@ impl NormalSource {
     }
 }
 
-/// The generators' step in SSE2: four lanes a vector.
+/// The block in SSE2, four lanes a vector (the compiler would not vectorise the scalar
+/// form: it kept the eight generators in scalar registers).
 #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
 mod sse2 {
     use core::arch::x86_64::{
-        __m128i, _mm_add_epi32, _mm_cvtsi128_si32, _mm_or_si128, _mm_set_epi32, _mm_shuffle_epi32,
-        _mm_slli_epi32, _mm_srli_epi32, _mm_xor_si128,
+        __m128i, _mm_add_epi32, _mm_and_si128, _mm_cvtsi128_si32, _mm_extract_epi16, _mm_or_si128,
+        _mm_set_epi32, _mm_set1_epi32, _mm_shuffle_epi32, _mm_slli_epi32, _mm_srli_epi32,
+        _mm_xor_si128,
     };
 
-    use super::MPPI_LANES;
+    use super::{MASK, MPPI_LANES, NORMAL_TABLE_SIZE};
 
     const _: () = assert!(MPPI_LANES.is_multiple_of(4));
 
@@ -149,30 +156,59 @@ mod sse2 {
         w[4 * j + 3] = _mm_cvtsi128_si32(_mm_shuffle_epi32::<0b11>(v)) as u32;
     }
 
-    /// xoshiro128++ on state words `s[0..4]` (one column per lane).
+    /// One xoshiro128++ step of four lanes: the draw, and the state advanced.
     #[target_feature(enable = "sse2")]
     #[inline]
-    pub(super) fn next_u32s(s: &mut [[u32; MPPI_LANES]; 4]) -> [u32; MPPI_LANES] {
-        let mut out = [0u32; MPPI_LANES];
-        for j in 0..MPPI_LANES / 4 {
-            let (mut s0, mut s1) = (load(&s[0], j), load(&s[1], j));
-            let (mut s2, mut s3) = (load(&s[2], j), load(&s[3], j));
-            let sum = _mm_add_epi32(s0, s3);
-            let rot = _mm_or_si128(_mm_slli_epi32::<7>(sum), _mm_srli_epi32::<25>(sum));
-            store(_mm_add_epi32(rot, s0), &mut out, j);
-            let t = _mm_slli_epi32::<9>(s1);
-            s2 = _mm_xor_si128(s2, s0);
-            s3 = _mm_xor_si128(s3, s1);
-            s1 = _mm_xor_si128(s1, s2);
-            s0 = _mm_xor_si128(s0, s3);
-            s2 = _mm_xor_si128(s2, t);
-            s3 = _mm_or_si128(_mm_slli_epi32::<11>(s3), _mm_srli_epi32::<21>(s3));
-            store(s0, &mut s[0], j);
-            store(s1, &mut s[1], j);
-            store(s2, &mut s[2], j);
-            store(s3, &mut s[3], j);
-        }
+    fn step(st: &mut [__m128i; 4]) -> __m128i {
+        let [s0, s1, s2, s3] = st;
+        let sum = _mm_add_epi32(*s0, *s3);
+        let rot = _mm_or_si128(_mm_slli_epi32::<7>(sum), _mm_srli_epi32::<25>(sum));
+        let out = _mm_add_epi32(rot, *s0);
+        let t = _mm_slli_epi32::<9>(*s1);
+        *s2 = _mm_xor_si128(*s2, *s0);
+        *s3 = _mm_xor_si128(*s3, *s1);
+        *s1 = _mm_xor_si128(*s1, *s2);
+        *s0 = _mm_xor_si128(*s0, *s3);
+        *s2 = _mm_xor_si128(*s2, t);
+        *s3 = _mm_or_si128(_mm_slli_epi32::<11>(*s3), _mm_srli_epi32::<21>(*s3));
         out
+    }
+
+    /// `NormalSource::fill_block` with the generators in registers for the whole
+    /// block: per step and four lanes one [`step`], the 12-bit table indices of v and ω
+    /// as the 16-bit halves of each lane's draw.
+    #[target_feature(enable = "sse2")]
+    pub(super) fn fill_block<const T: usize>(
+        s: &mut [[u32; MPPI_LANES]; 4],
+        table: &[f32; NORMAL_TABLE_SIZE],
+        (v, scale_v): (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+        (w, scale_w): (&mut [[f32; MPPI_LANES]; T], &[f32; MPPI_LANES]),
+    ) {
+        let mask = _mm_set1_epi32(((MASK << 16) | MASK) as i32);
+        let q = |i: i32| table[i as usize & MASK as usize];
+        for j in 0..MPPI_LANES / 4 {
+            let mut st = [
+                load(&s[0], j),
+                load(&s[1], j),
+                load(&s[2], j),
+                load(&s[3], j),
+            ];
+            let b = 4 * j;
+            for (vt, wt) in v.iter_mut().zip(w.iter_mut()) {
+                let r = _mm_and_si128(step(&mut st), mask);
+                vt[b] = q(_mm_extract_epi16::<0>(r)) * scale_v[b];
+                wt[b] = q(_mm_extract_epi16::<1>(r)) * scale_w[b];
+                vt[b + 1] = q(_mm_extract_epi16::<2>(r)) * scale_v[b + 1];
+                wt[b + 1] = q(_mm_extract_epi16::<3>(r)) * scale_w[b + 1];
+                vt[b + 2] = q(_mm_extract_epi16::<4>(r)) * scale_v[b + 2];
+                wt[b + 2] = q(_mm_extract_epi16::<5>(r)) * scale_w[b + 2];
+                vt[b + 3] = q(_mm_extract_epi16::<6>(r)) * scale_v[b + 3];
+                wt[b + 3] = q(_mm_extract_epi16::<7>(r)) * scale_w[b + 3];
+            }
+            for (k, word) in st.into_iter().enumerate() {
+                store(word, &mut s[k], j);
+            }
+        }
     }
 }
 
@@ -236,11 +272,17 @@ mod tests {
     }
 
     #[test]
-    fn vector_and_scalar_generators_agree() {
-        let mut a = NormalSource::new(99);
-        let mut b = NormalSource::new(99);
-        for _ in 0..1000 {
-            assert_eq!(a.next_u32s(), b.next_u32s_scalar());
+    fn vector_and_scalar_blocks_agree() {
+        let mut a = NormalSource::new(5);
+        let mut b = NormalSource::new(5);
+        let sv = [0.3, 0.0, 1.0, 0.5, 2.0, 0.3, 0.1, 0.7];
+        let sw = [0.8, 0.0, 1.0, 0.2, 0.3, 0.9, 0.4, 0.6];
+        let (mut va, mut wa) = ([[0.0f32; MPPI_LANES]; 56], [[0.0f32; MPPI_LANES]; 56]);
+        let (mut vb, mut wb) = ([[0.0f32; MPPI_LANES]; 56], [[0.0f32; MPPI_LANES]; 56]);
+        for _ in 0..20 {
+            a.fill_block((&mut va, &sv), (&mut wa, &sw));
+            b.fill_block_scalar((&mut vb, &sv), (&mut wb, &sw));
+            assert_eq!((va, wa), (vb, wb));
         }
     }
 
