@@ -3,16 +3,22 @@
 //! budget) and how time grows with agents, nodes and unknown edges, on seeded
 //! random planar-ish missions (`sim::random`). Each sample is the team's first
 //! decision from scratch (fresh search tree).
+//!
+//! Each case's throughput is the tree-search iterations of that decision
+//! (counted by a run before measuring), so criterion also prints iterations
+//! per second (`thrpt`); a case the wall-time budget cuts short counts the
+//! iterations of that first run.
 
 use std::hint::black_box;
 use std::time::Duration;
 
 use base_core::graph::Mission;
 use base_core::plan::PlanRequest;
-use base_core::planner::by_name;
+use base_core::plan::TeamPlanner;
+use base_core::planner::collab::Collab;
 use base_core::sim::random::random_mission;
 use base_core::sim::{SimLimits, TeamSim, Weather};
-use criterion::{Criterion, criterion_group, criterion_main};
+use criterion::{Criterion, Throughput, criterion_group, criterion_main};
 
 /// Benchmarks one first decision on `m` with the planner budget `budget_ms`.
 fn bench_decision(c: &mut Criterion, group: &str, label: &str, m: &Mission, budget_ms: u64) {
@@ -26,20 +32,22 @@ fn bench_decision(c: &mut Criterion, group: &str, label: &str, m: &Mission, budg
     let views = sim.views();
     let mut settings = m.planner.clone();
     settings.budget_ms = budget_ms;
-    let Ok(mut planner) = by_name("collab", &settings) else {
-        return;
+    let mut planner = Collab::new(&settings);
+    let req = PlanRequest {
+        graph: &m.graph,
+        belief: &sim.belief,
+        agents: &views,
+        now_s: 0.0,
     };
+    planner.new_trial(1);
+    let _ = planner.plan(&req);
+    let iterations = planner.last_iterations().max(1) as u64;
     let mut g = c.benchmark_group(group);
     g.sample_size(10);
+    g.throughput(Throughput::Elements(iterations));
     g.bench_function(label, |b| {
         b.iter(|| {
             planner.new_trial(1);
-            let req = PlanRequest {
-                graph: &m.graph,
-                belief: &sim.belief,
-                agents: &views,
-                now_s: 0.0,
-            };
             black_box(planner.plan(&req).ok())
         })
     });
@@ -64,6 +72,36 @@ fn targets(c: &mut Criterion) {
     // The anytime cap: the same decision with a 100 ms budget.
     let m = random_mission(100, 8, 0.5, 11);
     bench_decision(c, "target", "8_agents_100_nodes_budget_100ms", &m, 100);
+}
+
+/// The shared CTP benchmark directory (as the tests find it), if present.
+fn ctp_dir() -> Option<std::path::PathBuf> {
+    if let Some(d) = std::env::var_os("OUTRIDER_CTP_DIR") {
+        return Some(d.into());
+    }
+    let beside =
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/benchmarks/ctp");
+    [beside, "/work/shared/benchmarks/ctp".into()]
+        .into_iter()
+        .find(|d| d.is_dir())
+}
+
+/// The first decision on the standard 20-node CTP instances (one agent), at
+/// the default settings (64 rollouts, 200 ms): skipped without the instances.
+fn ctp(c: &mut Criterion) {
+    let Some(dir) = ctp_dir() else {
+        eprintln!("planner bench: no CTP benchmark directory, `ctp` group skipped");
+        return;
+    };
+    for k in [0, 3] {
+        let path = dir.join(format!("aaai/test0{k}_20_T.graph"));
+        let Ok(m) = base_core::load::load_ctp(&path) else {
+            eprintln!("planner bench: cannot load {}", path.display());
+            continue;
+        };
+        let budget = m.planner.budget_ms;
+        bench_decision(c, "ctp", &format!("aaai_test0{k}_20"), &m, budget);
+    }
 }
 
 fn scaling(c: &mut Criterion) {
@@ -101,6 +139,6 @@ fn scaling(c: &mut Criterion) {
 criterion_group! {
     name = benches;
     config = Criterion::default().warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3));
-    targets = targets, scaling
+    targets = targets, ctp, scaling
 }
 criterion_main!(benches);

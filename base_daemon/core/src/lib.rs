@@ -28,3 +28,6 @@ pub mod planner;
 pub mod sim;
 pub mod speeds;
 pub mod station;
+
+#[cfg(test)]
+mod alloc_count;

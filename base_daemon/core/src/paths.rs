@@ -9,9 +9,6 @@
 //! broken deterministically: the lower node index settles first, and the first
 //! edge found keeps a tied distance.
 
-use std::cmp::Ordering;
-use std::collections::BinaryHeap;
-
 use shared_msgs::{EdgeId, NodeId};
 
 use crate::belief::{Belief, EdgeState};
@@ -59,6 +56,19 @@ impl ShortestPaths {
         let mut path = vec![n];
         self.walk_back(n, |_, p| path.push(p))?;
         Some(path)
+    }
+
+    /// [`ShortestPaths::path_from`] into `path` (cleared first, its capacity
+    /// reused); false (and `path` empty) if unreachable.
+    pub fn path_from_into(&self, n: NodeId, path: &mut Vec<NodeId>) -> bool {
+        path.clear();
+        path.push(n);
+        if self.walk_back(n, |_, p| path.push(p)).is_some() {
+            true
+        } else {
+            path.clear();
+            false
+        }
     }
 
     /// The node path from the root to `n` (`[root, ..., n]`), `None` if unreachable.
@@ -118,29 +128,161 @@ pub fn dijkstra_limited(
     cost: impl Fn(EdgeId) -> Option<f64>,
     expand: impl Fn(NodeId) -> bool,
 ) -> ShortestPaths {
-    let n = graph.nodes.len();
     let mut sp = ShortestPaths {
         root,
-        dist: vec![f64::INFINITY; n],
-        prev: vec![None; n],
+        dist: Vec::new(),
+        prev: Vec::new(),
     };
+    dijkstra_into(
+        graph,
+        root,
+        cost,
+        expand,
+        &[],
+        &mut DijkstraScratch::default(),
+        &mut sp,
+    );
+    sp
+}
+
+/// The buffers of one Dijkstra run, kept between runs so that a caller that
+/// runs many (the planners' rollouts) allocates nothing once they are warm:
+/// an indexed binary heap of node indices ordered by (distance, node index),
+/// with each node's heap position for decrease-key.
+#[derive(Clone, Debug, Default)]
+pub struct DijkstraScratch {
+    heap: Vec<u32>,
+    /// Per node: its index in `heap`, [`NOT_QUEUED`] when not queued.
+    pos: Vec<u32>,
+}
+
+const NOT_QUEUED: u32 = u32::MAX;
+
+impl DijkstraScratch {
+    /// True if node `a` pops before node `b`: smaller distance, then lower index.
+    #[inline]
+    fn before(dist: &[f64], a: u32, b: u32) -> bool {
+        dist[a as usize]
+            .total_cmp(&dist[b as usize])
+            .then(a.cmp(&b))
+            .is_lt()
+    }
+
+    #[inline]
+    fn place(&mut self, i: usize, v: u32) {
+        self.heap[i] = v;
+        self.pos[v as usize] = i as u32;
+    }
+
+    fn sift_up(&mut self, dist: &[f64], mut i: usize) {
+        let v = self.heap[i];
+        while i > 0 {
+            let parent = (i - 1) / 2;
+            let p = self.heap[parent];
+            if !Self::before(dist, v, p) {
+                break;
+            }
+            self.place(i, p);
+            i = parent;
+        }
+        self.place(i, v);
+    }
+
+    fn sift_down(&mut self, dist: &[f64], mut i: usize) {
+        let n = self.heap.len();
+        let v = self.heap[i];
+        loop {
+            let l = 2 * i + 1;
+            if l >= n {
+                break;
+            }
+            let r = l + 1;
+            let c = if r < n && Self::before(dist, self.heap[r], self.heap[l]) {
+                r
+            } else {
+                l
+            };
+            let cv = self.heap[c];
+            if !Self::before(dist, cv, v) {
+                break;
+            }
+            self.place(i, cv);
+            i = c;
+        }
+        self.place(i, v);
+    }
+
+    /// Queues `v` or, if queued, moves it up after its distance fell.
+    fn push_or_decrease(&mut self, dist: &[f64], v: u32) {
+        let at = self.pos[v as usize];
+        if at == NOT_QUEUED {
+            self.heap.push(v);
+            let i = self.heap.len() - 1;
+            self.sift_up(dist, i);
+        } else {
+            self.sift_up(dist, at as usize);
+        }
+    }
+
+    fn pop(&mut self, dist: &[f64]) -> Option<u32> {
+        let top = *self.heap.first()?;
+        self.pos[top as usize] = NOT_QUEUED;
+        let last = self.heap.pop()?;
+        if !self.heap.is_empty() {
+            self.heap[0] = last;
+            self.sift_down(dist, 0);
+        }
+        Some(top)
+    }
+}
+
+/// [`dijkstra_limited`] into `sp`, reusing its vectors and `scratch` (no
+/// allocation once they have the graph's size). Settles nodes in the same
+/// order (distance, then node index) and keeps the first edge found on a
+/// tied distance, so the tree is the one [`dijkstra_limited`] returns.
+///
+/// With `targets` not empty the search stops once every target is settled:
+/// their distances and paths (and those of every node settled before) are
+/// final and the same as a full run's; other nodes may be left unreached or
+/// with a tentative distance.
+pub fn dijkstra_into(
+    graph: &Graph,
+    root: NodeId,
+    cost: impl Fn(EdgeId) -> Option<f64>,
+    expand: impl Fn(NodeId) -> bool,
+    targets: &[NodeId],
+    scratch: &mut DijkstraScratch,
+    sp: &mut ShortestPaths,
+) {
+    let n = graph.nodes.len();
+    sp.root = root;
+    sp.dist.clear();
+    sp.dist.resize(n, f64::INFINITY);
+    sp.prev.clear();
+    sp.prev.resize(n, None);
     let Some(d0) = sp.dist.get_mut(root.0 as usize) else {
-        return sp;
+        return;
     };
     *d0 = 0.0;
-    let mut heap = BinaryHeap::new();
-    heap.push(Queued {
-        dist: 0.0,
-        node: root,
-    });
-    while let Some(Queued { dist, node }) = heap.pop() {
-        if dist > sp.dist(node) {
-            continue;
+    scratch.heap.clear();
+    scratch.pos.clear();
+    scratch.pos.resize(n, NOT_QUEUED);
+    scratch.push_or_decrease(&sp.dist, root.0 as u32);
+    let mut unsettled = targets.len();
+    while let Some(u) = scratch.pop(&sp.dist) {
+        let node = NodeId(u as u16);
+        if unsettled > 0 {
+            // Each target counts once: a node is settled (popped) once.
+            unsettled -= targets.iter().filter(|&&t| t == node).count().min(1);
+            if unsettled == 0 {
+                break;
+            }
         }
         if node != root && !expand(node) {
             continue;
         }
-        let Some(incident) = graph.adjacency.get(node.0 as usize) else {
+        let dist = sp.dist[u as usize];
+        let Some(incident) = graph.adjacency.get(u as usize) else {
             continue;
         };
         for &e in incident {
@@ -159,14 +301,10 @@ pub fn dijkstra_limited(
                 if let Some(p) = sp.prev.get_mut(next.0 as usize) {
                     *p = Some((e, node));
                 }
-                heap.push(Queued {
-                    dist: nd,
-                    node: next,
-                });
+                scratch.push_or_decrease(&sp.dist, next.0 as u32);
             }
         }
     }
-    sp
 }
 
 /// Edge lengths over the edges for which `usable` is true (a cost for [`dijkstra`]).
@@ -216,30 +354,6 @@ pub fn edge_between(graph: &Graph, belief: &Belief, u: NodeId, v: NodeId) -> Opt
                     .is_some_and(|s| *s != EdgeState::Blocked)
         })
         .min_by(|&a, &b| key(a).total_cmp(&key(b)).then(a.0.cmp(&b.0)))
-}
-
-/// A heap entry ordered so the smallest distance (then node index) pops first.
-#[derive(Clone, Copy, PartialEq)]
-struct Queued {
-    dist: f64,
-    node: NodeId,
-}
-
-impl Eq for Queued {}
-
-impl Ord for Queued {
-    fn cmp(&self, other: &Self) -> Ordering {
-        other
-            .dist
-            .total_cmp(&self.dist)
-            .then_with(|| other.node.cmp(&self.node))
-    }
-}
-
-impl PartialOrd for Queued {
-    fn partial_cmp(&self, other: &Self) -> Option<Ordering> {
-        Some(self.cmp(other))
-    }
 }
 
 #[cfg(test)]
@@ -324,5 +438,90 @@ mod tests {
             sp.path_to(NodeId(2)),
             Some(vec![NodeId(0), NodeId(1), NodeId(2)])
         );
+    }
+
+    /// The lazy-deletion `BinaryHeap` Dijkstra this module had before the
+    /// indexed heap: the reference the new one must match node for node.
+    fn reference(
+        graph: &Graph,
+        root: NodeId,
+        cost: impl Fn(EdgeId) -> Option<f64>,
+    ) -> ShortestPaths {
+        use std::cmp::Reverse;
+        use std::collections::BinaryHeap;
+        #[derive(PartialEq)]
+        struct Q(f64, u16);
+        impl Eq for Q {}
+        impl PartialOrd for Q {
+            fn partial_cmp(&self, o: &Self) -> Option<std::cmp::Ordering> {
+                Some(self.cmp(o))
+            }
+        }
+        impl Ord for Q {
+            fn cmp(&self, o: &Self) -> std::cmp::Ordering {
+                self.0.total_cmp(&o.0).then(self.1.cmp(&o.1))
+            }
+        }
+        let n = graph.nodes.len();
+        let mut sp = ShortestPaths {
+            root,
+            dist: vec![f64::INFINITY; n],
+            prev: vec![None; n],
+        };
+        sp.dist[root.0 as usize] = 0.0;
+        let mut heap = BinaryHeap::new();
+        heap.push(Reverse(Q(0.0, root.0)));
+        while let Some(Reverse(Q(d, u))) = heap.pop() {
+            if d > sp.dist[u as usize] {
+                continue;
+            }
+            for &e in &graph.adjacency[u as usize] {
+                let Some(w) = cost(e).filter(|w| *w >= 0.0) else {
+                    continue;
+                };
+                let v = graph.edge(e).other(NodeId(u));
+                if d + w < sp.dist[v.0 as usize] {
+                    sp.dist[v.0 as usize] = d + w;
+                    sp.prev[v.0 as usize] = Some((e, NodeId(u)));
+                    heap.push(Reverse(Q(d + w, v.0)));
+                }
+            }
+        }
+        sp
+    }
+
+    #[test]
+    fn the_indexed_heap_builds_the_lazy_heaps_tree_and_stops_at_its_targets() {
+        let mut scratch = DijkstraScratch::default();
+        let mut sp = ShortestPaths {
+            root: NodeId(0),
+            dist: Vec::new(),
+            prev: Vec::new(),
+        };
+        for seed in 0..20 {
+            let m = crate::sim::random::random_mission(40, 1, 0.5, seed);
+            let g = &m.graph;
+            // Integral lengths make ties common: the tie-break is tested too.
+            let cost = |e: EdgeId| Some(g.edge(e).length_m.round() / 50.0).filter(|_| e.0 % 7 != 3);
+            for root in [0u16, 5, 39] {
+                let want = reference(g, NodeId(root), cost);
+                dijkstra_into(g, NodeId(root), cost, |_| true, &[], &mut scratch, &mut sp);
+                assert_eq!(sp, want, "seed {seed} root {root}");
+                let targets = [NodeId(17), NodeId(3)];
+                dijkstra_into(
+                    g,
+                    NodeId(root),
+                    cost,
+                    |_| true,
+                    &targets,
+                    &mut scratch,
+                    &mut sp,
+                );
+                for t in targets {
+                    assert_eq!(sp.dist(t).to_bits(), want.dist(t).to_bits());
+                    assert_eq!(sp.path_from(t), want.path_from(t));
+                }
+            }
+        }
     }
 }

@@ -34,14 +34,14 @@ use std::time::{Duration, Instant};
 
 use shared_msgs::{EdgeId, NodeId};
 
-use super::baseline::{GoalTrees, optimistic_action, run_optimistic, run_policy};
+use super::baseline::{GoalTrees, RolloutScratch, optimistic_action, run_policy_with};
 use super::route::{is_frontier, known_cost, weather_cost};
 use crate::belief::{Belief, EdgeState};
 use crate::graph::{Graph, PlannerSettings};
 use crate::paths::{dijkstra, dijkstra_limited};
 use crate::plan::{AgentView, Plan, PlanError, PlanRequest, PlannedAction, TeamPlanner};
 use crate::sim::team::state_key;
-use crate::sim::{SimLimits, SimRng, TeamSim, Weather, derive_seed, rng, sample_good_given};
+use crate::sim::{GoodSampler, SimLimits, SimRng, TeamSim, Weather, derive_seed, rng};
 
 /// Frontier nodes an agent considers sensing for its own route.
 pub const K_SELF: usize = 5;
@@ -135,6 +135,11 @@ pub struct Collab {
     /// The root of the search in progress.
     last_root: usize,
     params: Params,
+    /// Tree-search iterations of the last `plan` call (0 when it returned
+    /// without a search), for the benches' iterations per second.
+    iterations: usize,
+    /// The rollouts' buffers, reused by every rollout.
+    rollout: RolloutScratch,
 }
 
 /// Tuning of the search (defaults are the constants above).
@@ -172,7 +177,15 @@ impl Collab {
             last: None,
             last_root: 0,
             params: Params::default(),
+            iterations: 0,
+            rollout: RolloutScratch::default(),
         }
+    }
+
+    /// Tree-search iterations the last [`TeamPlanner::plan`] ran (0 when it
+    /// returned without searching: one candidate, or information of no value).
+    pub fn last_iterations(&self) -> usize {
+        self.iterations
     }
 
     fn rollouts(&self) -> usize {
@@ -532,11 +545,12 @@ impl Collab {
                 }
             }
         }
-        let value = if failed || run_policy(&mut sim, self.params.risk).is_err() {
-            FAIL_VALUE
-        } else {
-            sim.makespan_s()
-        };
+        let value =
+            if failed || run_policy_with(&mut sim, self.params.risk, &mut self.rollout).is_err() {
+                FAIL_VALUE
+            } else {
+                sim.makespan_s()
+            };
         if let Some(l) = leaf {
             let nd = &mut self.arena[l];
             nd.leaf_n += 1;
@@ -594,6 +608,7 @@ fn pairs(views: &[AgentView]) -> Vec<(NodeId, NodeId)> {
 
 impl Collab {
     fn plan_inner(&mut self, req: &PlanRequest<'_>) -> Result<Plan, PlanError> {
+        self.iterations = 0;
         let graph = req.graph;
         let t0 = Instant::now();
         let cap = Duration::from_millis(self.settings.budget_ms.max(1));
@@ -629,9 +644,9 @@ impl Collab {
             });
         }
         let m = self.rollouts();
-        let good = pairs(&views);
+        let mut sampler = GoodSampler::new(graph, req.belief, &pairs(&views));
         let mut pool: Vec<Weather> = (0..m)
-            .map(|_| sample_good_given(graph, req.belief, &good, &mut self.rng, MAX_SAMPLE_TRIES))
+            .map(|_| sampler.sample(graph, &mut self.rng, MAX_SAMPLE_TRIES))
             .collect();
         let Some(first) = pool.first().cloned() else {
             return Err(PlanError::Unsupported {
@@ -674,7 +689,7 @@ impl Collab {
                 break;
             }
             let mut sim = TeamSim::resume(graph, w, req.belief.clone(), &views, req.now_s, limits);
-            let base = if run_optimistic(&mut sim).is_ok() {
+            let base = if run_policy_with(&mut sim, 0.0, &mut self.rollout).is_ok() {
                 sim.makespan_s()
             } else {
                 f64::INFINITY
@@ -720,16 +735,11 @@ impl Collab {
             // random numbers); the pool grows as visits do, so deep nodes see
             // many distinct weathers.
             while pool.len() <= visits {
-                pool.push(sample_good_given(
-                    graph,
-                    req.belief,
-                    &good,
-                    &mut self.rng,
-                    MAX_SAMPLE_TRIES,
-                ));
+                pool.push(sampler.sample(graph, &mut self.rng, MAX_SAMPLE_TRIES));
             }
             let Some(w) = pool.get(visits) else { break };
             self.iterate(graph, w, &start, a, limits);
+            self.iterations += 1;
         }
         let Some(arms) = self.arena[root].arms.as_ref() else {
             return finish(Vec::new(), None);

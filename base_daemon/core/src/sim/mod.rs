@@ -9,7 +9,8 @@ pub mod team;
 pub mod weather;
 
 pub use pace::{PaceModel, TruePace};
-pub use team::{SimAgent, SimError, SimLimits, TeamSim};
+pub use team::{ProgramBuffers, SimAgent, SimError, SimLimits, TeamSim};
 pub use weather::{
-    GoodWeather, SimRng, Weather, derive_seed, rng, sample_good, sample_good_given, uniform,
+    GoodSampler, GoodWeather, SimRng, Weather, derive_seed, rng, sample_good, sample_good_given,
+    uniform,
 };

@@ -10,7 +10,7 @@
 //! is asked again, so every decision sees the whole team at nodes. An agent that
 //! stops at its goal is finished; makespan = the last finish time.
 
-use std::hash::{DefaultHasher, Hash, Hasher};
+use std::hash::Hasher;
 use std::time::{Duration, Instant};
 
 use shared_msgs::{EdgeId, NodeId};
@@ -72,13 +72,38 @@ pub enum SimError {
 
 /// A hash of a decision point as a planner sees it: the belief and each
 /// agent's `(node, done)`. Equal decision points hash equal.
+///
+/// The belief is packed two bits an edge, 32 edges a word, and the words and
+/// agents go through `FxHasher` (rustc's multiply-rotate hash, a few cycles a
+/// word; SipHash was 7 % of a planning run), then a SplitMix64 finaliser so
+/// every input bit reaches every output bit.
 pub fn state_key(belief: &Belief, agents: impl Iterator<Item = (NodeId, bool)>) -> u64 {
-    let mut h = DefaultHasher::new();
-    belief.hash(&mut h);
-    for a in agents {
-        a.hash(&mut h);
+    let mut h = rustc_hash::FxHasher::default();
+    h.write_usize(belief.edges.len());
+    for chunk in belief.edges.chunks(32) {
+        let mut word = 0u64;
+        for (k, s) in chunk.iter().enumerate() {
+            let bits: u64 = match s {
+                EdgeState::Open => 1,
+                EdgeState::Blocked => 2,
+                EdgeState::Unknown => 3,
+            };
+            word |= bits << (2 * k);
+        }
+        h.write_u64(word);
     }
-    h.finish()
+    for (node, done) in agents {
+        h.write_u32(u32::from(node.0) << 1 | u32::from(done));
+    }
+    crate::sim::weather::derive_seed(h.finish(), 0)
+}
+
+/// Program buffers a rollout lends its simulator ([`TeamSim::swap_programs`]),
+/// so a fresh simulator does not allocate its agents' programs again.
+#[derive(Clone, Debug, Default)]
+pub struct ProgramBuffers {
+    programs: Vec<Vec<Prim>>,
+    launched: Vec<usize>,
 }
 
 /// A primitive of a compiled macro-action.
@@ -188,6 +213,8 @@ pub struct TeamSim<'a> {
     /// How much faster or slower than planned each agent drives each edge
     /// (`None`: exactly as planned, as in a planner's rollouts).
     pace: Option<TruePace>,
+    /// `step`'s list of launched agents, kept for its buffer.
+    launched: Vec<usize>,
 }
 
 impl<'a> TeamSim<'a> {
@@ -246,6 +273,7 @@ impl<'a> TeamSim<'a> {
             decisions: 0,
             limits,
             pace: None,
+            launched: Vec::new(),
         };
         for i in 0..sim.agents.len() {
             sim.reveal(sim.agents[i].at);
@@ -297,6 +325,24 @@ impl<'a> TeamSim<'a> {
             .iter()
             .filter_map(|a| a.finish_s)
             .fold(0.0, f64::max)
+    }
+
+    /// Swaps the agents' program buffers (and `step`'s launched list) with `bufs` (grown to one per agent
+    /// on first use). Called at a decision point (every agent stopped, so no
+    /// program is running) and again when the rollout is over, it lends a
+    /// fresh simulator warm buffers and takes them back; the contents are
+    /// cleared, as `step` compiles every program anew.
+    pub fn swap_programs(&mut self, bufs: &mut ProgramBuffers) {
+        if bufs.programs.len() < self.agents.len() {
+            bufs.programs.resize_with(self.agents.len(), Vec::new);
+        }
+        std::mem::swap(&mut self.launched, &mut bufs.launched);
+        for (a, b) in self.agents.iter_mut().zip(bufs.programs.iter_mut()) {
+            debug_assert!(!a.busy());
+            std::mem::swap(&mut a.program, b);
+            a.program.clear();
+            a.pc = 0;
+        }
     }
 
     /// A hash of what a planner can see: belief, positions, done flags.
@@ -398,12 +444,9 @@ impl<'a> TeamSim<'a> {
 
     /// Turns an action into agent `i`'s program.
     fn compile(&mut self, i: usize, action: &PlannedAction) -> Result<(), SimError> {
-        let mut program = Vec::new();
+        // Checked first, so a refused action leaves the agent as it was.
         match action {
-            PlannedAction::GoToGoal { path } => {
-                self.check_path(i, path)?;
-                program.extend(path.iter().skip(1).map(|&n| Prim::Goto(n)));
-            }
+            PlannedAction::GoToGoal { path } => self.check_path(i, path)?,
             PlannedAction::Sense { path, edge } => {
                 self.check_path(i, path)?;
                 let last = path.last().copied().unwrap_or(self.agents[i].at);
@@ -414,6 +457,17 @@ impl<'a> TeamSim<'a> {
                         format!("sense edge {} is not incident to node {}", edge.0, last.0),
                     ));
                 }
+            }
+            PlannedAction::Wait { .. } | PlannedAction::Idle { .. } => {}
+        }
+        // The agent's old program buffer is reused (no allocation once warm).
+        let mut program = std::mem::take(&mut self.agents[i].program);
+        program.clear();
+        match action {
+            PlannedAction::GoToGoal { path } => {
+                program.extend(path.iter().skip(1).map(|&n| Prim::Goto(n)));
+            }
+            PlannedAction::Sense { path, .. } => {
                 program.extend(path.iter().skip(1).map(|&n| Prim::Goto(n)));
                 program.push(Prim::Sense);
             }
@@ -527,17 +581,22 @@ impl<'a> TeamSim<'a> {
                 decisions: self.limits.max_decisions,
             });
         }
-        let mut launched = Vec::new();
+        let mut launched = std::mem::take(&mut self.launched);
+        launched.clear();
         for (i, action) in actions.iter().enumerate() {
             if self.agents[i].done() {
                 continue;
             }
-            self.compile(i, action)?;
+            if let Err(e) = self.compile(i, action) {
+                self.launched = launched;
+                return Err(e);
+            }
             if !self.agents[i].program.is_empty() {
                 launched.push(i);
             }
         }
         if launched.is_empty() {
+            self.launched = launched;
             return if self.all_done() {
                 Ok(())
             } else {
@@ -551,6 +610,7 @@ impl<'a> TeamSim<'a> {
                 first_done = Some(i);
             }
         }
+        self.launched = launched;
         if let Some(i) = first_done {
             self.interrupt(i);
             interrupted = true;
