@@ -7,7 +7,8 @@
 //! Each case's throughput is the tree-search iterations of that decision
 //! (counted by a run before measuring), so criterion also prints iterations
 //! per second (`thrpt`); a case the wall-time budget cuts short counts the
-//! iterations of that first run.
+//! iterations of that first run, and a decision that needs no search (one
+//! candidate, or information of no value) has none.
 
 use std::hint::black_box;
 use std::time::Duration;
@@ -41,10 +42,13 @@ fn bench_decision(c: &mut Criterion, group: &str, label: &str, m: &Mission, budg
     };
     planner.new_trial(1);
     let _ = planner.plan(&req);
-    let iterations = planner.last_iterations().max(1) as u64;
+    let iterations = planner.last_iterations() as u64;
     let mut g = c.benchmark_group(group);
     g.sample_size(10);
-    g.throughput(Throughput::Elements(iterations));
+    // No throughput for a decision that returned without searching.
+    if iterations > 0 {
+        g.throughput(Throughput::Elements(iterations));
+    }
     g.bench_function(label, |b| {
         b.iter(|| {
             planner.new_trial(1);
