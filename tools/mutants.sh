@@ -55,6 +55,10 @@ for row in "${MODULES[@]}"; do
   echo "== $name: mutating $files, testing $tpkg ${targs:-(all its tests)}" >&2
   shard=()
   [ -n "${SHARD:-}" ] && shard=(--shard "$SHARD" --sharding round-robin)
+  # cargo-mutants runs its unmutated baseline with the mutated package's own
+  # tests; when they live in another package, skip it (the suite passes on
+  # main) and give the timeouts by hand.
+  [ "$tpkg" != "$pkg" ] && shard+=(--baseline skip --timeout 600 --build-timeout 1200)
   # shellcheck disable=SC2086
   cargo mutants --no-shuffle -j "${JOBS:-1}" -p "$pkg" -f "$files" --test-package "$tpkg" \
     --output "$out" "${shard[@]}" -- $targs || true # exit 2: mutants missed, reported below
