@@ -34,6 +34,133 @@
 
 mod escape;
 mod noise;
+
+/// The dynamic envelope of one update step.
+fn envelope(cfg: &MppiConfig, l: &VehicleLimits) -> Envelope {
+    let dt = if cfg.model_dt.is_finite() && cfg.model_dt > 0.0 {
+        cfg.model_dt
+    } else {
+        0.05
+    };
+    let max_v = finite_or(l.max_v, 0.0).max(0.0);
+    Envelope {
+        max_v,
+        min_v: clampf(finite_or(cfg.min_v, 0.0), -max_v, 0.0),
+        max_omega: finite_or(l.max_omega, 0.0).max(0.0),
+        dv: finite_or(l.max_accel, 0.0).max(0.0) * dt,
+        dw: finite_or(l.max_alpha, 0.0).max(0.0) * dt,
+        dt,
+    }
+}
+
+/// Turn in place toward `goal` when it is far off the heading and the vehicle slow.
+fn rotation_shim(
+    cfg: &MppiConfig,
+    pose: &Pose,
+    (v0, w0): (f32, f32),
+    env: &Envelope,
+    goal: Waypoint,
+) -> Option<MotorCommand> {
+    let (dx, dy) = (goal.0 - pose.x, goal.1 - pose.y);
+    let thr = cfg.rotate_threshold_rad;
+    if !(thr.is_finite() && thr < core::f32::consts::PI)
+        || dx * dx + dy * dy < 0.25
+        || v0.abs() > finite_or(cfg.rotate_max_v, 0.0)
+    {
+        return None;
+    }
+    let err = wrap_angle(libm::atan2f(dy, dx) - pose.yaw);
+    if err.abs() <= thr {
+        return None;
+    }
+    let target = env.max_omega * clampf(err.abs(), 0.3, 1.0) * err.signum();
+    Some(MotorCommand {
+        v: clampf(0.0, v0 - env.dv, v0 + env.dv),
+        omega: clampf(target, w0 - env.dw, w0 + env.dw),
+    })
+}
+
+/// Warm start: drop the step just executed, repeat the last.
+fn shift_nominal<const T: usize>(nominal: &mut [[f32; 2]; T]) {
+    if T > 1 {
+        nominal.copy_within(1..T, 0);
+        nominal[T - 1] = nominal[T - 2];
+    }
+}
+
+/// The reference path as the path critic sees it: points every
+/// [`PATH_SAMPLE_SPACING_M`] from the one nearest the robot.
+#[derive(Clone, Debug)]
+struct PathSamples {
+    pts: [Waypoint; PATH_POINTS],
+    n: usize,
+}
+
+impl PathSamples {
+    const fn new() -> Self {
+        PathSamples {
+            pts: [(0.0, 0.0); PATH_POINTS],
+            n: 0,
+        }
+    }
+
+    fn points(&self) -> &[Waypoint] {
+        &self.pts[..self.n.min(PATH_POINTS)]
+    }
+
+    /// Samples `path` from the point nearest the robot, as far as `reach` metres.
+    fn sample(&mut self, pose: &Pose, path: &[Waypoint], reach: f32) {
+        self.n = 0;
+        let finite = |p: &Waypoint| p.0.is_finite() && p.1.is_finite();
+        if path.is_empty() || !path.iter().all(finite) {
+            return;
+        }
+        // Nearest segment to the robot.
+        let mut best = (0usize, 0.0f32, f32::INFINITY);
+        for (i, seg) in path.windows(2).enumerate() {
+            let (t, d2) = project(seg[0], seg[1], (pose.x, pose.y));
+            if d2 < best.2 {
+                best = (i, t, d2);
+            }
+        }
+        if path.len() == 1 {
+            self.pts[0] = path[0];
+            self.n = 1;
+            return;
+        }
+        let seg_len = |i: usize| match (path.get(i), path.get(i + 1)) {
+            (Some(a), Some(b)) => Some(libm::hypotf(b.0 - a.0, b.1 - a.1)),
+            _ => None,
+        };
+        let mut i = best.0;
+        let mut along = best.1 * seg_len(i).unwrap_or(0.0);
+        let mut travelled = 0.0;
+        for _ in 0..(PATH_POINTS + path.len()) {
+            if self.n >= PATH_POINTS || travelled > reach {
+                return;
+            }
+            let Some(len) = seg_len(i) else {
+                break;
+            };
+            if along > len {
+                along -= len;
+                i += 1;
+                continue;
+            }
+            let (a, b) = (path[i], path[i + 1]);
+            let t = if len > 1e-6 { along / len } else { 0.0 };
+            self.pts[self.n] = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
+            self.n += 1;
+            along += PATH_SAMPLE_SPACING_M;
+            travelled += PATH_SAMPLE_SPACING_M;
+        }
+        if let (true, Some(&last)) = (self.n < PATH_POINTS, path.last()) {
+            self.pts[self.n] = last;
+            self.n += 1;
+        }
+    }
+}
+
 #[cfg(test)]
 mod reference;
 
@@ -225,8 +352,7 @@ pub struct Mppi<const K: usize = MPPI_SAMPLES, const T: usize = MPPI_HORIZON> {
     /// `rollout_block`) and the applied yaw rate.
     block_v: [[f32; MPPI_LANES]; T],
     block_w: [[f32; MPPI_LANES]; T],
-    path_pts: [Waypoint; PATH_POINTS],
-    n_path: usize,
+    path: PathSamples,
 }
 
 impl<const K: usize, const T: usize> Mppi<K, T> {
@@ -239,8 +365,7 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
             acc: [[0.0; 2]; T],
             block_v: [[0.0; MPPI_LANES]; T],
             block_w: [[0.0; MPPI_LANES]; T],
-            path_pts: [(0.0, 0.0); PATH_POINTS],
-            n_path: 0,
+            path: PathSamples::new(),
         }
     }
 
@@ -269,21 +394,7 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
     }
 
     pub(crate) fn envelope(&self) -> Envelope {
-        let l = &self.limits;
-        let dt = if self.cfg.model_dt.is_finite() && self.cfg.model_dt > 0.0 {
-            self.cfg.model_dt
-        } else {
-            0.05
-        };
-        let max_v = finite_or(l.max_v, 0.0).max(0.0);
-        Envelope {
-            max_v,
-            min_v: clampf(finite_or(self.cfg.min_v, 0.0), -max_v, 0.0),
-            max_omega: finite_or(l.max_omega, 0.0).max(0.0),
-            dv: finite_or(l.max_accel, 0.0).max(0.0) * dt,
-            dw: finite_or(l.max_alpha, 0.0).max(0.0) * dt,
-            dt,
-        }
+        envelope(&self.cfg, &self.limits)
     }
 
     /// One control update from `pose` with the vehicle currently at `current` (v, ω),
@@ -425,89 +536,22 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
     fn rotation_shim(
         &self,
         pose: &Pose,
-        (v0, w0): (f32, f32),
+        v0w0: (f32, f32),
         env: &Envelope,
         goal: Waypoint,
     ) -> Option<MotorCommand> {
-        let (dx, dy) = (goal.0 - pose.x, goal.1 - pose.y);
-        let thr = self.cfg.rotate_threshold_rad;
-        if !(thr.is_finite() && thr < core::f32::consts::PI)
-            || dx * dx + dy * dy < 0.25
-            || v0.abs() > finite_or(self.cfg.rotate_max_v, 0.0)
-        {
-            return None;
-        }
-        let err = wrap_angle(libm::atan2f(dy, dx) - pose.yaw);
-        if err.abs() <= thr {
-            return None;
-        }
-        let target = env.max_omega * clampf(err.abs(), 0.3, 1.0) * err.signum();
-        Some(MotorCommand {
-            v: clampf(0.0, v0 - env.dv, v0 + env.dv),
-            omega: clampf(target, w0 - env.dw, w0 + env.dw),
-        })
+        rotation_shim(&self.cfg, pose, v0w0, env, goal)
     }
 
     /// Warm start: drop the step just executed, repeat the last.
     fn shift_nominal(&mut self) {
-        if T > 1 {
-            self.nominal.copy_within(1..T, 0);
-            self.nominal[T - 1] = self.nominal[T - 2];
-        }
+        shift_nominal(&mut self.nominal);
     }
 
-    /// Samples the path every [`PATH_SAMPLE_SPACING_M`] from the point nearest the robot,
-    /// as far as the horizon can reach.
+    /// Samples the path for the path critic (see [`PathSamples::sample`]).
     fn sample_path(&mut self, pose: &Pose, path: &[Waypoint], env: &Envelope) {
-        self.n_path = 0;
-        let finite = |p: &Waypoint| p.0.is_finite() && p.1.is_finite();
-        if path.is_empty() || !path.iter().all(finite) {
-            return;
-        }
-        let reach = env.max_v * env.dt * T as f32 + 1.0;
-        // Nearest segment to the robot.
-        let mut best = (0usize, 0.0f32, f32::INFINITY);
-        for (i, seg) in path.windows(2).enumerate() {
-            let (t, d2) = project(seg[0], seg[1], (pose.x, pose.y));
-            if d2 < best.2 {
-                best = (i, t, d2);
-            }
-        }
-        if path.len() == 1 {
-            self.path_pts[0] = path[0];
-            self.n_path = 1;
-            return;
-        }
-        let seg_len = |i: usize| match (path.get(i), path.get(i + 1)) {
-            (Some(a), Some(b)) => Some(libm::hypotf(b.0 - a.0, b.1 - a.1)),
-            _ => None,
-        };
-        let mut i = best.0;
-        let mut along = best.1 * seg_len(i).unwrap_or(0.0);
-        let mut travelled = 0.0;
-        for _ in 0..(PATH_POINTS + path.len()) {
-            if self.n_path >= PATH_POINTS || travelled > reach {
-                return;
-            }
-            let Some(len) = seg_len(i) else {
-                break;
-            };
-            if along > len {
-                along -= len;
-                i += 1;
-                continue;
-            }
-            let (a, b) = (path[i], path[i + 1]);
-            let t = if len > 1e-6 { along / len } else { 0.0 };
-            self.path_pts[self.n_path] = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
-            self.n_path += 1;
-            along += PATH_SAMPLE_SPACING_M;
-            travelled += PATH_SAMPLE_SPACING_M;
-        }
-        if let (true, Some(&last)) = (self.n_path < PATH_POINTS, path.last()) {
-            self.path_pts[self.n_path] = last;
-            self.n_path += 1;
-        }
+        self.path
+            .sample(pose, path, env.max_v * env.dt * T as f32 + 1.0);
     }
 
     /// Rolls out the block of [`MPPI_LANES`] samples whose scaled noise is in
@@ -543,9 +587,9 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         // Step of each lane's collision (`T`: none).
         let never = T as u32;
         let mut hit_at = [never; L];
-        let n_pts = self.n_path.min(PATH_POINTS);
+        let n_pts = self.path.points().len();
         let (mut px, mut py) = ([0.0f32; PATH_POINTS], [0.0f32; PATH_POINTS]);
-        for (i, p) in self.path_pts[..n_pts].iter().enumerate() {
+        for (i, p) in self.path.points().iter().enumerate() {
             px[i] = p.0;
             py[i] = p.1;
         }

@@ -9,14 +9,12 @@
 //! [`MPPI_LANES`] samples at a time (`NormalSource::fill_block`) and sample `k` takes
 //! lane `k % MPPI_LANES` of its block.
 
-#![allow(dead_code)]
-
 use core::cmp::Ordering;
 
 use super::noise::NormalSource;
 use super::{
-    Envelope, MPPI_LANES, MppiConfig, MppiOutput, PATH_CRITIC_STRIDE, PATH_POINTS,
-    PATH_SAMPLE_SPACING_M, clampf, escape, finite_or, obstacle_lut, project, rotate, wrap_angle,
+    Envelope, MPPI_LANES, MppiConfig, MppiOutput, PATH_CRITIC_STRIDE, clampf, escape, finite_or,
+    obstacle_lut, rotate,
 };
 use crate::nav::gridplan::Waypoint;
 use crate::nav::limits::VehicleLimits;
@@ -40,8 +38,7 @@ pub(super) struct RefMppi<const K: usize, const T: usize> {
     /// acceleration limit (before the speed limit clips it: see `rollout`) and the
     /// applied yaw rate.
     sample: [[f32; 2]; T],
-    path_pts: [Waypoint; PATH_POINTS],
-    n_path: usize,
+    path: super::PathSamples,
 }
 
 impl<const K: usize, const T: usize> RefMppi<K, T> {
@@ -55,28 +52,8 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
             nominal: [[0.0; 2]; T],
             acc: [[0.0; 2]; T],
             sample: [[0.0; 2]; T],
-            path_pts: [(0.0, 0.0); PATH_POINTS],
-            n_path: 0,
+            path: super::PathSamples::new(),
         }
-    }
-
-    pub fn config(&self) -> &MppiConfig {
-        &self.cfg
-    }
-
-    /// How far the horizon (`model_dt × T`, 2.8 s with the defaults) reaches at forward
-    /// speed `v` (clamped to `[0, max_v]`; a non-finite `v` counts as 0), m. The
-    /// navigator keeps its carrot beyond the reach at the current speed, so that going
-    /// faster is the way to get closer to it.
-    pub fn reach_at_m(&self, v: f32) -> f32 {
-        let env = self.envelope();
-        clampf(finite_or(v, 0.0), 0.0, env.max_v) * env.dt * T as f32
-    }
-
-    /// Forgets the warm start and restarts the noise stream (a new navigation goal).
-    pub fn reset(&mut self) {
-        self.nominal = [[0.0; 2]; T];
-        self.noise.reseed(self.cfg.seed);
     }
 
     /// The current nominal sequence (after the last update), `[v, ω]` per step.
@@ -84,22 +61,8 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         &self.nominal
     }
 
-    pub(crate) fn envelope(&self) -> Envelope {
-        let l = &self.limits;
-        let dt = if self.cfg.model_dt.is_finite() && self.cfg.model_dt > 0.0 {
-            self.cfg.model_dt
-        } else {
-            0.05
-        };
-        let max_v = finite_or(l.max_v, 0.0).max(0.0);
-        Envelope {
-            max_v,
-            min_v: clampf(finite_or(self.cfg.min_v, 0.0), -max_v, 0.0),
-            max_omega: finite_or(l.max_omega, 0.0).max(0.0),
-            dv: finite_or(l.max_accel, 0.0).max(0.0) * dt,
-            dw: finite_or(l.max_alpha, 0.0).max(0.0) * dt,
-            dt,
-        }
+    fn envelope(&self) -> Envelope {
+        super::envelope(&self.cfg, &self.limits)
     }
 
     /// One control update from `pose` with the vehicle currently at `current` (v, ω),
@@ -213,100 +176,23 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         }
     }
 
-    /// Advances the warm start by `n` extra steps (calls further apart than `model_dt`).
-    pub fn skip_steps(&mut self, n: usize) {
-        for _ in 0..n.min(T) {
-            self.shift_nominal();
-        }
-    }
-
-    /// Turn in place toward `goal` when it is far off the heading and the vehicle slow.
     fn rotation_shim(
         &self,
         pose: &Pose,
-        (v0, w0): (f32, f32),
+        v0w0: (f32, f32),
         env: &Envelope,
         goal: Waypoint,
     ) -> Option<MotorCommand> {
-        let (dx, dy) = (goal.0 - pose.x, goal.1 - pose.y);
-        let thr = self.cfg.rotate_threshold_rad;
-        if !(thr.is_finite() && thr < core::f32::consts::PI)
-            || dx * dx + dy * dy < 0.25
-            || v0.abs() > finite_or(self.cfg.rotate_max_v, 0.0)
-        {
-            return None;
-        }
-        let err = wrap_angle(libm::atan2f(dy, dx) - pose.yaw);
-        if err.abs() <= thr {
-            return None;
-        }
-        let target = env.max_omega * clampf(err.abs(), 0.3, 1.0) * err.signum();
-        Some(MotorCommand {
-            v: clampf(0.0, v0 - env.dv, v0 + env.dv),
-            omega: clampf(target, w0 - env.dw, w0 + env.dw),
-        })
+        super::rotation_shim(&self.cfg, pose, v0w0, env, goal)
     }
 
-    /// Warm start: drop the step just executed, repeat the last.
     fn shift_nominal(&mut self) {
-        if T > 1 {
-            self.nominal.copy_within(1..T, 0);
-            self.nominal[T - 1] = self.nominal[T - 2];
-        }
+        super::shift_nominal(&mut self.nominal);
     }
 
-    /// Samples the path every [`PATH_SAMPLE_SPACING_M`] from the point nearest the robot,
-    /// as far as the horizon can reach.
     fn sample_path(&mut self, pose: &Pose, path: &[Waypoint], env: &Envelope) {
-        self.n_path = 0;
-        let finite = |p: &Waypoint| p.0.is_finite() && p.1.is_finite();
-        if path.is_empty() || !path.iter().all(finite) {
-            return;
-        }
-        let reach = env.max_v * env.dt * T as f32 + 1.0;
-        // Nearest segment to the robot.
-        let mut best = (0usize, 0.0f32, f32::INFINITY);
-        for (i, seg) in path.windows(2).enumerate() {
-            let (t, d2) = project(seg[0], seg[1], (pose.x, pose.y));
-            if d2 < best.2 {
-                best = (i, t, d2);
-            }
-        }
-        if path.len() == 1 {
-            self.path_pts[0] = path[0];
-            self.n_path = 1;
-            return;
-        }
-        let seg_len = |i: usize| match (path.get(i), path.get(i + 1)) {
-            (Some(a), Some(b)) => Some(libm::hypotf(b.0 - a.0, b.1 - a.1)),
-            _ => None,
-        };
-        let mut i = best.0;
-        let mut along = best.1 * seg_len(i).unwrap_or(0.0);
-        let mut travelled = 0.0;
-        for _ in 0..(PATH_POINTS + path.len()) {
-            if self.n_path >= PATH_POINTS || travelled > reach {
-                return;
-            }
-            let Some(len) = seg_len(i) else {
-                break;
-            };
-            if along > len {
-                along -= len;
-                i += 1;
-                continue;
-            }
-            let (a, b) = (path[i], path[i + 1]);
-            let t = if len > 1e-6 { along / len } else { 0.0 };
-            self.path_pts[self.n_path] = (a.0 + t * (b.0 - a.0), a.1 + t * (b.1 - a.1));
-            self.n_path += 1;
-            along += PATH_SAMPLE_SPACING_M;
-            travelled += PATH_SAMPLE_SPACING_M;
-        }
-        if let (true, Some(&last)) = (self.n_path < PATH_POINTS, path.last()) {
-            self.path_pts[self.n_path] = last;
-            self.n_path += 1;
-        }
+        self.path
+            .sample(pose, path, env.max_v * env.dt * T as f32 + 1.0);
     }
 
     /// Rolls out sample `k` (the nominal itself when `k` is 0), leaving its controls
@@ -337,7 +223,7 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         let mut reverse = 0.0f32;
         let mut path_sum = 0.0f32;
         let mut path_n = 0u32;
-        let pts = &self.path_pts[..self.n_path.min(PATH_POINTS)];
+        let pts = self.path.points();
         let start_cell = costmap.world_to_cell(x0, y0);
         let lethal_only = lut[usize::from(COST_INSCRIBED)].is_finite();
         for t in 0..T {
