@@ -609,3 +609,24 @@ fn gps_option_is_refused_with_simulated_sensors() {
          No such file or directory",
     );
 }
+
+/// The firmware arguments of the shipped `deploy/systemd/agent.env.example`
+/// (what `outrider-agent.service` passes after the launcher's `--config FILE`)
+/// are ones `agent_fw` accepts: it gets past its command line to the config
+/// file (missing here) instead of refusing a flag.
+#[test]
+fn the_agent_units_firmware_arguments_are_accepted() {
+    use outrider_cli::units;
+    let env = units::read("agent.env.example");
+    let args: Vec<&str> = units::value(&env, "OUTRIDER_AGENT_ARGS")
+        .expect("OUTRIDER_AGENT_ARGS")
+        .split_whitespace()
+        .collect();
+    let mut all = vec!["--config", "/nonexistent/agent.toml"];
+    all.extend(&args);
+    let o = run(&all);
+    assert_refused(
+        &o,
+        "agent_fw: config file /nonexistent/agent.toml: No such file or directory (os error 2)",
+    );
+}

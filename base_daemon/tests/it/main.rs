@@ -7,6 +7,7 @@ mod coordinator_replay;
 mod coordinator_report;
 mod coordinator_speeds;
 mod coordinator_to_wire;
+mod deploy_unit;
 mod exit_codes;
 mod generator;
 mod journal_recovery;

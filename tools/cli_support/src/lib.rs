@@ -15,6 +15,7 @@
 //! `agent_fw` program, behind its `std` feature).
 
 pub mod assets;
+pub mod units;
 
 use std::ffi::OsString;
 

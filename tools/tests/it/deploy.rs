@@ -786,3 +786,33 @@ fn an_ssh_deploy_passes_a_hostile_directory_as_one_word() {
     assert_eq!(logged, expected);
     assert!(!f.p("pwned").exists() && !f.p("pwned2").exists());
 }
+
+/// The shipped `deploy/systemd/outrider-agent.service` runs `tools launch`
+/// with flags it has, the firmware's arguments after `--`, and an install
+/// directory the unit may write.
+#[test]
+fn the_agent_unit_runs_a_launch_command_line_tools_accepts() {
+    use outrider_cli::units;
+    let unit = units::read("outrider-agent.service");
+    let argv = units::exec_start(&unit, &units::read("agent.env.example"));
+    assert_eq!(argv[..2], ["/usr/local/bin/tools", "launch"], "{argv:?}");
+    let sep = argv
+        .iter()
+        .position(|a| a == "--")
+        .expect("firmware args after --");
+    assert!(argv.len() > sep + 1, "no firmware arguments: {argv:?}");
+    let help = String::from_utf8_lossy(&run(TOOLS, &["launch", "--help"], &[]).stdout).into_owned();
+    for flag in argv[2..sep].iter().filter(|a| a.starts_with("--")) {
+        assert!(
+            help.contains(flag.as_str()),
+            "`tools launch` has no {flag}:\n{help}"
+        );
+    }
+    let target = argv
+        .iter()
+        .position(|a| a == "--target")
+        .and_then(|i| argv.get(i + 1))
+        .expect("--target DIR");
+    assert_eq!(units::value(&unit, "ReadWritePaths"), Some(target.as_str()));
+    assert_eq!(units::value(&unit, "KillMode"), Some("control-group"));
+}
