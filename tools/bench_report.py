@@ -174,8 +174,17 @@ def step_demo(report, quick):
 def step_codec(report, quick):
     ok, out, err = bench(report, "frame", "shared_msgs", "codec", quick, None, 1800,
                          lambda r: sorted(k for k in r if k.startswith(("encode_seal", "open_decode"))))
-    m = re.search(r"per-frame overhead (\d+) B", err + out)
     source = "`cargo bench -p shared_msgs --bench codec` (stderr)"
+    m = re.search(r"per data frame: header .*?= (\d+)\.\.=(\d+) B", err + out)
+    if m:
+        report.add("frame", "overhead per authenticated data frame",
+                   f"{m.group(1)}..{m.group(2)} B", source)
+        for row in re.finditer(r"^(MacroAction|Telemetry|MacroResult)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)\s+(\d+)",
+                               err + out, re.M):
+            report.add("frame", f"{row.group(1)} on the wire (payload {row.group(2)} B)",
+                       f"{row.group(3)} B, {row.group(5)} B with acks", source)
+        return
+    m = re.search(r"per-frame overhead (\d+) B", err + out)
     if m:
         report.add("frame", "overhead per authenticated frame", f"{m.group(1)} B", source)
         return
@@ -199,19 +208,26 @@ def step_goodput(report, quick):
     source = "`cargo bench -p shared_msgs --bench goodput` (table)"
     head = re.search(r"^(window \d+)", out, re.M)
     rows = []
+    # Columns: loss, B/s, vs loss-free, vs limit, vs line rate, retransmits,
+    # spurious (the table since compact frames); older tables lack "vs limit".
+    with_limit = "vs limit" in out
     for line in out.splitlines():
         if line.startswith("window") and rows:
             break
-        m = re.match(r"^\s*(\d+)%\s+(\d+)\s+([\d.]+)\s+([\d.]+)", line)
+        m = re.match(r"^\s*(\d+)%\s+(\d+)\s+([\d.]+)\s+([\d.]+)(?:\s+([\d.]+)\s+([\d.]+)\s+([\d.]+))?", line)
         if m:
             rows.append(m)
     baud = re.search(r"(\d+) baud", out)
     for m in rows:
+        if with_limit and m.group(5):
+            value = (f"{m.group(2)} B/s ({float(m.group(4)):.3f} of the limit (1 - p) x loss-free, "
+                     f"{float(m.group(5)):.3f} of line rate; {m.group(7)} spurious retransmits)")
+        else:
+            value = (f"{m.group(2)} B/s ({float(m.group(3)):.3f} of loss-free, "
+                     f"{float(m.group(4)):.3f} of line rate)")
         report.add("link", f"reliable goodput, loss {m.group(1)} %"
                    + (f", {baud.group(1)} baud" if baud else "")
-                   + (f", {head.group(1)}" if head else ""),
-                   f"{m.group(2)} B/s ({float(m.group(3)):.3f} of loss-free, "
-                   f"{float(m.group(4)):.3f} of line rate)", source)
+                   + (f", {head.group(1)}" if head else ""), value, source)
     if not rows:
         report.add("link", "reliable goodput", na("no goodput table in the output"), source)
 
