@@ -128,9 +128,12 @@ pub fn run_optimistic(
             finish_s: 0.0,
         })
         .collect();
-    // Each step moves one agent over one edge (or finishes it); a walk longer
-    // than every edge twice per agent is a bug, not a policy.
-    let max_steps = 2 * (graph.edges.len() + 1) * agents.len().max(1) + agents.len();
+    // Each step moves one agent over one edge (or finishes it). The belief
+    // changes at most `unknown` times (each uncertain edge is revealed once),
+    // and while it stands still every agent walks one shortest path (each
+    // node at most once): a longer run is a bug, not a policy.
+    let unknown = graph.edges.iter().filter(|e| e.p_blocked > 0.0).count();
+    let max_steps = (unknown + 1) * (graph.nodes.len() + 1) * agents.len().max(1) + agents.len();
     for _ in 0..max_steps {
         // The next agent to decide: earliest arrival, then lowest index.
         let Some(i) = (0..agents.len())
