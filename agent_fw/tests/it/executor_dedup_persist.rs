@@ -223,3 +223,42 @@ proptest! {
         let _ = PersistedState::decode(&bytes);
     }
 }
+
+/// A record holding an unacknowledged result of one command and the running
+/// macro-action of the next: after the reboot both are reported, the older first.
+#[test]
+fn a_reboot_with_a_pending_result_and_a_running_macro_reports_both() {
+    let (w, a) = world();
+    let mut sim = Sim::new(&w, 0, 3.0);
+    sim.accept(&w, &a).expect("runs");
+    let first = sim.run_until_result(3_000, |_| {}).expect("ends");
+    // Not acknowledged; the next command starts (back toward A) and runs.
+    let back = action(
+        78,
+        MacroKind::GoToGoal,
+        vec![w.path_node(2, None, &[]), w.path_node(1, Some(1), &[])],
+        None,
+        0,
+    );
+    sim.accept(&w, &back).expect("runs");
+    for _ in 0..20 {
+        sim.tick();
+    }
+    let stored = round_trip(&sim.runner.persisted());
+    assert_eq!(stored.pending.len(), 1, "{stored:?}");
+    assert!(stored.running.is_some(), "{stored:?}");
+
+    let mut booted = Sim::new(&w, 2, 3.0);
+    booted.runner = MacroRunner::new(ExecutorConfig::default());
+    booted.runner.restore(stored);
+    let mut reported = Vec::new();
+    for _ in 0..5 {
+        if let Some(r) = booted.tick().result {
+            reported.push(r);
+        }
+    }
+    let ids: Vec<CommandId> = reported.iter().map(|r| r.command).collect();
+    assert_eq!(ids, [CommandId(77), CommandId(78)], "{reported:?}");
+    assert_eq!(reported[0], first);
+    assert_eq!(reported[1].outcome, Outcome::Interrupted);
+}

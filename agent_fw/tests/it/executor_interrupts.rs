@@ -382,3 +382,55 @@ fn a_held_interrupt_is_dropped_by_a_newer_command_and_never_names_an_old_one() {
         (CommandId(50), Outcome::Interrupted)
     );
 }
+
+/// A sense listed at the node the agent starts from follows no navigation, so
+/// an interrupt before the first step ends the command at once, without the
+/// sense (only senses at a node *reached by navigation* directly follow it).
+#[test]
+fn an_interrupt_before_a_sense_at_the_start_node_ends_it_without_sensing() {
+    let w = World::new(&[(0.0, 0.0), (30.0, 0.0), (60.0, 0.0), (60.0, 40.0)]);
+    let path = vec![w.path_node(C, None, &[(CD, w.nodes[3])])];
+    let a = action(11, MacroKind::Sense, path, Some(CD), 0);
+    let mut sim = Sim::new(&w, C, 2.0);
+    sim.accept(&w, &a).expect("valid command");
+    let now = sim.now_ms;
+    sim.runner.interrupt(now, &interrupt_of(11));
+    let r = sim.tick().result.expect("ended by the interrupt");
+    assert_eq!(r.outcome, Outcome::Interrupted);
+    assert!(r.observations.is_empty(), "{r:?}");
+    assert!(sim.prims.senses().is_empty(), "sensed: {:?}", sim.prims.log);
+}
+
+/// The same start-node sense is a safe point for a new command too: one that
+/// arrives before the first step supersedes it (not refused as busy).
+#[test]
+fn a_new_command_supersedes_a_sense_at_the_start_node_before_it_runs() {
+    let w = World::new(&[(0.0, 0.0), (30.0, 0.0), (60.0, 0.0), (60.0, 40.0)]);
+    let sense = action(
+        11,
+        MacroKind::Sense,
+        vec![w.path_node(C, None, &[(CD, w.nodes[3])])],
+        Some(CD),
+        0,
+    );
+    let back = action(
+        12,
+        MacroKind::GoToGoal,
+        vec![w.path_node(C, None, &[]), w.path_node(B, Some(2), &[])],
+        None,
+        0,
+    );
+    let mut sim = Sim::new(&w, C, 2.0);
+    sim.accept(&w, &sense).expect("valid command");
+    assert_eq!(
+        sim.accept(&w, &back),
+        Ok(()),
+        "refused while nothing ran yet"
+    );
+    let r = sim.tick().result.expect("the sense command ended");
+    assert_eq!(
+        (r.command, r.outcome),
+        (CommandId(11), Outcome::Interrupted)
+    );
+    assert!(sim.prims.senses().is_empty(), "sensed: {:?}", sim.prims.log);
+}
