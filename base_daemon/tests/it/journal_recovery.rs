@@ -29,10 +29,12 @@ fn mission_records() -> Vec<Record> {
 fn write_all(path: &std::path::Path, records: &[Record]) {
     let (mut j, old) = Journal::open(path).unwrap();
     assert!(old.is_empty());
+    assert!(j.is_empty(), "a new journal holds no records");
     for r in records {
         j.append(r).unwrap();
     }
     assert_eq!(j.len(), records.len() as u64);
+    assert_eq!(j.is_empty(), records.is_empty());
 }
 
 #[test]
@@ -44,6 +46,8 @@ fn records_round_trip_and_appends_continue_after_reopen() {
     write_all(&path, first);
     let (mut j, got) = Journal::open(&path).unwrap();
     assert_eq!(got, first);
+    assert!(!j.is_empty(), "reopened with {} records", j.len());
+    assert_eq!(j.len(), 3);
     for r in rest {
         j.append(r).unwrap();
     }
