@@ -87,10 +87,6 @@ impl ResultFolder {
         &self.observations
     }
 
-    pub fn command(&self) -> CommandId {
-        self.command
-    }
-
     /// Time of the last tick.
     pub fn last_ms(&self) -> u64 {
         self.last_ms

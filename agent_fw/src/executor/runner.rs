@@ -30,9 +30,8 @@
 //!   [`ExecutorConfig::estimator_grace_ms`], the macro-action fails with
 //!   `EstimatorUnhealthy` (no edge: the road is not to blame) and the base
 //!   replans. A Wait needs no pose and runs on.
-//! - Each result is emitted once; it is emitted again only on a duplicate command,
-//!   after [`MacroRunner::restore`] or [`MacroRunner::rereport_pending`], and kept
-//!   until [`MacroRunner::ack_result`].
+//! - Each result is emitted once; it is emitted again only on a duplicate command
+//!   or after [`MacroRunner::restore`], and kept until [`MacroRunner::ack_result`].
 
 use heapless::Vec;
 use shared_msgs::geo::LocalFrame;
@@ -537,13 +536,6 @@ impl MacroRunner {
         let removed = self.pending.len() != before;
         self.dirty |= removed;
         removed
-    }
-
-    /// Marks every pending result to be emitted again (e.g. when the link comes back).
-    pub fn rereport_pending(&mut self) {
-        for p in self.pending.iter_mut() {
-            p.due = true;
-        }
     }
 
     /// Takes a macro-action (see [`Reject`] for what is refused and what is reported).

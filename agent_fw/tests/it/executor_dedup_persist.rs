@@ -262,3 +262,50 @@ fn a_reboot_with_a_pending_result_and_a_running_macro_reports_both() {
     assert_eq!(reported[0], first);
     assert_eq!(reported[1].outcome, Outcome::Interrupted);
 }
+
+/// A record whose pending results fill every slot but whose dedup list kept
+/// none of them: after restore each of those commands, and the last one
+/// accepted, is still refused as a duplicate.
+#[test]
+fn restore_deduplicates_every_command_a_full_record_names() {
+    let (w, _) = world();
+    let result = |c: u32| MacroResult {
+        command: CommandId(c),
+        epoch: Epoch(1),
+        outcome: Outcome::Succeeded,
+        final_node: NodeId(0),
+        observations: heapless::Vec::new(),
+        elapsed_ms: 1,
+        waited_ms: 0,
+        distance_dm: 0,
+        failure: None,
+    };
+    let mut pending = heapless::Vec::new();
+    for c in 0..MAX_PENDING_RESULTS as u32 {
+        pending.push(result(100 + c)).expect("fits");
+    }
+    let last = 100 + MAX_PENDING_RESULTS as u32;
+    let state = PersistedState {
+        node: Some(NodeId(0)),
+        last_command: Some(CommandId(last)),
+        recent_commands: heapless::Vec::new(),
+        running: None,
+        pending,
+    };
+    let mut sim = Sim::new(&w, 0, 3.0);
+    sim.runner.restore(round_trip(&state));
+    for c in 100..=last {
+        let a = action(
+            c,
+            MacroKind::Wait,
+            vec![w.path_node(0, None, &[])],
+            None,
+            1_000,
+        );
+        assert_eq!(
+            sim.accept(&w, &a),
+            Err(Reject::Duplicate(CommandId(c))),
+            "command {c}"
+        );
+    }
+}

@@ -149,3 +149,51 @@ fn after_a_failure_the_next_command_first_drives_back_to_its_start_node() {
     assert!(goals[0].distance(&w.nodes[1]) < 0.05, "B first");
     assert!(goals[1].distance(&w.nodes[0]) < 0.05, "then A");
 }
+
+/// The runner counts the failed attempts of finished macro-actions by kind,
+/// and their retries, across macro-actions (`MacroRunner::nav_counts`).
+#[test]
+fn failed_attempts_and_retries_are_counted_across_macro_actions() {
+    let (_w, mut sim, _) = all_five_blocked(NavFailure::Stalled, 3);
+    let once = sim.runner.nav_counts();
+    // Five attempts at C: NoPath, Timeout, NoPath, Stalled, Stalled; four retries.
+    assert_eq!(
+        (once.no_path, once.timeout, once.stalled, once.retries),
+        (2, 1, 2, 4),
+        "{once:?}"
+    );
+    // A second, successful macro-action back to B adds nothing.
+    assert!(sim.runner.ack_result(shared_msgs::CommandId(5)));
+    let (w, _) = world();
+    let back = action(
+        6,
+        MacroKind::GoToGoal,
+        vec![w.path_node(1, None, &[]), w.path_node(0, Some(1), &[])],
+        None,
+        0,
+    );
+    sim.accept(&w, &back).expect("valid command");
+    sim.run_until_result(3_000, |_| {}).expect("ends");
+    assert_eq!(sim.runner.nav_counts(), once);
+    assert!(sim.runner.ack_result(shared_msgs::CommandId(6)));
+    // A third that fails the same way doubles them.
+    let again = action(
+        7,
+        MacroKind::GoToGoal,
+        vec![
+            w.path_node(0, None, &[]),
+            w.path_node(1, Some(1), &[]),
+            w.path_node(2, Some(2), &[]),
+        ],
+        None,
+        0,
+    );
+    sim.accept(&w, &again).expect("valid command");
+    sim.run_until_result(3_000, |_| {}).expect("ends");
+    let twice = sim.runner.nav_counts();
+    assert_eq!(
+        (twice.no_path, twice.timeout, twice.stalled, twice.retries),
+        (4, 2, 4, 8),
+        "{twice:?}"
+    );
+}
