@@ -255,6 +255,16 @@ fn vehicle_of(speed_mps: f64) -> &'static str {
         .map_or("other", |(_, v)| v)
 }
 
+/// `s` as a JSON string literal (quoted and escaped).
+fn json_str(s: &str) -> String {
+    geojson::JsonValue::from(s).to_string()
+}
+
+/// `s` as a TOML basic string (quoted and escaped).
+fn toml_str(s: &str) -> String {
+    toml::Value::String(s.to_string()).to_string()
+}
+
 /// The mission's graph as RFC 7946 GeoJSON, as `load::geojson` reads it:
 /// nodes first, then the edges with `p_blocked` and `length_m`, 7 decimals of
 /// a degree (about 1 cm).
@@ -262,25 +272,25 @@ pub fn to_geojson(m: &Mission) -> String {
     let g = &m.graph;
     let pos = |n: &Node| format!("[{:.7}, {:.7}]", n.geo.lon_deg(), n.geo.lat_deg());
     let mut out = format!(
-        "{{\"type\": \"FeatureCollection\", \"name\": \"{}\", \"datum\": [{:.7}, {:.7}], \"features\": [\n",
-        m.name,
+        "{{\"type\": \"FeatureCollection\", \"name\": {}, \"datum\": [{:.7}, {:.7}], \"features\": [\n",
+        json_str(&m.name),
         g.datum.lon_deg(),
         g.datum.lat_deg()
     );
     let mut lines = Vec::with_capacity(g.nodes.len() + g.edges.len());
     for n in &g.nodes {
         lines.push(format!(
-            "  {{\"type\": \"Feature\", \"properties\": {{\"node\": \"{}\"}}, \"geometry\": {{\"type\": \"Point\", \"coordinates\": {}}}}}",
-            n.name,
+            "  {{\"type\": \"Feature\", \"properties\": {{\"node\": {}}}, \"geometry\": {{\"type\": \"Point\", \"coordinates\": {}}}}}",
+            json_str(&n.name),
             pos(n)
         ));
     }
     for e in &g.edges {
         let (a, b) = (&g.nodes[e.a.0 as usize], &g.nodes[e.b.0 as usize]);
         lines.push(format!(
-            "  {{\"type\": \"Feature\", \"properties\": {{\"from\": \"{}\", \"to\": \"{}\", \"p_blocked\": {}, \"length_m\": {}}}, \"geometry\": {{\"type\": \"LineString\", \"coordinates\": [{}, {}]}}}}",
-            a.name,
-            b.name,
+            "  {{\"type\": \"Feature\", \"properties\": {{\"from\": {}, \"to\": {}, \"p_blocked\": {}, \"length_m\": {}}}, \"geometry\": {{\"type\": \"LineString\", \"coordinates\": [{}, {}]}}}}",
+            json_str(&a.name),
+            json_str(&b.name),
             e.p_blocked,
             e.length_m,
             pos(a),
@@ -314,17 +324,22 @@ pub fn to_toml(m: &Mission, graph_file: &str, spec: Option<&GenSpec>) -> String 
     let p = &m.planner;
     let _ = write!(
         out,
-        "name = \"{}\"\ngraph = \"{graph_file}\"\n\n[planner]\nkind = \"{}\"\nrollouts = {}\nbudget_ms = {}\nseed = {}\n",
-        m.name, p.kind, p.rollouts, p.budget_ms, p.seed
+        "name = {}\ngraph = {}\n\n[planner]\nkind = {}\nrollouts = {}\nbudget_ms = {}\nseed = {}\n",
+        toml_str(&m.name),
+        toml_str(graph_file),
+        toml_str(&p.kind),
+        p.rollouts,
+        p.budget_ms,
+        p.seed
     );
     for a in &m.agents {
         let _ = write!(
             out,
-            "\n[[agent]]\nid = \"{}\"\nspeed_mps = {}\nstart = \"{}\"\ngoal = \"{}\"\n",
-            a.id,
+            "\n[[agent]]\nid = {}\nspeed_mps = {}\nstart = {}\ngoal = {}\n",
+            toml_str(&a.id),
             a.speed_mps,
-            m.graph.nodes[a.start.0 as usize].name,
-            m.graph.nodes[a.goal.0 as usize].name,
+            toml_str(&m.graph.nodes[a.start.0 as usize].name),
+            toml_str(&m.graph.nodes[a.goal.0 as usize].name),
         );
         // A generated agent's class follows from its speed; others have none.
         if spec.is_some() {

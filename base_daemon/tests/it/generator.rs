@@ -197,3 +197,19 @@ fn the_shipped_large_missions_are_regenerated_byte_for_byte() {
 /// The larger missions shipped in `examples/large/` (nodes, agents, unknown, seed).
 pub const SHIPPED: [(usize, usize, usize, u64); 3] =
     [(60, 5, 12, 1), (60, 6, 15, 2), (100, 8, 20, 3)];
+
+/// The writer quotes names as JSON and TOML strings: a node or agent name
+/// with a quote or a backslash survives the round trip.
+#[test]
+fn names_with_quotes_survive_the_writer() {
+    let mut m = generator::generate(&GenSpec::new(6, 1, 0, 1)).unwrap();
+    m.graph.nodes[0].name = "gate \"A\"".into();
+    m.graph.nodes[1].name = r"C:\yard".into();
+    m.agents[0].id = "scout \"one\"".into();
+    let dir = tempfile::tempdir().unwrap();
+    let path = generator::write(dir.path(), &m, None).unwrap();
+    let l = load::load_any(&path).unwrap();
+    assert_eq!(l.graph.nodes[0].name, "gate \"A\"");
+    assert_eq!(l.graph.nodes[1].name, r"C:\yard");
+    assert_eq!(l.agents[0].id, "scout \"one\"");
+}
