@@ -293,7 +293,6 @@ pub fn bulk_transfer<const W: usize, const N: usize>(
     deadline_ms: u64,
 ) -> GoodputReport {
     let start = sim.now();
-    let wire_before = sim.a.stats().bytes_sent;
     let (a0, b0) = (sim.a.stats(), sim.b.stats());
     let mut app = Bulk {
         msg,
@@ -305,30 +304,17 @@ pub fn bulk_transfer<const W: usize, const N: usize>(
     let finished = sim.run_until(start.saturating_add(deadline_ms), &mut app);
     let mut body = [0u8; crate::frame::MAX_PAYLOAD];
     let body_len = crate::frame::encode_payload(msg, &mut body).unwrap_or(0) as u64;
+    let (a1, b1) = (sim.a.stats(), sim.b.stats());
     GoodputReport {
         delivered: app.delivered,
         payload_bytes: u64::from(app.delivered) * body_len,
         elapsed_ms: app.last_delivery.saturating_sub(start),
-        wire_bytes: sim.a.stats().bytes_sent.saturating_sub(wire_before),
-        retransmits: sim
-            .a
-            .stats()
-            .link
-            .retransmits
-            .saturating_sub(a0.link.retransmits),
-        spurious: sim.b.stats().duplicates.saturating_sub(b0.duplicates),
-        frames_sent: sim
-            .a
-            .stats()
-            .link
-            .frames_sent
-            .saturating_sub(a0.link.frames_sent),
-        timeouts: sim.a.stats().timeouts.saturating_sub(a0.timeouts),
-        fast_retransmits: sim
-            .a
-            .stats()
-            .fast_retransmits
-            .saturating_sub(a0.fast_retransmits),
+        wire_bytes: a1.bytes_sent.saturating_sub(a0.bytes_sent),
+        retransmits: a1.link.retransmits.saturating_sub(a0.link.retransmits),
+        spurious: b1.duplicates.saturating_sub(b0.duplicates),
+        frames_sent: a1.link.frames_sent.saturating_sub(a0.link.frames_sent),
+        timeouts: a1.timeouts.saturating_sub(a0.timeouts),
+        fast_retransmits: a1.fast_retransmits.saturating_sub(a0.fast_retransmits),
         finished,
     }
 }

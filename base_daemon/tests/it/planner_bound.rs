@@ -10,7 +10,7 @@ use base_core::sim::random::random_mission;
 use base_core::sim::{Weather, rng, sample_good};
 use proptest::prelude::*;
 
-use crate::planner_support::assert_never_below_clairvoyant;
+use crate::planner_support::{assert_never_below_clairvoyant, eval_config};
 
 /// Per agent `(distance, finish time)` of the asynchronous optimistic policy,
 /// computed from scratch: Floyd–Warshall over the current belief before every
@@ -144,14 +144,8 @@ proptest! {
             planners.push("exact");
         }
         let config = EvalConfig {
-            planners: planners.iter().map(|s| s.to_string()).collect(),
-            trials: 4,
-            seed,
             budget_ms: Some(600_000),
-            rollouts: Some(8),
-            threads: 1,
-            pace: None,
-            speeds: base_core::speeds::SpeedModel::Nominal,
+            ..eval_config(&planners, 4, seed)
         };
         let r = evaluate_with(&m, &config, |_| {}).unwrap();
         assert_never_below_clairvoyant(&r);
@@ -165,24 +159,16 @@ proptest! {
 fn one_agent_the_bound_is_the_shortest_path_and_async_is_sync() {
     for seed in 0..20 {
         let m = random_mission(12, 1, 0.6, seed);
-        let config = EvalConfig {
-            planners: [
+        let config = eval_config(
+            &[
                 "baseline",
                 "baseline-sync",
                 "clairvoyant",
                 "clairvoyant-sync",
-            ]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-            trials: 8,
+            ],
+            8,
             seed,
-            budget_ms: None,
-            rollouts: Some(8),
-            threads: 1,
-            pace: None,
-            speeds: base_core::speeds::SpeedModel::Nominal,
-        };
+        );
         let r = evaluate_with(&m, &config, |_| {}).unwrap();
         for t in &r.per_trial {
             let get = |n: &str| t.makespan.get(n).unwrap();
@@ -204,19 +190,7 @@ fn one_agent_the_bound_is_the_shortest_path_and_async_is_sync() {
 #[test]
 fn the_async_baseline_never_waits() {
     let m = random_mission(16, 3, 0.6, 11);
-    let config = EvalConfig {
-        planners: ["baseline", "baseline-sync"]
-            .iter()
-            .map(|s| s.to_string())
-            .collect(),
-        trials: 30,
-        seed: 3,
-        budget_ms: None,
-        rollouts: Some(8),
-        threads: 1,
-        pace: None,
-        speeds: base_core::speeds::SpeedModel::Nominal,
-    };
+    let config = eval_config(&["baseline", "baseline-sync"], 30, 3);
     let r = evaluate_with(&m, &config, |_| {}).unwrap();
     let asynch = &r.planners[0];
     assert!(

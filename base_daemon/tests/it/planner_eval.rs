@@ -1,21 +1,16 @@
 //! The evaluation engine: determinism, bad-weather accounting, the clairvoyant
 //! bound on every trial, clear errors.
 
-use crate::planner_support::{agent, assert_never_below_clairvoyant, graph, mission};
+use crate::planner_support::{agent, assert_never_below_clairvoyant, eval_config, graph, mission};
 use base_core::eval::{EvalConfig, EvalError, EvalReport, evaluate, evaluate_with};
 use base_core::plan::PlanError;
 use base_core::sim::random::random_mission;
 
 fn config(planners: &[&str], trials: usize, seed: u64) -> EvalConfig {
     EvalConfig {
-        planners: planners.iter().map(|s| s.to_string()).collect(),
-        trials,
-        seed,
         budget_ms: Some(60_000),
-        rollouts: Some(8),
         threads: 2,
-        pace: None,
-        speeds: base_core::speeds::SpeedModel::Nominal,
+        ..eval_config(planners, trials, seed)
     }
 }
 

@@ -35,6 +35,167 @@
 mod escape;
 mod noise;
 
+/// What an update starts from once [`begin`] let it through.
+struct Update {
+    env: Envelope,
+    /// The current (v, ω), clamped into the envelope.
+    v0w0: (f32, f32),
+    lut: [f32; 256],
+    /// Softmax temperature (at least 1e-6).
+    lambda: f32,
+    cos_yaw: f32,
+    sin_yaw: f32,
+}
+
+/// The start every update shares (the batched one and its test-only
+/// reference): a non-finite pose or goal stops; the warm start shifts; the
+/// turn-in-place shim may answer alone (`Err`: the output to return); else
+/// the path is sampled and the rollout's constants are set.
+#[allow(clippy::too_many_arguments)]
+fn begin<const T: usize, const W: usize, const H: usize>(
+    cfg: &MppiConfig,
+    limits: &VehicleLimits,
+    nominal: &mut [[f32; 2]; T],
+    samples: &mut PathSamples,
+    pose: &Pose,
+    current: MotorCommand,
+    costmap: &CostMap<W, H>,
+    path: &[Waypoint],
+    goal: Waypoint,
+) -> Result<Update, MppiOutput> {
+    let env = envelope(cfg, limits);
+    let finite = [pose.x, pose.y, pose.yaw, goal.0, goal.1];
+    if finite.iter().any(|v| !v.is_finite()) {
+        return Err(MppiOutput {
+            cmd: MotorCommand::STOP,
+            all_blocked: false,
+            best_cost: f32::INFINITY,
+        });
+    }
+    let v0 = clampf(finite_or(current.v, 0.0), env.min_v, env.max_v);
+    let w0 = clampf(finite_or(current.omega, 0.0), -env.max_omega, env.max_omega);
+    shift_nominal(nominal);
+    if let Some(cmd) = rotation_shim(cfg, pose, (v0, w0), &env, goal) {
+        *nominal = [[0.0, cmd.omega]; T];
+        return Err(MppiOutput {
+            cmd,
+            all_blocked: false,
+            best_cost: 0.0,
+        });
+    }
+    samples.sample(pose, path, env.max_v * env.dt * T as f32 + 1.0);
+    let start_code = costmap.code_at(pose.x, pose.y);
+    let lethal_only = start_code == COST_INSCRIBED || start_code == COST_LETHAL;
+    let lambda = if cfg.temperature.is_finite() && cfg.temperature > 1e-6 {
+        cfg.temperature
+    } else {
+        1e-6
+    };
+    let (sin_yaw, cos_yaw) = libm::sincosf(pose.yaw);
+    Ok(Update {
+        lut: obstacle_lut(cfg, lethal_only, env.dt),
+        env,
+        v0w0: (v0, w0),
+        lambda,
+        cos_yaw,
+        sin_yaw,
+    })
+}
+
+/// The rollouts' softmax, kept finite by rescaling the sums whenever a
+/// cheaper rollout appears.
+struct Softmax {
+    lambda: f32,
+    min_cost: f32,
+    norm: f32,
+}
+
+impl Softmax {
+    fn new(lambda: f32) -> Self {
+        Softmax {
+            lambda,
+            min_cost: f32::INFINITY,
+            norm: 0.0,
+        }
+    }
+
+    /// Adds a rollout of `cost` whose controls at step `t` are `control(t)`
+    /// into the weighted sums `acc` (a non-finite cost adds nothing).
+    #[inline]
+    fn add<const T: usize>(
+        &mut self,
+        acc: &mut [[f32; 2]; T],
+        cost: f32,
+        control: impl Fn(usize) -> (f32, f32),
+    ) {
+        if !cost.is_finite() {
+            return;
+        }
+        if cost < self.min_cost {
+            if self.min_cost.is_finite() {
+                let scale = libm::expf(-(self.min_cost - cost) / self.lambda);
+                self.norm *= scale;
+                for a in acc.iter_mut() {
+                    a[0] *= scale;
+                    a[1] *= scale;
+                }
+            }
+            self.min_cost = cost;
+        }
+        let w = libm::expf(-(cost - self.min_cost) / self.lambda);
+        if w < 1e-12 {
+            return;
+        }
+        self.norm += w;
+        for (t, a) in acc.iter_mut().enumerate() {
+            let (v, om) = control(t);
+            a[0] += w * v;
+            a[1] += w * om;
+        }
+    }
+}
+
+/// The end every update shares: every rollout blocked (or no weight) → the
+/// escape manoeuvre; else the weighted mean is the new nominal and its first
+/// step, within the acceleration limits, the command.
+#[allow(clippy::too_many_arguments)]
+fn settle<const T: usize, const W: usize, const H: usize>(
+    nominal: &mut [[f32; 2]; T],
+    acc: &[[f32; 2]; T],
+    softmax: &Softmax,
+    u: &Update,
+    cfg: &MppiConfig,
+    pose: &Pose,
+    costmap: &CostMap<W, H>,
+    goal: Waypoint,
+) -> MppiOutput {
+    let (env, (v0, w0), min_cost) = (&u.env, u.v0w0, softmax.min_cost);
+    let blocked = min_cost.partial_cmp(&cfg.collision_cost) != Some(Ordering::Less);
+    if blocked || softmax.norm <= 0.0 {
+        *nominal = [[0.0; 2]; T];
+        let cmd = escape::escape(pose, (v0, w0), env, costmap, goal, &u.lut);
+        return MppiOutput {
+            cmd,
+            all_blocked: true,
+            best_cost: min_cost,
+        };
+    }
+    let inv = 1.0 / softmax.norm;
+    for (n, a) in nominal.iter_mut().zip(acc.iter()) {
+        n[0] = clampf(a[0] * inv, env.min_v, env.max_v);
+        n[1] = a[1] * inv;
+    }
+    let first = nominal.first().copied().unwrap_or([0.0, 0.0]);
+    MppiOutput {
+        cmd: MotorCommand {
+            v: clampf(first[0], v0 - env.dv, v0 + env.dv),
+            omega: clampf(first[1], w0 - env.dw, w0 + env.dw),
+        },
+        all_blocked: false,
+        best_cost: min_cost,
+    }
+}
+
 /// The dynamic envelope of one update step.
 fn envelope(cfg: &MppiConfig, l: &VehicleLimits) -> Envelope {
     let dt = if cfg.model_dt.is_finite() && cfg.model_dt > 0.0 {
@@ -408,45 +569,29 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         path: &[Waypoint],
         goal: Waypoint,
     ) -> MppiOutput {
-        let env = self.envelope();
-        let finite = [pose.x, pose.y, pose.yaw, goal.0, goal.1];
-        if finite.iter().any(|v| !v.is_finite()) {
-            return MppiOutput {
-                cmd: MotorCommand::STOP,
-                all_blocked: false,
-                best_cost: f32::INFINITY,
-            };
-        }
-        let v0 = clampf(finite_or(current.v, 0.0), env.min_v, env.max_v);
-        let w0 = clampf(finite_or(current.omega, 0.0), -env.max_omega, env.max_omega);
-        self.shift_nominal();
-        if let Some(cmd) = self.rotation_shim(pose, (v0, w0), &env, goal) {
-            self.nominal = [[0.0, cmd.omega]; T];
-            return MppiOutput {
-                cmd,
-                all_blocked: false,
-                best_cost: 0.0,
-            };
-        }
-        self.sample_path(pose, path, &env);
-
-        let start_code = costmap.code_at(pose.x, pose.y);
-        let lethal_only = start_code == COST_INSCRIBED || start_code == COST_LETHAL;
-        let lut = obstacle_lut(&self.cfg, lethal_only, env.dt);
-        let lambda = if self.cfg.temperature.is_finite() && self.cfg.temperature > 1e-6 {
-            self.cfg.temperature
-        } else {
-            1e-6
+        let u = match begin(
+            &self.cfg,
+            &self.limits,
+            &mut self.nominal,
+            &mut self.path,
+            pose,
+            current,
+            costmap,
+            path,
+            goal,
+        ) {
+            Ok(u) => u,
+            Err(out) => return out,
         };
-        let (s_yaw, c_yaw) = libm::sincosf(pose.yaw);
+        let (env, (v0, w0), lut) = (u.env, u.v0w0, &u.lut);
+        let (c_yaw, s_yaw) = (u.cos_yaw, u.sin_yaw);
 
         let (sv, sw) = (
             finite_or(self.cfg.v_std, 0.0).abs(),
             finite_or(self.cfg.omega_std, 0.0).abs(),
         );
 
-        let mut min_cost = f32::INFINITY;
-        let mut norm = 0.0f32;
+        let mut softmax = Softmax::new(u.lambda);
         self.acc = [[0.0; 2]; T];
         for k0 in (0..K).step_by(MPPI_LANES) {
             let lanes = (K - k0).min(MPPI_LANES);
@@ -465,64 +610,24 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
                 (v0, w0),
                 &env,
                 costmap,
-                &lut,
+                lut,
                 goal,
             );
             for (l, &cost) in costs.iter().enumerate().take(lanes) {
-                if !cost.is_finite() {
-                    continue;
-                }
-                if cost < min_cost {
-                    if min_cost.is_finite() {
-                        let scale = libm::expf(-(min_cost - cost) / lambda);
-                        norm *= scale;
-                        for a in self.acc.iter_mut() {
-                            a[0] *= scale;
-                            a[1] *= scale;
-                        }
-                    }
-                    min_cost = cost;
-                }
-                let w = libm::expf(-(cost - min_cost) / lambda);
-                if w < 1e-12 {
-                    continue;
-                }
-                norm += w;
-                for ((a, bv), bw) in self
-                    .acc
-                    .iter_mut()
-                    .zip(self.block_v.iter())
-                    .zip(self.block_w.iter())
-                {
-                    a[0] += w * bv[l];
-                    a[1] += w * bw[l];
-                }
+                let (bv, bw) = (&self.block_v, &self.block_w);
+                softmax.add(&mut self.acc, cost, |t| (bv[t][l], bw[t][l]));
             }
         }
-        let blocked = min_cost.partial_cmp(&self.cfg.collision_cost) != Some(Ordering::Less);
-        if blocked || norm <= 0.0 {
-            self.nominal = [[0.0; 2]; T];
-            let cmd = escape::escape(pose, (v0, w0), &env, costmap, goal, &lut);
-            return MppiOutput {
-                cmd,
-                all_blocked: true,
-                best_cost: min_cost,
-            };
-        }
-        let inv = 1.0 / norm;
-        for (n, a) in self.nominal.iter_mut().zip(self.acc.iter()) {
-            n[0] = clampf(a[0] * inv, env.min_v, env.max_v);
-            n[1] = a[1] * inv;
-        }
-        let first = self.nominal.first().copied().unwrap_or([0.0, 0.0]);
-        MppiOutput {
-            cmd: MotorCommand {
-                v: clampf(first[0], v0 - env.dv, v0 + env.dv),
-                omega: clampf(first[1], w0 - env.dw, w0 + env.dw),
-            },
-            all_blocked: false,
-            best_cost: min_cost,
-        }
+        settle(
+            &mut self.nominal,
+            &self.acc,
+            &softmax,
+            &u,
+            &self.cfg,
+            pose,
+            costmap,
+            goal,
+        )
     }
 
     /// Advances the warm start by `n` extra steps (calls further apart than `model_dt`).
@@ -532,26 +637,9 @@ impl<const K: usize, const T: usize> Mppi<K, T> {
         }
     }
 
-    /// Turn in place toward `goal` when it is far off the heading and the vehicle slow.
-    fn rotation_shim(
-        &self,
-        pose: &Pose,
-        v0w0: (f32, f32),
-        env: &Envelope,
-        goal: Waypoint,
-    ) -> Option<MotorCommand> {
-        rotation_shim(&self.cfg, pose, v0w0, env, goal)
-    }
-
     /// Warm start: drop the step just executed, repeat the last.
     fn shift_nominal(&mut self) {
         shift_nominal(&mut self.nominal);
-    }
-
-    /// Samples the path for the path critic (see [`PathSamples::sample`]).
-    fn sample_path(&mut self, pose: &Pose, path: &[Waypoint], env: &Envelope) {
-        self.path
-            .sample(pose, path, env.max_v * env.dt * T as f32 + 1.0);
     }
 
     /// Rolls out the block of [`MPPI_LANES`] samples whose scaled noise is in

@@ -9,12 +9,9 @@
 //! [`MPPI_LANES`] samples at a time (`NormalSource::fill_block`) and sample `k` takes
 //! lane `k % MPPI_LANES` of its block.
 
-use core::cmp::Ordering;
-
 use super::noise::NormalSource;
 use super::{
-    Envelope, MPPI_LANES, MppiConfig, MppiOutput, PATH_CRITIC_STRIDE, clampf, escape, finite_or,
-    obstacle_lut, rotate,
+    Envelope, MPPI_LANES, MppiConfig, MppiOutput, PATH_CRITIC_STRIDE, clampf, finite_or, rotate,
 };
 use crate::nav::gridplan::Waypoint;
 use crate::nav::limits::VehicleLimits;
@@ -61,10 +58,6 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         &self.nominal
     }
 
-    fn envelope(&self) -> Envelope {
-        super::envelope(&self.cfg, &self.limits)
-    }
-
     /// One control update from `pose` with the vehicle currently at `current` (v, ω),
     /// tracking `path` (waypoints from the grid planner) toward `goal`.
     /// Non-finite pose: stop. Non-finite current velocity counts as zero.
@@ -76,40 +69,21 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
         path: &[Waypoint],
         goal: Waypoint,
     ) -> MppiOutput {
-        let env = self.envelope();
-        let finite = [pose.x, pose.y, pose.yaw, goal.0, goal.1];
-        if finite.iter().any(|v| !v.is_finite()) {
-            return MppiOutput {
-                cmd: MotorCommand::STOP,
-                all_blocked: false,
-                best_cost: f32::INFINITY,
-            };
-        }
-        let v0 = clampf(finite_or(current.v, 0.0), env.min_v, env.max_v);
-        let w0 = clampf(finite_or(current.omega, 0.0), -env.max_omega, env.max_omega);
-        self.shift_nominal();
-        if let Some(cmd) = self.rotation_shim(pose, (v0, w0), &env, goal) {
-            self.nominal = [[0.0, cmd.omega]; T];
-            return MppiOutput {
-                cmd,
-                all_blocked: false,
-                best_cost: 0.0,
-            };
-        }
-        self.sample_path(pose, path, &env);
-
-        let start_code = costmap.code_at(pose.x, pose.y);
-        let lethal_only = start_code == COST_INSCRIBED || start_code == COST_LETHAL;
-        let lut = obstacle_lut(&self.cfg, lethal_only, env.dt);
-        let lambda = if self.cfg.temperature.is_finite() && self.cfg.temperature > 1e-6 {
-            self.cfg.temperature
-        } else {
-            1e-6
+        let u = match super::begin(
+            &self.cfg,
+            &self.limits,
+            &mut self.nominal,
+            &mut self.path,
+            pose,
+            current,
+            costmap,
+            path,
+            goal,
+        ) {
+            Ok(u) => u,
+            Err(out) => return out,
         };
-        let (s_yaw, c_yaw) = libm::sincosf(pose.yaw);
-
-        let mut min_cost = f32::INFINITY;
-        let mut norm = 0.0f32;
+        let mut softmax = super::Softmax::new(u.lambda);
         self.acc = [[0.0; 2]; T];
         for k in 0..K {
             if k % MPPI_LANES == 0 {
@@ -119,80 +93,26 @@ impl<const K: usize, const T: usize> RefMppi<K, T> {
             }
             let cost = self.rollout(
                 k,
-                (pose.x, pose.y, c_yaw, s_yaw),
-                (v0, w0),
-                &env,
+                (pose.x, pose.y, u.cos_yaw, u.sin_yaw),
+                u.v0w0,
+                &u.env,
                 costmap,
-                &lut,
+                &u.lut,
                 goal,
             );
-            if !cost.is_finite() {
-                continue;
-            }
-            if cost < min_cost {
-                if min_cost.is_finite() {
-                    let scale = libm::expf(-(min_cost - cost) / lambda);
-                    norm *= scale;
-                    for a in self.acc.iter_mut() {
-                        a[0] *= scale;
-                        a[1] *= scale;
-                    }
-                }
-                min_cost = cost;
-            }
-            let w = libm::expf(-(cost - min_cost) / lambda);
-            if w < 1e-12 {
-                continue;
-            }
-            norm += w;
-            for (a, s) in self.acc.iter_mut().zip(self.sample.iter()) {
-                a[0] += w * s[0];
-                a[1] += w * s[1];
-            }
+            let sample = &self.sample;
+            softmax.add(&mut self.acc, cost, |t| (sample[t][0], sample[t][1]));
         }
-        let blocked = min_cost.partial_cmp(&self.cfg.collision_cost) != Some(Ordering::Less);
-        if blocked || norm <= 0.0 {
-            self.nominal = [[0.0; 2]; T];
-            let cmd = escape::escape(pose, (v0, w0), &env, costmap, goal, &lut);
-            return MppiOutput {
-                cmd,
-                all_blocked: true,
-                best_cost: min_cost,
-            };
-        }
-        let inv = 1.0 / norm;
-        for (n, a) in self.nominal.iter_mut().zip(self.acc.iter()) {
-            n[0] = clampf(a[0] * inv, env.min_v, env.max_v);
-            n[1] = a[1] * inv;
-        }
-        let first = self.nominal.first().copied().unwrap_or([0.0, 0.0]);
-        MppiOutput {
-            cmd: MotorCommand {
-                v: clampf(first[0], v0 - env.dv, v0 + env.dv),
-                omega: clampf(first[1], w0 - env.dw, w0 + env.dw),
-            },
-            all_blocked: false,
-            best_cost: min_cost,
-        }
-    }
-
-    fn rotation_shim(
-        &self,
-        pose: &Pose,
-        v0w0: (f32, f32),
-        env: &Envelope,
-        goal: Waypoint,
-    ) -> Option<MotorCommand> {
-        super::rotation_shim(&self.cfg, pose, v0w0, env, goal)
-    }
-
-    fn shift_nominal(&mut self) {
-        super::shift_nominal(&mut self.nominal);
-    }
-
-    fn sample_path(&mut self, pose: &Pose, path: &[Waypoint], env: &Envelope) {
-        self.path
-            .sample(pose, path, env.max_v * env.dt * T as f32 + 1.0);
+        super::settle(
+            &mut self.nominal,
+            &self.acc,
+            &softmax,
+            &u,
+            &self.cfg,
+            pose,
+            costmap,
+            goal,
+        )
     }
 
     /// Rolls out sample `k` (the nominal itself when `k` is 0), leaving its controls

@@ -72,6 +72,21 @@ pub fn example(rel: &str) -> std::path::PathBuf {
 }
 
 /// Asserts that no planner of `r` beats the clairvoyant bound on any trial.
+/// An evaluation of `planners` over `trials` weathers from `seed`: 8 rollouts,
+/// one thread, the mission's budget, nominal speeds, no pace noise.
+pub fn eval_config(planners: &[&str], trials: usize, seed: u64) -> base_core::eval::EvalConfig {
+    base_core::eval::EvalConfig {
+        planners: planners.iter().map(|s| s.to_string()).collect(),
+        trials,
+        seed,
+        budget_ms: None,
+        rollouts: Some(8),
+        threads: 1,
+        pace: None,
+        speeds: base_core::speeds::SpeedModel::Nominal,
+    }
+}
+
 pub fn assert_never_below_clairvoyant(r: &base_core::eval::EvalReport) {
     for (i, t) in r.per_trial.iter().enumerate() {
         let c = t.makespan.get("clairvoyant").unwrap();
