@@ -37,6 +37,7 @@ fn boot() -> Box<FlightAgent> {
 fn inputs(now: u64, gps: bool) -> SensorInputs<'static> {
     SensorInputs {
         gps_bytes: if gps { GPS } else { &[] },
+        gps_fix: None,
         imu: Some(ImuSample {
             t_ms: now,
             gyro_z: 0.01,

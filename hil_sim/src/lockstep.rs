@@ -651,6 +651,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             let st = r.hw.vehicle.state;
             let inputs = SensorInputs {
                 gps_bytes: &measured.gps,
+                gps_fix: None,
                 imu: measured.imu,
                 odom: measured.odom,
                 scan: measured.scan.as_ref(),

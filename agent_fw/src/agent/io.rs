@@ -5,6 +5,7 @@ use shared_msgs::PrimitiveKind;
 
 use crate::executor::PersistedState;
 use crate::executor::persist::{PERSIST_CAPACITY, PersistError};
+use crate::perception::gps::GpsFix;
 use crate::types::{ImuSample, LidarScan, MotorCommand, OdomSample};
 
 /// Sensor data that arrived since the previous step.
@@ -12,6 +13,9 @@ use crate::types::{ImuSample, LidarScan, MotorCommand, OdomSample};
 pub struct SensorInputs<'a> {
     /// Raw bytes from the GPS receiver (NMEA), any chunking.
     pub gps_bytes: &'a [u8],
+    /// A fix already decoded by the robot's own driver (a ROS `NavSatFix`), for
+    /// receivers that do not hand over NMEA; fused exactly like a parsed one.
+    pub gps_fix: Option<GpsFix>,
     pub imu: Option<ImuSample>,
     pub odom: Option<OdomSample>,
     pub scan: Option<&'a LidarScan>,

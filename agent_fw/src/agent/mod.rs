@@ -384,6 +384,10 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
                 *fixes = fixes.saturating_add(1);
             });
         }
+        if let Some(fix) = &inputs.gps_fix {
+            self.estimator.on_gps(fix);
+            self.stats.gps_fixes = self.stats.gps_fixes.saturating_add(1);
+        }
         if let Some(scan) = inputs.scan
             && self.estimator.phase() != EstimatorPhase::Uninitialised
         {

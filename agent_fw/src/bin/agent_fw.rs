@@ -1,7 +1,8 @@
 //! The onboard program for a Linux computer:
 //! `agent_fw --config agent.toml --link serial:/dev/ttyX@115200 | udp:HOST:PORT
-//! [--bind ADDR] --sensors sim:ADDR | none | devices [--key FILE] [--nv PATH]
-//! [--gps serial:/dev/ttyACM0@9600]`.
+//! [--bind ADDR] --robot sim:ADDR | none | ros1:http://MASTER:11311 | ros2[:DOMAIN]
+//! [--key FILE] [--nv PATH] [--gps serial:/dev/ttyACM0@9600]` (`--sensors` is the
+//! older name of `--robot`).
 //!
 //! Runs the sans-IO `Agent` against the link and the sensor source
 //! (`agent_fw::host::run`). Exit status: 0 after SIGINT/SIGTERM or a simulator
@@ -36,9 +37,14 @@ struct Args {
     /// Local address to bind for a UDP link (default: any port).
     #[arg(long)]
     bind: Option<String>,
-    /// Sensor source: sim:HOST:PORT (hil_sim), none, or devices.
-    #[arg(long)]
-    sensors: String,
+    /// The robot: sim:HOST:PORT (hil_sim), none (no sensors; --gps for a serial
+    /// receiver), ros1:http://MASTER:11311 (a ROS 1 robot; topics in agent.toml's
+    /// [ros] table), or ros2[:DOMAIN_ID].
+    #[arg(long, value_name = "ROBOT", required_unless_present = "sensors")]
+    robot: Option<String>,
+    /// The older name of --robot.
+    #[arg(long, value_name = "ROBOT", conflicts_with = "robot")]
+    sensors: Option<String>,
     /// Link key file (overrides the config's key_file).
     #[arg(long)]
     key: Option<PathBuf>,
@@ -58,14 +64,17 @@ fn setup(args: Args) -> Result<RunOptions, String> {
     if let Some(nv) = args.nv {
         cfg.nv_path = nv;
     }
-    let sensors = SensorSpec::parse(&args.sensors).map_err(|e| e.to_string())?;
+    let robot = args.robot.or(args.sensors).unwrap_or_default();
+    let sensors = SensorSpec::parse(&robot).map_err(|e| e.to_string())?;
     let key = load_key(&cfg.key_file).map_err(|e| e.to_string())?;
     let spec = LinkSpec::parse(&args.link).map_err(|e| e.to_string())?;
     let link = HostLink::open(&spec, args.bind.as_deref()).map_err(|e| e.to_string())?;
     let gps = match args.gps.as_deref() {
         None => None,
-        Some(_) if sensors != SensorSpec::None => {
-            return Err("--gps needs --sensors none (the simulator serves its own GPS)".into());
+        Some(_) if matches!(sensors, SensorSpec::Sim { .. } | SensorSpec::Ros2 { .. }) => {
+            return Err(
+                "--gps needs --robot none or ros1 (the simulator serves its own GPS)".into(),
+            );
         }
         Some(spec) => {
             let spec = GpsSpec::parse(spec).map_err(|e| e.to_string())?;

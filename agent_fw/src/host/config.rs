@@ -28,6 +28,11 @@
 //! [nav]                        # replan_period_ms, stall_timeout_ms, stall_distance_m, attempt_timeout_ms, no_path_limit, lookahead_m
 //! [mppi]                       # seed, temperature, v_std, omega_std, w_goal, w_path, w_obstacle
 //! [link]                       # heartbeat_interval_ms, degraded_after_ms, lost_after_ms
+//! [ros]                        # --robot ros1:…: node_name, namespace, cmd_vel_stamped,
+//!                              # cmd_period_ms, cmd_timeout_ms, stale_ms, sensor_timeout_ms,
+//!                              # state_period_ms, map_period_ms (see host::ros::RosConfig)
+//! [ros.topics]                 # cmd_vel, odom, imu, fix, scan, path, goal, map, diagnostics
+//! [ros.frames]                 # world, base, odom, imu, gps, scan ("" accepts any frame id)
 //! ```
 //!
 //! Every number has a valid range, listed in [`ranges`] (one place): a value
@@ -43,6 +48,7 @@ use serde::Deserialize;
 use shared_msgs::files::{FileError, MAX_CONFIG_FILE, read_text_capped};
 use shared_msgs::{AgentId, GeoPoint, NodeId, VehicleClass};
 
+use super::ros::RosConfig;
 use crate::agent::AgentConfig;
 use crate::types::Pose;
 
@@ -65,6 +71,8 @@ pub struct HostConfig {
     pub key_file: PathBuf,
     pub nv_path: PathBuf,
     pub mppi_batch: MppiBatch,
+    /// The `[ros]` table (used with `--robot ros1:…`).
+    pub ros: RosConfig,
 }
 
 /// A configuration file that cannot be used.
@@ -135,6 +143,12 @@ pub mod ranges {
     pub const DEGRADED_AFTER_MS: (i64, i64) = (1, 600_000);
     /// Also at least `degraded_after_ms`.
     pub const LOST_AFTER_MS: (i64, i64) = (1, 3_600_000);
+    pub const ROS_CMD_PERIOD_MS: (i64, i64) = (10, 1_000);
+    pub const ROS_CMD_TIMEOUT_MS: (i64, i64) = (20, 10_000);
+    pub const ROS_STALE_MS: (i64, i64) = (10, 60_000);
+    pub const ROS_SENSOR_TIMEOUT_MS: (i64, i64) = (50, 600_000);
+    pub const ROS_STATE_PERIOD_MS: (i64, i64) = (50, 600_000);
+    pub const ROS_MAP_PERIOD_MS: (i64, i64) = (100, 3_600_000);
 }
 
 /// A float range: `[min, max]`, or `(min, max]` when `min_open`.
@@ -254,6 +268,60 @@ struct LinkToml {
     lost_after_ms: Option<i64>,
 }
 
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RosTopicsToml {
+    cmd_vel: Option<String>,
+    odom: Option<String>,
+    imu: Option<String>,
+    fix: Option<String>,
+    scan: Option<String>,
+    path: Option<String>,
+    goal: Option<String>,
+    map: Option<String>,
+    diagnostics: Option<String>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RosFramesToml {
+    world: Option<String>,
+    base: Option<String>,
+    odom: Option<String>,
+    imu: Option<String>,
+    gps: Option<String>,
+    scan: Option<String>,
+}
+
+#[derive(Deserialize, Default)]
+#[serde(deny_unknown_fields)]
+struct RosToml {
+    node_name: Option<String>,
+    namespace: Option<String>,
+    cmd_vel_stamped: Option<bool>,
+    cmd_period_ms: Option<i64>,
+    cmd_timeout_ms: Option<i64>,
+    stale_ms: Option<i64>,
+    sensor_timeout_ms: Option<i64>,
+    state_period_ms: Option<i64>,
+    map_period_ms: Option<i64>,
+    #[serde(default)]
+    topics: RosTopicsToml,
+    #[serde(default)]
+    frames: RosFramesToml,
+}
+
+/// A ROS graph resource name: letters, digits, `_` and `/` (a leading `~` or
+/// `/` allowed), not starting with a digit.
+fn is_ros_name(s: &str) -> bool {
+    let body = s.strip_prefix('~').unwrap_or(s);
+    !body.starts_with(|c: char| c.is_ascii_digit())
+        && !body.contains("//")
+        && body
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '/')
+}
+
 #[derive(Deserialize)]
 #[serde(deny_unknown_fields)]
 struct FileToml {
@@ -281,6 +349,8 @@ struct FileToml {
     mppi: MppiToml,
     #[serde(default)]
     link: LinkToml,
+    #[serde(default)]
+    ros: RosToml,
 }
 
 fn set<T>(dst: &mut T, v: Option<T>) {
@@ -571,10 +641,116 @@ pub fn parse(text: &str, path: &Path, base: &Path) -> Result<HostConfig, ConfigF
         ));
     }
     a.validate().map_err(|e| invalid(e.field, e.problem))?;
+    let ros = parse_ros(&c, &f.ros)?;
     Ok(HostConfig {
         agent: a,
         key_file: base.join(f.key_file),
         nv_path: base.join(f.nv_path),
         mppi_batch: f.mppi_batch,
+        ros,
     })
+}
+
+/// The `[ros]` table over [`RosConfig::default`].
+fn parse_ros(c: &Checker<'_>, f: &RosToml) -> Result<RosConfig, ConfigFileError> {
+    use ranges as r;
+    let mut ros = RosConfig::default();
+    let invalid = |field: &str, problem: String| ConfigFileError::Invalid {
+        path: c.path.to_path_buf(),
+        field: field.to_string(),
+        problem,
+    };
+    // (field, value, destination, may be empty)
+    let t = &f.topics;
+    let fr = &f.frames;
+    let rt = &mut ros.topics;
+    let rf = &mut ros.frames;
+    let names: [(&str, &Option<String>, &mut String, bool); 17] = [
+        ("ros.node_name", &f.node_name, &mut ros.node_name, true),
+        ("ros.namespace", &f.namespace, &mut ros.namespace, true),
+        ("ros.topics.cmd_vel", &t.cmd_vel, &mut rt.cmd_vel, false),
+        ("ros.topics.odom", &t.odom, &mut rt.odom, false),
+        ("ros.topics.imu", &t.imu, &mut rt.imu, false),
+        ("ros.topics.fix", &t.fix, &mut rt.fix, true),
+        ("ros.topics.scan", &t.scan, &mut rt.scan, true),
+        ("ros.topics.path", &t.path, &mut rt.path, false),
+        ("ros.topics.goal", &t.goal, &mut rt.goal, false),
+        ("ros.topics.map", &t.map, &mut rt.map, false),
+        (
+            "ros.topics.diagnostics",
+            &t.diagnostics,
+            &mut rt.diagnostics,
+            false,
+        ),
+        ("ros.frames.world", &fr.world, &mut rf.world, false),
+        ("ros.frames.base", &fr.base, &mut rf.base, false),
+        ("ros.frames.odom", &fr.odom, &mut rf.odom, true),
+        ("ros.frames.imu", &fr.imu, &mut rf.imu, true),
+        ("ros.frames.gps", &fr.gps, &mut rf.gps, true),
+        ("ros.frames.scan", &fr.scan, &mut rf.scan, true),
+    ];
+    for (field, value, dst, may_be_empty) in names {
+        let Some(v) = value else { continue };
+        if v.is_empty() && !may_be_empty {
+            return Err(invalid(field, "must not be empty".into()));
+        }
+        if !is_ros_name(v) {
+            return Err(invalid(
+                field,
+                format!("`{v}` is not a ROS name (letters, digits, `_` and `/`)"),
+            ));
+        }
+        dst.clone_from(v);
+    }
+    set(&mut ros.cmd_vel_stamped, f.cmd_vel_stamped);
+    type IntField<'a> = (&'static str, Option<i64>, &'a mut u32, (i64, i64));
+    let ints: [IntField<'_>; 6] = [
+        (
+            "ros.cmd_period_ms",
+            f.cmd_period_ms,
+            &mut ros.cmd_period_ms,
+            r::ROS_CMD_PERIOD_MS,
+        ),
+        (
+            "ros.cmd_timeout_ms",
+            f.cmd_timeout_ms,
+            &mut ros.cmd_timeout_ms,
+            r::ROS_CMD_TIMEOUT_MS,
+        ),
+        (
+            "ros.stale_ms",
+            f.stale_ms,
+            &mut ros.stale_ms,
+            r::ROS_STALE_MS,
+        ),
+        (
+            "ros.sensor_timeout_ms",
+            f.sensor_timeout_ms,
+            &mut ros.sensor_timeout_ms,
+            r::ROS_SENSOR_TIMEOUT_MS,
+        ),
+        (
+            "ros.state_period_ms",
+            f.state_period_ms,
+            &mut ros.state_period_ms,
+            r::ROS_STATE_PERIOD_MS,
+        ),
+        (
+            "ros.map_period_ms",
+            f.map_period_ms,
+            &mut ros.map_period_ms,
+            r::ROS_MAP_PERIOD_MS,
+        ),
+    ];
+    for (field, v, dst, range) in ints {
+        set(dst, c.opt_int(field, v, range)?);
+    }
+    if ros.cmd_timeout_ms <= ros.cmd_period_ms {
+        return Err(invalid(
+            "ros.cmd_timeout_ms",
+            "must be longer than ros.cmd_period_ms (the watchdog would fire between commands)"
+                .into(),
+        ));
+    }
+    Ok(ros)
 }

@@ -5,7 +5,11 @@
 //! - [`config`]: the TOML configuration file → `AgentConfig` + host settings;
 //! - [`key`]: the link key file;
 //! - [`link`]: serial (`serialport`) or UDP link;
-//! - [`sensors`]: the `--sensors` choice;
+//! - [`sensors`]: the `--robot` (`--sensors`) choice;
+//! - [`robot`]: the robot-I/O boundary (sensor ticks in, motor commands out, a
+//!   view for operators) and its simulator and wall-clock sources;
+//! - [`ros`]: a robot driven through ROS (the `[ros]` table, input gates and the
+//!   safe hold, conversions, and the ROS 1 transport with feature `ros1`);
 //! - [`gps`]: a real NMEA receiver on a serial port (`--gps`);
 //! - [`simproto`]: the simulator sensor protocol (TCP, length-prefixed postcard);
 //! - [`run`]: the main loop, health file, wrong-key warning, clean stop;
@@ -15,6 +19,8 @@ pub mod config;
 pub mod gps;
 pub mod key;
 pub mod link;
+pub mod robot;
+pub mod ros;
 pub mod run;
 pub mod sensors;
 pub mod signals;

@@ -10,7 +10,6 @@
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicBool, Ordering};
-use std::time::{Duration, Instant};
 
 use shared_msgs::frame::LinkKey;
 use shared_msgs::limits::MAX_WIRE_FRAME;
@@ -18,19 +17,17 @@ use shared_msgs::nvstore::{FileStore, FileStoreError, NvBlobStore, NvKey};
 use shared_msgs::session::LinkState;
 
 use super::config::{HostConfig, MppiBatch};
-use super::gps::{GpsError, SerialGps};
+use super::gps::SerialGps;
 use super::link::{HostLink, LinkError};
+use super::robot::{
+    AgentView, RobotError, RobotEvent, RobotIo, SensorTick, SimRobot, ViewWants, WallRobot,
+};
 use super::sensors::SensorSpec;
-use super::simproto::{SimEvent, SimProtoError, SimSensorClient, SimTick};
 use crate::agent::{Agent, AgentError, LIGHT_MPPI_SAMPLES, PersistRecord, SensorInputs};
 use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
 use crate::perception::map::GRID_DIM;
 use crate::types::MotorCommand;
 
-/// Main loop period when the wall clock drives it (`--sensors none`).
-pub const TICK: Duration = Duration::from_millis(10);
-/// How long one wait for a simulator tick may take before the link is serviced.
-pub const SIM_POLL: Duration = Duration::from_millis(5);
 /// Authentication failures, with no frame accepted, before the wrong-key warning.
 pub const WRONG_KEY_REJECTS: u32 = 5;
 /// Unanswered handshake initiations before the no-answer warning (with the
@@ -74,10 +71,10 @@ pub enum HostError {
     Boot(#[from] AgentError<FileStoreError>),
     #[error(transparent)]
     Link(#[from] LinkError),
-    #[error("simulator {addr}: {source}")]
-    Sim { addr: String, source: SimProtoError },
     #[error(transparent)]
-    Gps(#[from] GpsError),
+    Robot(#[from] RobotError),
+    #[error("{0}")]
+    Unsupported(String),
     #[error("cannot seed the link handshake: {0}")]
     Entropy(std::io::Error),
     #[error("health file {path}: {source}")]
@@ -102,17 +99,6 @@ pub fn run(opts: RunOptions) -> Result<StopReason, HostError> {
     }
 }
 
-enum Clock {
-    Sim {
-        client: Box<SimSensorClient>,
-        addr: String,
-    },
-    Wall {
-        start: Instant,
-        gps: Option<SerialGps>,
-    },
-}
-
 struct Loop<const GW: usize, const GH: usize, const K: usize, const T: usize> {
     agent: Box<Agent<GW, GH, K, T>>,
     nv: FileStore,
@@ -126,7 +112,7 @@ struct Loop<const GW: usize, const GH: usize, const K: usize, const T: usize> {
 }
 
 fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
-    opts: RunOptions,
+    mut opts: RunOptions,
 ) -> Result<StopReason, HostError> {
     let nv_path = opts.config.nv_path.clone();
     let mut nv = FileStore::open(&nv_path).map_err(|source| HostError::Nv {
@@ -134,21 +120,7 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
         source,
     })?;
     let agent_id = opts.config.agent.agent.0;
-    let mut clock = match &opts.sensors {
-        SensorSpec::Sim { addr } => Clock::Sim {
-            client: Box::new(SimSensorClient::connect(addr, agent_id).map_err(|source| {
-                HostError::Sim {
-                    addr: addr.clone(),
-                    source,
-                }
-            })?),
-            addr: addr.clone(),
-        },
-        SensorSpec::None => Clock::Wall {
-            start: Instant::now(),
-            gps: opts.gps,
-        },
-    };
+    let mut robot = open_robot(&mut opts)?;
     let entropy = shared_msgs::session::entropy::os().map_err(HostError::Entropy)?;
     let agent = Box::new(Agent::<GW, GH, K, T>::new(
         opts.config.agent,
@@ -184,64 +156,66 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
         if opts.stop.load(Ordering::Relaxed) {
             break StopReason::Signal;
         }
-        let tick = match &mut clock {
-            Clock::Sim { client, addr } => match client.poll(SIM_POLL) {
-                Ok(Some(SimEvent::Tick(t))) => Some(*t),
-                Ok(Some(SimEvent::Shutdown)) => break StopReason::SimShutdown,
-                Ok(None) => None,
-                Err(source) => {
-                    lp.shutdown(now_ms);
-                    return Err(HostError::Sim {
-                        addr: addr.clone(),
-                        source,
-                    });
-                }
-            },
-            Clock::Wall { start, gps } => {
-                std::thread::sleep(TICK);
-                let mut tick = SimTick {
-                    now_ms: u64::try_from(start.elapsed().as_millis()).unwrap_or(u64::MAX),
-                    ..SimTick::default()
-                };
-                if let Some(g) = gps
-                    && let Err(e) = g.read_into(&mut tick.gps)
-                {
-                    lp.shutdown(now_ms);
-                    return Err(e.into());
-                }
-                Some(tick)
+        let tick = match robot.poll() {
+            Ok(Some(RobotEvent::Tick(t))) => Some(t),
+            Ok(Some(RobotEvent::Shutdown)) => break StopReason::SimShutdown,
+            Ok(None) => None,
+            Err(e) => {
+                robot.stop(now_ms);
+                lp.shutdown(now_ms);
+                return Err(e.into());
             }
         };
         if let Some(t) = &tick {
             now_ms = now_ms.max(t.now_ms);
         }
-        if let Err(e) = lp.service_link(now_ms) {
-            lp.shutdown(now_ms);
-            return Err(e);
-        }
-        if let Some(t) = tick {
+        let mut step = lp.service_link(now_ms);
+        if step.is_ok()
+            && let Some(t) = tick
+        {
             let motor = lp.step(now_ms, &t);
-            if let Clock::Sim { client, addr } = &mut clock
-                && let Err(source) = client.send_motor(now_ms, motor)
-            {
-                lp.shutdown(now_ms);
-                return Err(HostError::Sim {
-                    addr: addr.clone(),
-                    source,
-                });
+            step = robot.command(now_ms, motor).map_err(HostError::from);
+            let wants = robot.wants_view(now_ms);
+            if wants.state {
+                robot.show(&lp.view(now_ms, motor, wants));
             }
         }
-        if let Err(e) = lp.transmit(now_ms).and_then(|()| lp.watch()) {
+        if let Err(e) = step
+            .and_then(|()| lp.transmit(now_ms))
+            .and_then(|()| lp.watch())
+        {
+            robot.stop(now_ms);
             lp.shutdown(now_ms);
             return Err(e);
         }
     };
-    if let Clock::Sim { client, .. } = &mut clock {
-        // Best effort: the simulator may already be gone.
-        let _ = client.send_motor(now_ms, MotorCommand::STOP);
-    }
+    robot.stop(now_ms);
     lp.shutdown(now_ms);
     Ok(reason)
+}
+
+/// The robot source `--robot` names.
+fn open_robot(opts: &mut RunOptions) -> Result<Box<dyn RobotIo>, HostError> {
+    let agent_id = opts.config.agent.agent.0;
+    match &opts.sensors {
+        SensorSpec::Sim { addr } => Ok(Box::new(SimRobot::connect(addr, agent_id)?)),
+        SensorSpec::None => Ok(Box::new(WallRobot::new(opts.gps.take()))),
+        #[cfg(feature = "ros1")]
+        SensorSpec::Ros1 { master } => Ok(Box::new(super::ros::ros1::Ros1Robot::connect(
+            master,
+            &opts.config.ros,
+            agent_id,
+            opts.config.agent.estimator.gps_uere_m,
+            opts.gps.take(),
+        )?)),
+        #[cfg(not(feature = "ros1"))]
+        SensorSpec::Ros1 { .. } => Err(HostError::Unsupported(
+            "--robot ros1: this agent_fw was built without ROS 1 support (cargo build -p agent_fw --features ros1)".into(),
+        )),
+        SensorSpec::Ros2 { .. } => Err(HostError::Unsupported(
+            "--robot ros2: ROS 2 support is not built yet; use --robot ros1:http://MASTER:11311 (through a ros1_bridge on a ROS 2 robot)".into(),
+        )),
+    }
 }
 
 impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, GH, K, T> {
@@ -262,9 +236,10 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, 
         Ok(())
     }
 
-    fn step(&mut self, now_ms: u64, t: &SimTick) -> MotorCommand {
+    fn step(&mut self, now_ms: u64, t: &SensorTick) -> MotorCommand {
         let inputs = SensorInputs {
             gps_bytes: &t.gps,
+            gps_fix: t.gps_fix,
             imu: t.imu,
             odom: t.odom,
             scan: t.scan.as_ref(),
@@ -274,6 +249,24 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, 
             self.persist(record);
         }
         act.motor
+    }
+
+    /// What operators' tools are shown (see [`AgentView`]).
+    fn view(&self, now_ms: u64, motor: MotorCommand, wants: ViewWants) -> AgentView {
+        let path = self.agent.nav().navigator().path();
+        AgentView {
+            now_ms,
+            pose: self.agent.pose(),
+            path: path.iter().copied().collect(),
+            goal: path.last().copied(),
+            primitive: self.agent.primitive(),
+            estimator: self.agent.health(now_ms),
+            link: self.agent.link_state(),
+            motor,
+            grid: wants
+                .grid
+                .then(|| super::ros::convert::grid_view(self.agent.nav().grid())),
+        }
     }
 
     fn transmit(&mut self, now_ms: u64) -> Result<(), HostError> {

@@ -27,6 +27,7 @@ use std::time::Duration;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Serialize};
 
+use super::robot::SensorTick;
 use crate::types::{ImuSample, LidarScan, MAX_BEAMS, MotorCommand, OdomSample};
 
 /// Largest message body.
@@ -236,22 +237,10 @@ impl FrameDecoder {
     }
 }
 
-/// The sensor data of one simulated tick.
-#[derive(Clone, Debug, Default, PartialEq)]
-pub struct SimTick {
-    pub now_ms: u64,
-    pub gps: Vec<u8>,
-    pub imu: Option<ImuSample>,
-    pub odom: Option<OdomSample>,
-    pub scan: Option<LidarScan>,
-    /// Samples replaced by a later one of the same kind within this tick.
-    pub overwritten: u32,
-}
-
 /// What [`SimSensorClient::poll`] got.
 #[derive(Clone, Debug, PartialEq)]
 pub enum SimEvent {
-    Tick(Box<SimTick>),
+    Tick(Box<SensorTick>),
     Shutdown,
 }
 
@@ -259,7 +248,7 @@ pub enum SimEvent {
 pub struct SimSensorClient {
     stream: TcpStream,
     decoder: FrameDecoder,
-    building: SimTick,
+    building: SensorTick,
 }
 
 impl SimSensorClient {
@@ -281,7 +270,7 @@ impl SimSensorClient {
         let mut client = SimSensorClient {
             stream,
             decoder: FrameDecoder::new(),
-            building: SimTick::default(),
+            building: SensorTick::default(),
         };
         write_message(&mut client.stream, &AgentToSim::Hello { agent_id })?;
         Ok(client)

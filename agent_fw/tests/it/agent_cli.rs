@@ -203,8 +203,9 @@ fn bad_config_and_unavailable_sensors_exit_nonzero() {
     ]);
     assert_refused(
         &o,
-        "agent_fw: --sensors devices: real sensor drivers are not available on this build; \
-         use --sensors sim:HOST:PORT (hil_sim), or --sensors none [--gps serial:/dev/ttyACM0@9600]",
+        "agent_fw: --sensors devices: there are no direct device drivers; drive a real robot \
+         through its ROS drivers with --robot ros1:http://MASTER:11311, or use --robot \
+         sim:HOST:PORT (hil_sim), or --robot none [--gps serial:/dev/ttyACM0@9600]",
     );
 
     let bad = dir.path().join("bad.toml");
@@ -591,7 +592,7 @@ fn gps_option_is_refused_with_simulated_sensors() {
     ]);
     assert_refused(
         &o,
-        "agent_fw: --gps needs --sensors none (the simulator serves its own GPS)",
+        "agent_fw: --gps needs --robot none or ros1 (the simulator serves its own GPS)",
     );
     let o = run(&[
         "--config",

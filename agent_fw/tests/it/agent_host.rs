@@ -55,6 +55,59 @@ fn minimal_config_fills_defaults_and_resolves_paths() {
 }
 
 #[test]
+fn the_ros_table_defaults_to_clearpath_names_and_takes_overrides() {
+    let c = parse(MINIMAL).expect("minimal config");
+    assert_eq!(c.ros.topics.cmd_vel, "platform/cmd_vel_unstamped");
+    assert_eq!(c.ros.resolve(&c.ros.topics.odom), "/platform/odom");
+    assert_eq!((c.ros.cmd_timeout_ms, c.ros.sensor_timeout_ms), (250, 1000));
+    let text = format!(
+        "{MINIMAL}\n[ros]\nnamespace = \"/a200_0000\"\ncmd_vel_stamped = true\nstale_ms = 200\n\
+         [ros.topics]\ncmd_vel = \"cmd_vel\"\nscan = \"\"\n[ros.frames]\nimu = \"\"\n"
+    );
+    let c = parse(&text).expect("overrides");
+    assert_eq!(c.ros.resolve(&c.ros.topics.cmd_vel), "/a200_0000/cmd_vel");
+    assert!(c.ros.cmd_vel_stamped);
+    assert_eq!(c.ros.stale_ms, 200);
+    assert_eq!(
+        (c.ros.topics.scan.as_str(), c.ros.frames.imu.as_str()),
+        ("", "")
+    );
+}
+
+#[test]
+fn ros_table_errors_name_the_field() {
+    for (table, why) in [
+        (
+            "[ros]\nstale_ms = 5",
+            "config file test.toml: field `ros.stale_ms` = 5 is out of range (valid: [10, 60000])",
+        ),
+        (
+            "[ros]\ncmd_period_ms = 100\ncmd_timeout_ms = 100",
+            "config file test.toml: field `ros.cmd_timeout_ms`: must be longer than ros.cmd_period_ms \
+             (the watchdog would fire between commands)",
+        ),
+        (
+            "[ros.topics]\nodom = \"\"",
+            "config file test.toml: field `ros.topics.odom`: must not be empty",
+        ),
+        (
+            "[ros.topics]\nimu = \"imu data\"",
+            "config file test.toml: field `ros.topics.imu`: `imu data` is not a ROS name \
+             (letters, digits, `_` and `/`)",
+        ),
+        (
+            "[ros.topics]\nimu = \"9imu\"",
+            "config file test.toml: field `ros.topics.imu`: `9imu` is not a ROS name \
+             (letters, digits, `_` and `/`)",
+        ),
+    ] {
+        assert_eq!(parse_err(&format!("{MINIMAL}\n{table}\n")), why, "{table}");
+    }
+    let e = parse_err(&format!("{MINIMAL}\n[ros]\ncmdvel = \"x\"\n"));
+    assert!(e.contains("unknown field `cmdvel`"), "{e}");
+}
+
+#[test]
 fn example_config_parses_with_its_overrides() {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/agent.toml");
     let c = config::load(&path).expect("the shipped example parses");
@@ -257,9 +310,51 @@ fn link_and_sensor_specs_parse_or_explain() {
         Err(SensorSpecError::DevicesUnavailable)
     ));
     assert_eq!(
-        SensorSpec::parse("sim:").map_err(|e| e.to_string()),
-        Err("bad --sensors `sim:`: sim needs an address, e.g. sim:127.0.0.1:7300".into())
+        SensorSpec::parse("ros1:http://localhost:11311").expect("ros1"),
+        SensorSpec::Ros1 {
+            master: "http://localhost:11311".into()
+        }
     );
+    assert_eq!(
+        SensorSpec::parse("ros2").expect("ros2"),
+        SensorSpec::Ros2 { domain: 0 }
+    );
+    assert_eq!(
+        SensorSpec::parse("ros2:232").expect("ros2"),
+        SensorSpec::Ros2 { domain: 232 }
+    );
+    for (spec, why) in [
+        (
+            "sim:",
+            "bad --robot `sim:`: sim needs an address, e.g. sim:127.0.0.1:7300",
+        ),
+        (
+            "ros1:localhost:11311",
+            "bad --robot `ros1:localhost:11311`: ros1 needs the master's URI, e.g. ros1:http://localhost:11311",
+        ),
+        (
+            "ros1:http://",
+            "bad --robot `ros1:http://`: ros1 needs the master's URI, e.g. ros1:http://localhost:11311",
+        ),
+        (
+            "ros2:233",
+            "bad --robot `ros2:233`: the ROS 2 domain id must be a number in 0..=232",
+        ),
+        (
+            "ros2:x",
+            "bad --robot `ros2:x`: the ROS 2 domain id must be a number in 0..=232",
+        ),
+        (
+            "robot",
+            "bad --robot `robot`: expected sim:HOST:PORT, none, ros1:http://MASTER:PORT or ros2[:DOMAIN_ID]",
+        ),
+    ] {
+        assert_eq!(
+            SensorSpec::parse(spec).map_err(|e| e.to_string()),
+            Err(why.to_string()),
+            "{spec}"
+        );
+    }
 }
 
 fn scan() -> SimScan {

@@ -114,7 +114,7 @@ pub fn find_or_build_children() -> Result<(PathBuf, PathBuf), ProcessError> {
 
 /// Asks the kernel to SIGKILL the child when the thread that started it dies, so
 /// even a SIGKILLed simulator (whose guards cannot run) leaves no orphans.
-fn die_with_parent(cmd: &mut Command) {
+pub fn die_with_parent(cmd: &mut Command) {
     use std::os::unix::process::CommandExt;
     // SAFETY: the closure runs in the forked child before exec and only calls
     // `prctl`, which is async-signal-safe; it allocates nothing and takes no locks.

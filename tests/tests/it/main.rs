@@ -9,3 +9,4 @@ mod support;
 mod demo;
 mod faults;
 mod goal_adjust;
+mod ros1;

@@ -314,6 +314,7 @@ impl Rig {
         };
         let inputs = SensorInputs {
             gps_bytes: &gps,
+            gps_fix: None,
             imu,
             odom,
             scan: scan.as_ref(),
