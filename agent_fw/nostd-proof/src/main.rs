@@ -10,6 +10,7 @@ use core::mem::MaybeUninit;
 use core::panic::PanicInfo;
 
 use agent_fw::agent::{Agent, AgentConfig, SensorInputs};
+use agent_fw::perception::gps::UartGps;
 use shared_msgs::frame::LinkKey;
 use shared_msgs::nvstore::RamStore;
 use shared_msgs::{AgentId, GeoPoint, NodeId, VehicleClass};
@@ -25,6 +26,19 @@ fn panic(_info: &PanicInfo) -> ! {
 /// The prebuilt libcore references this symbol even with `panic = "abort"`.
 #[unsafe(no_mangle)]
 pub extern "C" fn rust_eh_personality() {}
+
+/// A UART that hands over a fixed byte string (the proof's stand-in for a HAL's).
+struct BytesUart(core::slice::Iter<'static, u8>);
+
+impl embedded_hal_nb::serial::ErrorType for BytesUart {
+    type Error = embedded_hal_nb::serial::ErrorKind;
+}
+
+impl embedded_hal_nb::serial::Read<u8> for BytesUart {
+    fn read(&mut self) -> nb::Result<u8, Self::Error> {
+        self.0.next().copied().ok_or(nb::Error::WouldBlock)
+    }
+}
 
 #[unsafe(no_mangle)]
 pub extern "C" fn _start() -> ! {
@@ -44,9 +58,14 @@ pub extern "C" fn _start() -> ! {
     if let Ok(agent) =
         ProofAgent::new_in(&mut slot, cfg, LinkKey::new([0; 32]), [0; 32], &mut nv, 0)
     {
-        let gps = core::hint::black_box(
-            b"$GPGGA,000000.00,4221.6000,N,07105.4000,W,1,08,0.9,10.0,M,0.0,M,,*00\r\n",
-        );
+        // The GPS bytes come through the UART driver (embedded-hal-nb), as on a board.
+        let mut uart = UartGps::new(BytesUart(
+            core::hint::black_box(
+                b"$GPGGA,000000.00,4221.6000,N,07105.4000,W,1,08,0.9,10.0,M,0.0,M,,*00\r\n",
+            )
+            .iter(),
+        ));
+        let gps = uart.poll().unwrap_or(&[]);
         let act = agent.step(
             1,
             &SensorInputs {

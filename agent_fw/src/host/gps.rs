@@ -1,14 +1,14 @@
 //! A real GPS receiver on a serial port (`--gps serial:/dev/ttyACM0@9600`): raw NMEA
 //! bytes, read without blocking the main loop, for runs whose sensors are not
-//! simulated. The bytes go to the agent's own NMEA parser unchanged.
+//! simulated. The driver is the firmware core's [`UartGps`] (embedded-hal-nb)
+//! over `linux-embedded-hal`'s tty, the same driver a microcontroller runs; the
+//! bytes go to the agent's own NMEA parser unchanged.
 
-use std::io::{self, Read};
 use std::time::Duration;
 
-/// How long one read may wait for receiver bytes.
-const GPS_READ_TIMEOUT: Duration = Duration::from_millis(1);
-/// Bytes read per tick at most (a u-blox at 115200 baud sends ~115 per 10 ms).
-const GPS_READ_CHUNK: usize = 1024;
+use linux_embedded_hal::{Serial, SerialError};
+
+use crate::perception::gps::UartGps;
 
 /// A `--gps` argument or port that cannot be used.
 #[derive(Debug, thiserror::Error)]
@@ -22,7 +22,7 @@ pub enum GpsError {
         source: serialport::Error,
     },
     #[error("GPS serial port {path}: {source}")]
-    Read { path: String, source: io::Error },
+    Read { path: String, source: SerialError },
 }
 
 /// Where the receiver is.
@@ -51,40 +51,41 @@ impl GpsSpec {
 
 /// An open receiver.
 pub struct SerialGps {
-    port: Box<dyn serialport::SerialPort>,
+    driver: Box<UartGps<Serial>>,
     path: String,
-    buf: Vec<u8>,
 }
 
 impl SerialGps {
     pub fn open(spec: &GpsSpec) -> Result<SerialGps, GpsError> {
-        let port = serialport::new(&spec.path, spec.baud)
-            .timeout(GPS_READ_TIMEOUT)
-            .open()
-            .map_err(|source| GpsError::Open {
-                path: spec.path.clone(),
-                baud: spec.baud,
-                source,
-            })?;
-        Ok(SerialGps {
-            port,
+        // A zero timeout: a read returns at once when no byte is waiting.
+        let builder = serialport::new(&spec.path, spec.baud).timeout(Duration::ZERO);
+        let port = Serial::open_from_builder(builder).map_err(|source| GpsError::Open {
             path: spec.path.clone(),
-            buf: vec![0; GPS_READ_CHUNK],
+            baud: spec.baud,
+            source,
+        })?;
+        Ok(SerialGps {
+            driver: Box::new(UartGps::new(port)),
+            path: spec.path.clone(),
         })
     }
 
     /// Appends the bytes that arrived since the last call to `out`.
     pub fn read_into(&mut self, out: &mut Vec<u8>) -> Result<(), GpsError> {
-        match self.port.read(&mut self.buf) {
-            Ok(n) => {
-                out.extend_from_slice(self.buf.get(..n).unwrap_or(&[]));
+        match self.driver.poll() {
+            Ok(bytes) => {
+                out.extend_from_slice(bytes);
                 Ok(())
             }
-            Err(e) if super::no_data_yet(&e) => Ok(()),
             Err(source) => Err(GpsError::Read {
                 path: self.path.clone(),
                 source,
             }),
         }
+    }
+
+    /// The port's byte and line-error counters.
+    pub fn stats(&self) -> crate::perception::gps::UartStats {
+        self.driver.stats()
     }
 }
