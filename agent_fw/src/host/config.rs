@@ -31,7 +31,8 @@
 //! [ros]                        # --robot ros1:…: node_name, namespace, cmd_vel_stamped,
 //!                              # cmd_period_ms, cmd_timeout_ms, stale_ms, sensor_timeout_ms,
 //!                              # state_period_ms, map_period_ms (see host::ros::RosConfig)
-//! [ros.topics]                 # cmd_vel, odom, imu, fix, scan, path, goal, map, diagnostics
+//!                              # cloud_z_min, cloud_z_max (the height band of a flattened cloud)
+//! [ros.topics]                 # cmd_vel, odom, imu, fix, scan, cloud, path, goal, map, diagnostics
 //! [ros.frames]                 # world, base, odom, imu, gps, scan ("" accepts any frame id)
 //! ```
 //!
@@ -149,6 +150,8 @@ pub mod ranges {
     pub const ROS_SENSOR_TIMEOUT_MS: (i64, i64) = (50, 600_000);
     pub const ROS_STATE_PERIOD_MS: (i64, i64) = (50, 600_000);
     pub const ROS_MAP_PERIOD_MS: (i64, i64) = (100, 3_600_000);
+    /// The height band of a flattened point cloud, metres in the cloud's frame.
+    pub const ROS_CLOUD_Z_M: Real = Real::closed(-10.0, 10.0);
 }
 
 /// A float range: `[min, max]`, or `(min, max]` when `min_open`.
@@ -276,6 +279,7 @@ struct RosTopicsToml {
     imu: Option<String>,
     fix: Option<String>,
     scan: Option<String>,
+    cloud: Option<String>,
     path: Option<String>,
     goal: Option<String>,
     map: Option<String>,
@@ -305,6 +309,8 @@ struct RosToml {
     sensor_timeout_ms: Option<i64>,
     state_period_ms: Option<i64>,
     map_period_ms: Option<i64>,
+    cloud_z_min: Option<f64>,
+    cloud_z_max: Option<f64>,
     #[serde(default)]
     topics: RosTopicsToml,
     #[serde(default)]
@@ -665,7 +671,7 @@ fn parse_ros(c: &Checker<'_>, f: &RosToml) -> Result<RosConfig, ConfigFileError>
     let fr = &f.frames;
     let rt = &mut ros.topics;
     let rf = &mut ros.frames;
-    let names: [(&str, &Option<String>, &mut String, bool); 17] = [
+    let names: [(&str, &Option<String>, &mut String, bool); 18] = [
         ("ros.node_name", &f.node_name, &mut ros.node_name, true),
         ("ros.namespace", &f.namespace, &mut ros.namespace, true),
         ("ros.topics.cmd_vel", &t.cmd_vel, &mut rt.cmd_vel, false),
@@ -673,6 +679,7 @@ fn parse_ros(c: &Checker<'_>, f: &RosToml) -> Result<RosConfig, ConfigFileError>
         ("ros.topics.imu", &t.imu, &mut rt.imu, false),
         ("ros.topics.fix", &t.fix, &mut rt.fix, true),
         ("ros.topics.scan", &t.scan, &mut rt.scan, true),
+        ("ros.topics.cloud", &t.cloud, &mut rt.cloud, true),
         ("ros.topics.path", &t.path, &mut rt.path, false),
         ("ros.topics.goal", &t.goal, &mut rt.goal, false),
         ("ros.topics.map", &t.map, &mut rt.map, false),
@@ -744,6 +751,20 @@ fn parse_ros(c: &Checker<'_>, f: &RosToml) -> Result<RosConfig, ConfigFileError>
     ];
     for (field, v, dst, range) in ints {
         set(dst, c.opt_int(field, v, range)?);
+    }
+    set(
+        &mut ros.cloud.z_min,
+        c.opt_f32("ros.cloud_z_min", f.cloud_z_min, r::ROS_CLOUD_Z_M)?,
+    );
+    set(
+        &mut ros.cloud.z_max,
+        c.opt_f32("ros.cloud_z_max", f.cloud_z_max, r::ROS_CLOUD_Z_M)?,
+    );
+    if ros.cloud.z_max <= ros.cloud.z_min {
+        return Err(invalid(
+            "ros.cloud_z_max",
+            "must be above ros.cloud_z_min".into(),
+        ));
     }
     if ros.cmd_timeout_ms <= ros.cmd_period_ms {
         return Err(invalid(

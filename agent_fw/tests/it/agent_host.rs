@@ -87,6 +87,14 @@ fn ros_table_errors_name_the_field() {
              (the watchdog would fire between commands)",
         ),
         (
+            "[ros]\ncloud_z_min = 0.5\ncloud_z_max = 0.5",
+            "config file test.toml: field `ros.cloud_z_max`: must be above ros.cloud_z_min",
+        ),
+        (
+            "[ros]\ncloud_z_min = -20.0",
+            "config file test.toml: field `ros.cloud_z_min` = -20.0 is out of range (valid: [-10.0, 10.0])",
+        ),
+        (
             "[ros.topics]\nodom = \"\"",
             "config file test.toml: field `ros.topics.odom`: must not be empty",
         ),

@@ -11,6 +11,7 @@
 use crate::types::{ImuSample, MotorCommand, OdomSample};
 
 use super::RosConfig;
+use super::cloud::{self, CloudIn};
 use super::convert::{self, Dropped, FixIn, Header, ImuIn, OdomIn, ScanIn};
 use crate::host::robot::SensorTick;
 
@@ -253,6 +254,17 @@ impl RosInputs {
         }
     }
 
+    /// A cloud is the scan sensor's too: same gate, same frame (`frames.scan`).
+    pub fn handle_cloud(&mut self, local_ms: u64, wall_ns: i64, h: &Header<'_>, m: &CloudIn<'_>) {
+        let flatten = self.cfg.cloud;
+        let r = self
+            .admit(Sensor::Scan, local_ms, wall_ns, h)
+            .and_then(|t_ms| cloud::flatten(t_ms, m, &flatten));
+        if let Some(s) = self.settle(Sensor::Scan, local_ms, h, r) {
+            self.tick.overwritten += u32::from(self.tick.scan.replace(s).is_some());
+        }
+    }
+
     /// Everything accepted since the previous tick.
     pub fn take_tick(&mut self, local_ms: u64) -> SensorTick {
         let mut t = std::mem::take(&mut self.tick);
@@ -476,6 +488,48 @@ mod tests {
         let fresh = inputs();
         assert_eq!(fresh.silent(1000), None);
         assert_eq!(fresh.silent(1001), Some(Sensor::Odom));
+    }
+
+    #[test]
+    fn a_point_cloud_is_flattened_through_the_scan_gate() {
+        use super::super::cloud::{FLOAT32, FieldIn};
+        let mut r = inputs();
+        let fields = [
+            FieldIn {
+                name: "x",
+                offset: 0,
+                datatype: FLOAT32,
+            },
+            FieldIn {
+                name: "y",
+                offset: 4,
+                datatype: FLOAT32,
+            },
+            FieldIn {
+                name: "z",
+                offset: 8,
+                datatype: FLOAT32,
+            },
+        ];
+        let data: Vec<u8> = [2.0f32, 0.0, 0.0]
+            .iter()
+            .flat_map(|v| v.to_le_bytes())
+            .collect();
+        let c = CloudIn {
+            fields: &fields,
+            is_bigendian: false,
+            point_step: 12,
+            width: 1,
+            height: 1,
+            row_step: 12,
+            data: &data,
+        };
+        r.handle_cloud(1, 0, &h(0, "lidar2d_0_laser"), &c);
+        r.handle_cloud(1, 0, &h(0, "velodyne"), &c);
+        let s = r.take_tick(2).scan.expect("a scan");
+        assert_eq!(s.ranges.iter().filter(|x| x.is_finite()).count(), 1);
+        let g = r.stats(Sensor::Scan);
+        assert_eq!((g.accepted, g.wrong_frame), (1, 1));
     }
 
     #[test]

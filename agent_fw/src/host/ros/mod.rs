@@ -11,6 +11,7 @@
 //! the message headers (ROS wall-clock time) mapped onto the agent's monotonic
 //! clock by their age at arrival.
 
+pub mod cloud;
 pub mod convert;
 pub mod inputs;
 #[cfg(feature = "ros1")]
@@ -26,6 +27,8 @@ pub struct RosTopics {
     pub fix: String,
     /// `LaserScan`; empty: no LIDAR.
     pub scan: String,
+    /// `PointCloud2` flattened to a scan (see [`cloud`]); empty: none.
+    pub cloud: String,
     pub path: String,
     pub goal: String,
     pub map: String,
@@ -48,7 +51,7 @@ pub struct RosFrames {
 
 /// The `[ros]` table: Clearpath-style defaults (their ROS 2 layout, relative to
 /// a namespace such as `/a200_0000`).
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub struct RosConfig {
     /// Empty: `outrider_agent_<id>`.
     pub node_name: String,
@@ -70,6 +73,8 @@ pub struct RosConfig {
     pub state_period_ms: u32,
     /// Occupancy grid period.
     pub map_period_ms: u32,
+    /// How a `PointCloud2` becomes a scan.
+    pub cloud: cloud::Flatten,
 }
 
 impl Default for RosConfig {
@@ -84,6 +89,7 @@ impl Default for RosConfig {
                 imu: s("sensors/imu_0/data"),
                 fix: s("sensors/gps_0/fix"),
                 scan: s("sensors/lidar2d_0/scan"),
+                cloud: String::new(),
                 path: s("outrider/path"),
                 goal: s("outrider/goal"),
                 map: s("outrider/map"),
@@ -104,6 +110,7 @@ impl Default for RosConfig {
             sensor_timeout_ms: 1000,
             state_period_ms: 500,
             map_period_ms: 2000,
+            cloud: cloud::Flatten::default(),
         }
     }
 }

@@ -22,10 +22,11 @@ use tokio::sync::{mpsc, oneshot};
 
 use self::msgs::{
     DiagnosticArray, DiagnosticStatus, Header, Imu, KeyValue, LaserScan, MapMetaData, NavSatFix,
-    OccupancyGrid, Odometry, Path, Pose, PoseStamped, Quaternion, Time, Twist, TwistStamped,
-    Vector3,
+    OccupancyGrid, Odometry, Path, PointCloud2, Pose, PoseStamped, Quaternion, Time, Twist,
+    TwistStamped, Vector3,
 };
 use super::RosConfig;
+use super::cloud::{CloudIn, FieldIn};
 use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
 use super::inputs::RosInputs;
 use crate::host::gps::SerialGps;
@@ -55,6 +56,7 @@ enum Incoming {
     Imu(Box<Imu>),
     Fix(Box<NavSatFix>),
     Scan(Box<LaserScan>),
+    Cloud(Box<PointCloud2>),
 }
 
 /// One message and when it arrived (agent clock, ROS time).
@@ -151,8 +153,14 @@ impl Ros1Robot {
                 .await?;
             }
             if !t.scan.is_empty() {
-                subscribe(&node, &cfg.resolve(&t.scan), start, tx, |m| {
+                subscribe(&node, &cfg.resolve(&t.scan), start, tx.clone(), |m| {
                     Incoming::Scan(Box::new(m))
+                })
+                .await?;
+            }
+            if !t.cloud.is_empty() {
+                subscribe(&node, &cfg.resolve(&t.cloud), start, tx, |m| {
+                    Incoming::Cloud(Box::new(m))
                 })
                 .await?;
             }
@@ -255,6 +263,31 @@ impl Ros1Robot {
                     covariance_type: m.position_covariance_type,
                 },
             ),
+            Incoming::Cloud(m) => {
+                let fields: Vec<FieldIn<'_>> = m
+                    .fields
+                    .iter()
+                    .map(|f| FieldIn {
+                        name: &f.name,
+                        offset: f.offset,
+                        datatype: f.datatype,
+                    })
+                    .collect();
+                self.inputs.handle_cloud(
+                    l,
+                    w,
+                    &header(&m.header),
+                    &CloudIn {
+                        fields: &fields,
+                        is_bigendian: m.is_bigendian,
+                        point_step: m.point_step,
+                        width: m.width,
+                        height: m.height,
+                        row_step: m.row_step,
+                        data: &m.data,
+                    },
+                );
+            }
             Incoming::Scan(m) => self.inputs.handle_scan(
                 l,
                 w,

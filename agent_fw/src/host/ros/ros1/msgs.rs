@@ -158,6 +158,15 @@ pub struct MapMetaData {
     pub origin: Pose,
 }
 
+/// `sensor_msgs/PointField`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PointField {
+    pub name: String,
+    pub offset: u32,
+    pub datatype: u8,
+    pub count: u32,
+}
+
 /// `diagnostic_msgs/KeyValue`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct KeyValue {
@@ -221,6 +230,18 @@ messages! {
         range_max: f32,
         ranges: Vec<f32>,
         intensities: Vec<f32>,
+    }
+    /// `sensor_msgs/PointCloud2`.
+    PointCloud2 = "sensor_msgs/PointCloud2", "1158d486dd51d683ce2f1be655c3c181", "pointcloud2.msg" {
+        header: Header,
+        height: u32,
+        width: u32,
+        fields: Vec<PointField>,
+        is_bigendian: bool,
+        point_step: u32,
+        row_step: u32,
+        data: Vec<u8>,
+        is_dense: bool,
     }
     /// `nav_msgs/Odometry`.
     Odometry = "nav_msgs/Odometry", "cd5e73d190d741a2f92e81eda573aca7", "odometry.msg" {
