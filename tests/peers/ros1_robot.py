@@ -18,7 +18,13 @@ lines to --log: {"t", "x", "y", "yaw", "v", "w"} five times a second, and
 {"t", "cmd": [v, w]} for every command received; "t" is ROS time, s.
 
 --mute-odom-after S stops the odometry after S seconds of driving (a sensor
-that goes silent).
+that goes silent). --bad-odom-every N makes every Nth odometry message bad
+(in turn: a wrong frame id, a NaN speed, a stale stamp).
+
+It also listens, like RViz would, to what the agent publishes for operators,
+and logs one record per message: {"t", "topic": "path", "poses", "frame"},
+{"topic": "goal", "x", "y", "frame"}, {"topic": "map", "width", "height",
+"resolution", "frame", "known"} and {"topic": "diag", "names", "values"}.
 """
 
 import argparse
@@ -29,8 +35,9 @@ import sys
 import threading
 
 import rospy
-from geometry_msgs.msg import Twist
-from nav_msgs.msg import Odometry
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import PoseStamped, Twist
+from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from sensor_msgs.msg import Imu, LaserScan, NavSatFix, NavSatStatus
 
 WGS84_A = 6378137.0
@@ -55,6 +62,7 @@ def main():
     ap.add_argument("--yaw", type=float, default=0.0)
     ap.add_argument("--log", required=True)
     ap.add_argument("--mute-odom-after", type=float, default=None)
+    ap.add_argument("--bad-odom-every", type=int, default=0)
     a = ap.parse_args()
 
     log = open(a.log, "w", buffering=1)
@@ -73,6 +81,29 @@ def main():
 
     rospy.init_node("outrider_test_robot", disable_signals=True)
     rospy.Subscriber("/platform/cmd_vel_unstamped", Twist, on_cmd, queue_size=10)
+
+    def on_path(m):
+        write({"t": rospy.get_time(), "topic": "path", "poses": len(m.poses), "frame": m.header.frame_id})
+
+    def on_goal(m):
+        p = m.pose.position
+        write({"t": rospy.get_time(), "topic": "goal", "x": p.x, "y": p.y, "frame": m.header.frame_id})
+
+    def on_map(m):
+        i = m.info
+        known = sum(1 for c in m.data if c != -1)
+        write({"t": rospy.get_time(), "topic": "map", "width": i.width, "height": i.height,
+               "resolution": i.resolution, "frame": m.header.frame_id, "known": known})
+
+    def on_diag(m):
+        values = {kv.key: kv.value for st in m.status for kv in st.values}
+        write({"t": rospy.get_time(), "topic": "diag", "names": [st.name for st in m.status],
+               "values": values})
+
+    rospy.Subscriber("/outrider/path", Path, on_path, queue_size=2)
+    rospy.Subscriber("/outrider/goal", PoseStamped, on_goal, queue_size=2)
+    rospy.Subscriber("/outrider/map", OccupancyGrid, on_map, queue_size=1)
+    rospy.Subscriber("/diagnostics", DiagnosticArray, on_diag, queue_size=2)
     odom_pub = rospy.Publisher("/platform/odom", Odometry, queue_size=10)
     imu_pub = rospy.Publisher("/sensors/imu_0/data", Imu, queue_size=10)
     fix_pub = rospy.Publisher("/sensors/gps_0/fix", NavSatFix, queue_size=10)
@@ -116,6 +147,15 @@ def main():
             o.pose.pose.orientation.w = math.cos(yaw / 2)
             o.twist.twist.linear.x = v
             o.twist.twist.angular.z = w
+            n_bad = a.bad_odom_every
+            if n_bad and k % n_bad == n_bad - 1:
+                kind = (k // n_bad) % 3
+                if kind == 0:
+                    o.header.frame_id = "wrong_frame"
+                elif kind == 1:
+                    o.twist.twist.linear.x = float("nan")
+                else:
+                    o.header.stamp = now - rospy.Duration(5.0)
             odom_pub.publish(o)
 
         m = Imu()
