@@ -1,6 +1,6 @@
 //! Planning time per decision of the collaborative planner (criterion): the
-//! speed targets (2 agents / 20 nodes; 8 agents / 100 nodes within the 1 s
-//! budget) and how time grows with agents, nodes and unknown edges, on seeded
+//! speed targets (2 agents / 20 nodes; 5 agents / 60 nodes at its 200 ms
+//! budget; 8 agents / 100 nodes within the 1 s budget) and how time grows with agents, nodes and unknown edges, on seeded
 //! random planar-ish missions (`sim::random`). Each sample is the team's first
 //! decision from scratch (fresh search tree).
 //!
@@ -64,6 +64,13 @@ fn targets(c: &mut Criterion) {
         "target",
         "2_agents_20_nodes",
         &random_mission(20, 2, 0.5, 11),
+        200,
+    );
+    bench_decision(
+        c,
+        "target",
+        "5_agents_60_nodes",
+        &random_mission(60, 5, 0.5, 11),
         200,
     );
     bench_decision(
