@@ -74,6 +74,23 @@ fn the_ros_table_defaults_to_clearpath_names_and_takes_overrides() {
     );
 }
 
+/// The shipped Husky (ROS 1 Noetic) example parses to its robot's names.
+#[test]
+fn the_husky_example_names_its_noetic_topics() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/husky-noetic.toml");
+    let c = config::load(&path).expect("the shipped Husky example parses");
+    assert_eq!(c.agent.vehicle, VehicleClass::Heavy);
+    assert_eq!(c.agent.nav.limits.max_v, 1.0);
+    let r = &c.ros;
+    assert_eq!(r.resolve(&r.topics.cmd_vel), "/cmd_vel");
+    assert_eq!(r.resolve(&r.topics.odom), "/husky_velocity_controller/odom");
+    assert_eq!(r.resolve(&r.topics.fix), "/navsat/fix");
+    assert_eq!(
+        (r.frames.imu.as_str(), r.frames.scan.as_str()),
+        ("imu_link", "front_laser")
+    );
+}
+
 #[test]
 fn ros_table_errors_name_the_field() {
     for (table, why) in [
