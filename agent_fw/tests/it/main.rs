@@ -24,3 +24,4 @@ mod nav_mppi;
 mod nav_navigator;
 mod nav_sense;
 mod nav_sizes;
+mod ros_inputs;
