@@ -212,8 +212,17 @@ fn open_robot(opts: &mut RunOptions) -> Result<Box<dyn RobotIo>, HostError> {
         SensorSpec::Ros1 { .. } => Err(HostError::Unsupported(
             "--robot ros1: this agent_fw was built without ROS 1 support (cargo build -p agent_fw --features ros1)".into(),
         )),
+        #[cfg(feature = "ros2")]
+        SensorSpec::Ros2 { domain } => Ok(Box::new(super::ros::ros2::Ros2Robot::connect(
+            u16::from(*domain),
+            &opts.config.ros,
+            agent_id,
+            opts.config.agent.estimator.gps_uere_m,
+            opts.gps.take(),
+        )?)),
+        #[cfg(not(feature = "ros2"))]
         SensorSpec::Ros2 { .. } => Err(HostError::Unsupported(
-            "--robot ros2: ROS 2 support is not built yet; use --robot ros1:http://MASTER:11311 (through a ros1_bridge on a ROS 2 robot)".into(),
+            "--robot ros2: this agent_fw was built without ROS 2 support (cargo build -p agent_fw --features ros2)".into(),
         )),
     }
 }

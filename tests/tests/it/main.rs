@@ -10,3 +10,5 @@ mod demo;
 mod faults;
 mod goal_adjust;
 mod ros1;
+mod ros2;
+mod ros_rig;

@@ -1,9 +1,12 @@
-//! Driving a robot through its ROS drivers (`--robot ros1:…`): the `[ros]`
-//! table of `agent.toml` ([`RosConfig`]), the sans-IO input side that every ROS
-//! transport shares ([`inputs`]: stale, out-of-order, wrong-frame and non-finite
-//! samples counted and dropped, silent sensors turned into a safe hold), the
-//! conversions to and from the ROS message shapes ([`convert`]), and the ROS 1
-//! transport ([`ros1`], feature `ros1`: TCPROS through `roslibrust`).
+//! Driving a robot through its ROS drivers (`--robot ros1:…`, `--robot
+//! ros2[:DOMAIN]`): the `[ros]` table of `agent.toml` ([`RosConfig`]), the
+//! sans-IO input side that every ROS transport shares ([`inputs`]: stale,
+//! out-of-order, wrong-frame and non-finite samples counted and dropped, silent
+//! sensors turned into a safe hold), the sans-IO output side ([`outputs`]: the
+//! `cmd_vel` and view schedule, the views in neutral shapes), the conversions
+//! to and from the ROS message shapes ([`convert`]), and the transports: ROS 1
+//! ([`ros1`], feature `ros1`: TCPROS through `roslibrust`) and ROS 2 (`ros2`,
+//! feature `ros2`: DDS through `ros2-client` on RustDDS).
 //!
 //! Frames and units follow REP 103/105: the mission frame is ENU with its origin
 //! at the mission datum (published as `frames.world`, default `map`); the body
@@ -13,9 +16,13 @@
 
 pub mod cloud;
 pub mod convert;
+pub mod fixed;
 pub mod inputs;
+pub mod outputs;
 #[cfg(feature = "ros1")]
 pub mod ros1;
+#[cfg(feature = "ros2")]
+pub mod ros2;
 
 /// Topic names (relative names resolve under [`RosConfig::namespace`]).
 #[derive(Clone, Debug, PartialEq, Eq)]

@@ -29,6 +29,7 @@ use super::RosConfig;
 use super::cloud::{CloudIn, FieldIn};
 use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
 use super::inputs::RosInputs;
+use super::outputs::{Outputs, PoseOut};
 use crate::host::gps::SerialGps;
 use crate::host::robot::{
     AgentView, RobotError, RobotEvent, RobotIo, ViewWants, WALL_TICK, elapsed_ms,
@@ -85,13 +86,10 @@ pub struct Ros1Robot {
     cmd: mpsc::Sender<CmdOut>,
     view: mpsc::Sender<ViewOut>,
     inputs: RosInputs,
+    outputs: Outputs,
     cfg: RosConfig,
-    agent: u8,
     start: Instant,
     next_tick: Instant,
-    last_sent: Option<(u64, MotorCommand)>,
-    next_state_ms: u64,
-    next_map_ms: u64,
     inbox_overflow: u64,
     /// An NMEA receiver on a serial port (`--gps`), beside or instead of the ROS fix.
     gps: Option<SerialGps>,
@@ -213,13 +211,10 @@ impl Ros1Robot {
             cmd,
             view,
             inputs: RosInputs::new(cfg, uere_m, 0),
+            outputs: Outputs::new(cfg, agent),
             cfg: cfg.clone(),
-            agent,
             start,
             next_tick: start,
-            last_sent: None,
-            next_state_ms: 0,
-            next_map_ms: 0,
             inbox_overflow: 0,
             gps,
         })
@@ -452,14 +447,11 @@ async fn view_task(p: Views, mut rx: mpsc::Receiver<ViewOut>) {
     }
 }
 
-fn pose_at(x: f32, y: f32, yaw: f32) -> Pose {
-    let [qx, qy, qz, qw] = convert::yaw_quaternion(yaw);
+fn pose(p: PoseOut) -> Pose {
+    let [x, y, z] = p.position;
+    let [qx, qy, qz, qw] = p.orientation;
     Pose {
-        position: Vector3 {
-            x: f64::from(x),
-            y: f64::from(y),
-            z: 0.0,
-        },
+        position: Vector3 { x, y, z },
         orientation: Quaternion {
             x: qx,
             y: qy,
@@ -494,58 +486,45 @@ impl RobotIo for Ros1Robot {
 
     fn command(&mut self, now_ms: u64, motor: MotorCommand) -> Result<(), RobotError> {
         let motor = self.inputs.gate_motor(now_ms, motor);
-        let period = u64::from(self.cfg.cmd_period_ms);
-        let due = match self.last_sent {
-            None => true,
-            Some((t, last)) => {
-                now_ms.saturating_sub(t) >= period || (motor == MotorCommand::STOP && last != motor)
-            }
-        };
-        if due {
-            let (v, w) = convert::twist(motor);
-            if self.cmd.try_send(CmdOut::Drive(v, w)).is_err() {
-                self.inbox_overflow = self.inbox_overflow.saturating_add(1);
-            }
-            self.last_sent = Some((now_ms, motor));
+        if let Some((v, w)) = self.outputs.command(now_ms, motor)
+            && self.cmd.try_send(CmdOut::Drive(v, w)).is_err()
+        {
+            self.inbox_overflow = self.inbox_overflow.saturating_add(1);
         }
         Ok(())
     }
 
     fn wants_view(&self, now_ms: u64) -> ViewWants {
-        ViewWants {
-            state: now_ms >= self.next_state_ms,
-            grid: now_ms >= self.next_map_ms,
-        }
+        self.outputs.wants_view(now_ms)
     }
 
     fn show(&mut self, view: &AgentView) {
-        let now = view.now_ms;
         let world = self.cfg.frames.world.clone();
-        if now >= self.next_state_ms {
-            self.next_state_ms = now + u64::from(self.cfg.state_period_ms);
+        if let Some(s) = self.outputs.state(view, &self.inputs.stats_values()) {
             let h = Self::stamped(&world);
-            let poses = view
+            let poses = s
                 .path
-                .iter()
-                .map(|&(x, y)| PoseStamped {
+                .into_iter()
+                .map(|p| PoseStamped {
                     header: h.clone(),
-                    pose: pose_at(x, y, 0.0),
+                    pose: pose(p),
                 })
                 .collect();
-            let goal = match view.goal {
-                Some((x, y)) => PoseStamped {
+            let goal = match s.goal {
+                Some(g) => PoseStamped {
                     header: h.clone(),
-                    pose: pose_at(x, y, 0.0),
+                    pose: pose(g),
                 },
                 None => PoseStamped::default(),
             };
-            let status = convert::diagnostics(self.agent, view, &self.inputs.stats_values())
+            let status = s
+                .status
                 .into_iter()
                 .map(|d| DiagnosticStatus {
                     level: d.level as i8,
                     name: d.name,
                     message: d.message,
-                    hardware_id: format!("outrider agent {}", self.agent),
+                    hardware_id: s.hardware_id.clone(),
                     values: d
                         .values
                         .into_iter()
@@ -562,21 +541,18 @@ impl RobotIo for Ros1Robot {
                 .view
                 .try_send(ViewOut::State(Box::new((path, goal, diag))));
         }
-        if let Some(g) = &view.grid
-            && now >= self.next_map_ms
-        {
-            self.next_map_ms = now + u64::from(self.cfg.map_period_ms);
+        if let Some(g) = self.outputs.grid(view) {
             let h = Self::stamped(&world);
             let grid = OccupancyGrid {
                 info: MapMetaData {
                     map_load_time: h.stamp,
-                    resolution: g.resolution_m,
+                    resolution: g.resolution,
                     width: g.width,
                     height: g.height,
-                    origin: pose_at(g.origin.0, g.origin.1, 0.0),
+                    origin: pose(g.origin),
                 },
                 header: h,
-                data: g.cells.clone(),
+                data: g.cells,
             };
             let _ = self.view.try_send(ViewOut::Map(Box::new(grid)));
         }

@@ -6,51 +6,9 @@
 //! MD5 sum from them, so a field typed wrong here cannot hide.
 
 use roslibrust::{MessageDescriptor, RosMessageType};
-use serde::de::{self, SeqAccess, Visitor};
-use serde::ser::SerializeTuple;
-use serde::{Deserialize, Deserializer, Serialize, Serializer};
+use serde::{Deserialize, Serialize};
 
-/// A fixed-length `float64[N]` (serde derives stop at 32 elements).
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Fixed<const N: usize>(pub [f64; N]);
-
-impl<const N: usize> Default for Fixed<N> {
-    fn default() -> Self {
-        Fixed([0.0; N])
-    }
-}
-
-impl<const N: usize> Serialize for Fixed<N> {
-    fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        let mut t = s.serialize_tuple(N)?;
-        for v in &self.0 {
-            t.serialize_element(v)?;
-        }
-        t.end()
-    }
-}
-
-impl<'de, const N: usize> Deserialize<'de> for Fixed<N> {
-    fn deserialize<D: Deserializer<'de>>(d: D) -> Result<Self, D::Error> {
-        struct V<const N: usize>;
-        impl<'de, const N: usize> Visitor<'de> for V<N> {
-            type Value = Fixed<N>;
-            fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                write!(f, "{N} float64 values")
-            }
-            fn visit_seq<A: SeqAccess<'de>>(self, mut seq: A) -> Result<Fixed<N>, A::Error> {
-                let mut out = [0.0; N];
-                for (i, slot) in out.iter_mut().enumerate() {
-                    *slot = seq
-                        .next_element()?
-                        .ok_or_else(|| de::Error::invalid_length(i, &self))?;
-                }
-                Ok(Fixed(out))
-            }
-        }
-        d.deserialize_tuple(N, V::<N>)
-    }
-}
+pub use crate::host::ros::fixed::Fixed;
 
 macro_rules! messages {
     ($( $(#[$m:meta])* $name:ident = $ros:literal, $md5:literal, $def:literal { $($field:ident : $ty:ty),* $(,)? } )*) => {

@@ -1,0 +1,606 @@
+//! The ROS 2 transport (`--robot ros2[:DOMAIN_ID]`, feature `ros2`): a ROS 2
+//! node on DDS domain `DOMAIN_ID` (default 0), pure Rust (`ros2-client` on
+//! RustDDS: building needs no ROS), behind the synchronous [`RobotIo`]
+//! boundary. It speaks to whatever rmw the robot runs (Cyclone DDS, Fast DDS)
+//! by the rmw conventions: topic `rt/<name>`, type
+//! `<pkg>::msg::dds_::<Type>_`, CDR.
+//!
+//! - [`RobotIo::poll`] takes what each subscription has received, once per
+//!   [`WALL_TICK`], stamps it with its arrival and feeds the sans-IO
+//!   [`RosInputs`]; a message that does not decode is counted and logged.
+//! - The `cmd_vel` thread publishes what [`RobotIo::command`] sends (at the
+//!   schedule of [`Outputs`]) and is the watchdog: with no command for
+//!   `cmd_timeout_ms` (a hung or dead loop) it publishes a zero twist.
+//!   [`RobotIo::stop`] (every exit, SIGTERM included) publishes a zero twist
+//!   and waits for it to go out.
+//! - [`RobotIo::show`] publishes the path, the goal, the occupancy grid and
+//!   the diagnostics at their configured rates, for RViz and Foxglove.
+//!
+//! QoS, as a Clearpath robot's drivers and rmw's profiles have it: the
+//! sensors are subscribed best effort, volatile, keep last 10 (the sensor-data
+//! profile: it matches a reliable and a best-effort publisher alike, and a
+//! late sample is worth nothing); `cmd_vel` and the diagnostics are published
+//! reliable, volatile, keep last 10 (rclcpp's default, what a Clearpath
+//! `twist_mux` / platform subscribes with); path, goal and map reliable,
+//! transient local, keep last 1 (as nav2 latches its map), so RViz joining late
+//! still gets them. `ROS_LOCALHOST_ONLY=1` or
+//! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` keeps DDS on the loopback
+//! interface, as they do for rmw.
+
+mod msgs;
+
+use std::sync::mpsc;
+use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+
+use ros2_client::dds::rustdds::DomainParticipantBuilder;
+use ros2_client::qos::{Durability, History, Reliability, WhenFull};
+use ros2_client::{
+    Context, MessageTypeName, Name, Node, NodeName, NodeOptions, Publisher, QosProfile,
+    Subscription,
+};
+use serde::Serialize;
+use serde::de::DeserializeOwned;
+
+use self::msgs::{
+    DiagnosticArray, DiagnosticStatus, Header, Imu, KeyValue, LaserScan, MapMetaData, NavSatFix,
+    OccupancyGrid, Odometry, Path, Pose, PoseStamped, Quaternion, Time, Twist, TwistStamped,
+    Vector3,
+};
+use super::RosConfig;
+use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
+use super::inputs::RosInputs;
+use super::outputs::{Outputs, PoseOut};
+use crate::host::gps::SerialGps;
+use crate::host::robot::{
+    AgentView, RobotError, RobotEvent, RobotIo, ViewWants, WALL_TICK, elapsed_ms,
+};
+use crate::types::MotorCommand;
+
+/// Messages taken from one subscription per tick at most (the rest wait).
+pub const INBOX: usize = 256;
+/// History depth of the sensor subscriptions and of `cmd_vel`.
+const DEPTH: usize = 10;
+/// How long `stop` waits for the zero twist to be written, and then for the
+/// reliable writer to deliver it before the participant goes.
+const STOP_FLUSH: Duration = Duration::from_millis(300);
+/// How long a reliable `cmd_vel` write may wait for a full send window.
+const CMD_WHEN_FULL: WhenFull = WhenFull::Wait(Duration::from_millis(20));
+
+/// ROS time now, ns.
+fn wall_ns() -> i64 {
+    SystemTime::now()
+        .duration_since(UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
+fn ros_err(what: &str, e: impl std::fmt::Debug) -> RobotError {
+    RobotError::Ros(format!("{what}: {e:?}"))
+}
+
+/// The sensor-data profile (see the module doc).
+fn sensor_qos() -> QosProfile {
+    QosProfile::subscription_default()
+        .reliability(Reliability::BestEffort)
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: DEPTH })
+}
+
+/// rclcpp's default profile, for commands and diagnostics.
+fn command_qos(when_full: WhenFull) -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable { when_full })
+        .durability(Durability::Volatile)
+        .history(History::KeepLast { depth: DEPTH })
+}
+
+/// The latched profile of path, goal and map.
+fn latched_qos() -> QosProfile {
+    QosProfile::publisher_default()
+        .reliability(Reliability::Reliable {
+            when_full: WhenFull::Fail,
+        })
+        .durability(Durability::TransientLocal)
+        .history(History::KeepLast { depth: 1 })
+}
+
+/// Whether the ROS environment asks for localhost-only discovery.
+fn localhost_only() -> bool {
+    let var = |k: &str| std::env::var(k).unwrap_or_default();
+    var("ROS_LOCALHOST_ONLY").trim() == "1"
+        || var("ROS_AUTOMATIC_DISCOVERY_RANGE").trim() == "LOCALHOST"
+}
+
+/// One subscription, its topic name and its decode failures.
+struct Sub<M: 'static> {
+    sub: Subscription<M>,
+    topic: String,
+    errors: u64,
+}
+
+impl<M: DeserializeOwned + 'static> Sub<M> {
+    /// The messages received since the last call (at most [`INBOX`]); a
+    /// message that does not decode is counted, and the first one logged.
+    fn drain(&mut self, out: &mut Vec<M>) {
+        for _ in 0..INBOX {
+            match self.sub.take() {
+                Ok(Some((m, _info))) => out.push(m),
+                Ok(None) => break,
+                Err(e) => {
+                    if self.errors == 0 {
+                        tracing::warn!("{}: a message that does not decode: {e:?}", self.topic);
+                    }
+                    self.errors = self.errors.saturating_add(1);
+                }
+            }
+        }
+    }
+}
+
+enum CmdOut {
+    Drive(f64, f64),
+    /// Publish a zero twist and say when it was written.
+    Stop(mpsc::Sender<()>),
+}
+
+enum CmdPublisher {
+    Plain(Publisher<Twist>),
+    Stamped(Publisher<TwistStamped>, String),
+}
+
+impl CmdPublisher {
+    fn publish(&self, v: f64, w: f64) {
+        let twist = Twist {
+            linear: Vector3 {
+                x: v,
+                y: 0.0,
+                z: 0.0,
+            },
+            angular: Vector3 {
+                x: 0.0,
+                y: 0.0,
+                z: w,
+            },
+        };
+        let r = match self {
+            CmdPublisher::Plain(p) => p.publish(twist).map_err(|e| format!("{e:?}")),
+            CmdPublisher::Stamped(p, frame) => p
+                .publish(TwistStamped {
+                    header: stamped(frame),
+                    twist,
+                })
+                .map_err(|e| format!("{e:?}")),
+        };
+        if let Err(e) = r {
+            tracing::warn!("publishing cmd_vel: {e}");
+        }
+    }
+}
+
+/// Publishes commands; the watchdog (see the module doc).
+fn cmd_thread(p: CmdPublisher, rx: mpsc::Receiver<CmdOut>, timeout: Duration) {
+    let mut lapsed = false;
+    loop {
+        match rx.recv_timeout(timeout) {
+            Ok(CmdOut::Drive(v, w)) => {
+                lapsed = false;
+                p.publish(v, w);
+            }
+            Ok(CmdOut::Stop(done)) => {
+                p.publish(0.0, 0.0);
+                let _ = done.send(());
+            }
+            Err(mpsc::RecvTimeoutError::Disconnected) => {
+                p.publish(0.0, 0.0);
+                break;
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) if !lapsed => {
+                lapsed = true;
+                tracing::warn!(
+                    "no motor command for {} ms: the watchdog publishes a zero twist",
+                    timeout.as_millis()
+                );
+                p.publish(0.0, 0.0);
+            }
+            Err(mpsc::RecvTimeoutError::Timeout) => {}
+        }
+    }
+}
+
+fn stamped(frame: &str) -> Header {
+    Header {
+        stamp: Time::from_ns(wall_ns()),
+        frame_id: frame.to_string(),
+    }
+}
+
+fn header(h: &Header) -> convert::Header<'_> {
+    convert::Header {
+        stamp_ns: h.stamp.ns(),
+        frame_id: &h.frame_id,
+    }
+}
+
+fn pose(p: PoseOut) -> Pose {
+    let [x, y, z] = p.position;
+    let [qx, qy, qz, qw] = p.orientation;
+    Pose {
+        position: Vector3 { x, y, z },
+        orientation: Quaternion {
+            x: qx,
+            y: qy,
+            z: qz,
+            w: qw,
+        },
+    }
+}
+
+/// The operator topics.
+struct Views {
+    path: Publisher<Path>,
+    goal: Publisher<PoseStamped>,
+    map: Publisher<OccupancyGrid>,
+    diagnostics: Publisher<DiagnosticArray>,
+}
+
+/// A ROS 2 robot (see the module doc).
+pub struct Ros2Robot {
+    odom: Sub<Odometry>,
+    imu: Sub<Imu>,
+    fix: Option<Sub<NavSatFix>>,
+    scan: Option<Sub<LaserScan>>,
+    views: Views,
+    cmd: Option<mpsc::SyncSender<CmdOut>>,
+    cmd_thread: Option<std::thread::JoinHandle<()>>,
+    inputs: RosInputs,
+    outputs: Outputs,
+    cfg: RosConfig,
+    start: Instant,
+    next_tick: Instant,
+    cmd_overflow: u64,
+    /// An NMEA receiver on a serial port (`--gps`), beside or instead of the ROS fix.
+    gps: Option<SerialGps>,
+    /// Last: the participant goes after every entity of it.
+    _node: Node,
+    _context: Context,
+}
+
+/// Creates the topic `name` of message type `ty` (one of [`msgs::TYPES`]).
+fn topic(
+    node: &mut Node,
+    name: &str,
+    ty: &str,
+    qos: &QosProfile,
+) -> Result<ros2_client::dds::rustdds::Topic, RobotError> {
+    let n = Name::parse(name).map_err(|e| ros_err(&format!("bad topic name {name}"), e))?;
+    node.create_topic(&n, MessageTypeName::new(msgs::package_of(ty), ty), qos)
+        .map_err(|e| ros_err(&format!("cannot create topic {name}"), e))
+}
+
+fn subscribe<M: DeserializeOwned + 'static>(
+    node: &mut Node,
+    name: &str,
+    ty: &str,
+) -> Result<Sub<M>, RobotError> {
+    let qos = sensor_qos();
+    let t = topic(node, name, ty, &qos)?;
+    let sub = node
+        .create_subscription::<M>(&t, Some(qos))
+        .map_err(|e| ros_err(&format!("cannot subscribe to {name}"), e))?;
+    Ok(Sub {
+        sub,
+        topic: name.to_string(),
+        errors: 0,
+    })
+}
+
+fn advertise<M: Serialize>(
+    node: &mut Node,
+    name: &str,
+    ty: &str,
+    qos: QosProfile,
+) -> Result<Publisher<M>, RobotError> {
+    let t = topic(node, name, ty, &qos)?;
+    node.create_publisher::<M>(&t, Some(qos))
+        .map_err(|e| ros_err(&format!("cannot advertise {name}"), e))
+}
+
+impl Ros2Robot {
+    /// Joins DDS domain `domain` as agent `agent`'s node, subscribes the
+    /// sensors and advertises `cmd_vel` and the operator topics.
+    pub fn connect(
+        domain: u16,
+        cfg: &RosConfig,
+        agent: u8,
+        uere_m: f32,
+        gps: Option<SerialGps>,
+    ) -> Result<Ros2Robot, RobotError> {
+        let mut dp = DomainParticipantBuilder::new(domain);
+        let local = localhost_only();
+        if local {
+            dp = dp.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
+        }
+        let dp = dp
+            .build()
+            .map_err(|e| ros_err(&format!("cannot join DDS domain {domain}"), e))?;
+        let context = Context::from_domain_participant(dp)
+            .map_err(|e| ros_err("cannot start the ROS 2 context", e))?;
+        let name = cfg.node_name_for(agent);
+        let node_name =
+            NodeName::new("/", &name).map_err(|e| ros_err(&format!("bad node name {name}"), e))?;
+        let mut node = context
+            .new_node(node_name, NodeOptions::new().enable_rosout(false))
+            .map_err(|e| ros_err(&format!("cannot create node {name}"), e))?;
+        let t = &cfg.topics;
+        let odom = subscribe(&mut node, &cfg.resolve(&t.odom), "Odometry")?;
+        let imu = subscribe(&mut node, &cfg.resolve(&t.imu), "Imu")?;
+        let fix = if t.fix.is_empty() {
+            None
+        } else {
+            Some(subscribe(&mut node, &cfg.resolve(&t.fix), "NavSatFix")?)
+        };
+        let scan = if t.scan.is_empty() {
+            None
+        } else {
+            Some(subscribe(&mut node, &cfg.resolve(&t.scan), "LaserScan")?)
+        };
+        let cmd_topic = cfg.resolve(&t.cmd_vel);
+        let cmd_qos = command_qos(CMD_WHEN_FULL);
+        let cmd_pub = if cfg.cmd_vel_stamped {
+            CmdPublisher::Stamped(
+                advertise(&mut node, &cmd_topic, "TwistStamped", cmd_qos)?,
+                cfg.frames.base.clone(),
+            )
+        } else {
+            CmdPublisher::Plain(advertise(&mut node, &cmd_topic, "Twist", cmd_qos)?)
+        };
+        let views = Views {
+            path: advertise(&mut node, &cfg.resolve(&t.path), "Path", latched_qos())?,
+            goal: advertise(
+                &mut node,
+                &cfg.resolve(&t.goal),
+                "PoseStamped",
+                latched_qos(),
+            )?,
+            map: advertise(
+                &mut node,
+                &cfg.resolve(&t.map),
+                "OccupancyGrid",
+                latched_qos(),
+            )?,
+            diagnostics: advertise(
+                &mut node,
+                &cfg.resolve(&t.diagnostics),
+                "DiagnosticArray",
+                command_qos(WhenFull::Fail),
+            )?,
+        };
+        let (cmd, cmd_rx) = mpsc::sync_channel(DEPTH);
+        let timeout = Duration::from_millis(u64::from(cfg.cmd_timeout_ms));
+        let cmd_thread = std::thread::Builder::new()
+            .name("ros2-cmd_vel".into())
+            .spawn(move || cmd_thread(cmd_pub, cmd_rx, timeout))
+            .map_err(|e| ros_err("cannot start the cmd_vel thread", e))?;
+        tracing::info!(
+            domain,
+            localhost_only = local,
+            node = name.as_str(),
+            cmd_vel = cmd_topic.as_str(),
+            odom = cfg.resolve(&t.odom).as_str(),
+            imu = cfg.resolve(&t.imu).as_str(),
+            "ROS 2 robot connected"
+        );
+        let start = Instant::now();
+        Ok(Ros2Robot {
+            odom,
+            imu,
+            fix,
+            scan,
+            views,
+            cmd: Some(cmd),
+            cmd_thread: Some(cmd_thread),
+            inputs: RosInputs::new(cfg, uere_m, 0),
+            outputs: Outputs::new(cfg, agent),
+            cfg: cfg.clone(),
+            start,
+            next_tick: start,
+            cmd_overflow: 0,
+            gps,
+            _node: node,
+            _context: context,
+        })
+    }
+
+    /// Takes what every subscription received and feeds the input gates.
+    fn receive(&mut self) {
+        let (l, w) = (elapsed_ms(self.start), wall_ns());
+        let mut odom = Vec::new();
+        self.odom.drain(&mut odom);
+        for m in &odom {
+            let tw = &m.twist.twist;
+            self.inputs.handle_odom(
+                l,
+                w,
+                &header(&m.header),
+                &OdomIn {
+                    v: tw.linear.x,
+                    omega: tw.angular.z,
+                },
+            );
+        }
+        let mut imu = Vec::new();
+        self.imu.drain(&mut imu);
+        for m in &imu {
+            self.inputs.handle_imu(
+                l,
+                w,
+                &header(&m.header),
+                &ImuIn {
+                    gyro_z: m.angular_velocity.z,
+                    accel_x: m.linear_acceleration.x,
+                    accel_y: m.linear_acceleration.y,
+                },
+            );
+        }
+        if let Some(s) = &mut self.fix {
+            let mut fixes = Vec::new();
+            s.drain(&mut fixes);
+            for m in &fixes {
+                self.inputs.handle_fix(
+                    l,
+                    w,
+                    &header(&m.header),
+                    &FixIn {
+                        status: m.status.status,
+                        latitude: m.latitude,
+                        longitude: m.longitude,
+                        altitude: m.altitude,
+                        covariance: m.position_covariance.0,
+                        covariance_type: m.position_covariance_type,
+                    },
+                );
+            }
+        }
+        if let Some(s) = &mut self.scan {
+            let mut scans = Vec::new();
+            s.drain(&mut scans);
+            for m in &scans {
+                self.inputs.handle_scan(
+                    l,
+                    w,
+                    &header(&m.header),
+                    &ScanIn {
+                        angle_min: m.angle_min,
+                        angle_increment: m.angle_increment,
+                        range_min: m.range_min,
+                        range_max: m.range_max,
+                        ranges: &m.ranges,
+                    },
+                );
+            }
+        }
+    }
+
+    /// Messages that did not decode, over every subscription.
+    fn decode_errors(&self) -> u64 {
+        self.odom.errors
+            + self.imu.errors
+            + self.fix.as_ref().map_or(0, |s| s.errors)
+            + self.scan.as_ref().map_or(0, |s| s.errors)
+    }
+}
+
+impl RobotIo for Ros2Robot {
+    fn poll(&mut self) -> Result<Option<RobotEvent>, RobotError> {
+        let now = Instant::now();
+        if let Some(wait) = self.next_tick.checked_duration_since(now) {
+            std::thread::sleep(wait);
+        }
+        self.next_tick = self.next_tick.max(now - WALL_TICK) + WALL_TICK;
+        if self.cmd_thread.as_ref().is_some_and(|t| t.is_finished()) {
+            return Err(RobotError::Ros("the cmd_vel thread stopped".into()));
+        }
+        self.receive();
+        let mut tick = self.inputs.take_tick(elapsed_ms(self.start));
+        if let Some(g) = &mut self.gps {
+            g.read_into(&mut tick.gps)?;
+        }
+        Ok(Some(RobotEvent::Tick(Box::new(tick))))
+    }
+
+    fn command(&mut self, now_ms: u64, motor: MotorCommand) -> Result<(), RobotError> {
+        let motor = self.inputs.gate_motor(now_ms, motor);
+        if let Some((v, w)) = self.outputs.command(now_ms, motor)
+            && let Some(cmd) = &self.cmd
+            && cmd.try_send(CmdOut::Drive(v, w)).is_err()
+        {
+            self.cmd_overflow = self.cmd_overflow.saturating_add(1);
+        }
+        Ok(())
+    }
+
+    fn wants_view(&self, now_ms: u64) -> ViewWants {
+        self.outputs.wants_view(now_ms)
+    }
+
+    fn show(&mut self, view: &AgentView) {
+        let world = &self.cfg.frames.world;
+        let mut values = self.inputs.stats_values();
+        values.push(("decode_errors".into(), self.decode_errors().to_string()));
+        values.push(("cmd_vel_overflow".into(), self.cmd_overflow.to_string()));
+        if let Some(s) = self.outputs.state(view, &values) {
+            let h = stamped(world);
+            let path = Path {
+                header: h.clone(),
+                poses: s
+                    .path
+                    .into_iter()
+                    .map(|p| PoseStamped {
+                        header: h.clone(),
+                        pose: pose(p),
+                    })
+                    .collect(),
+            };
+            let status = s
+                .status
+                .into_iter()
+                .map(|d| DiagnosticStatus {
+                    level: d.level as u8,
+                    name: d.name,
+                    message: d.message,
+                    hardware_id: s.hardware_id.clone(),
+                    values: d
+                        .values
+                        .into_iter()
+                        .map(|(key, value)| KeyValue { key, value })
+                        .collect(),
+                })
+                .collect();
+            // Best effort: a full send window drops a view (the next replaces it).
+            let _ = self.views.path.publish(path);
+            if let Some(g) = s.goal {
+                let _ = self.views.goal.publish(PoseStamped {
+                    header: h,
+                    pose: pose(g),
+                });
+            }
+            let _ = self.views.diagnostics.publish(DiagnosticArray {
+                header: stamped(""),
+                status,
+            });
+        }
+        if let Some(g) = self.outputs.grid(view) {
+            let h = stamped(world);
+            let _ = self.views.map.publish(OccupancyGrid {
+                info: MapMetaData {
+                    map_load_time: h.stamp,
+                    resolution: g.resolution,
+                    width: g.width,
+                    height: g.height,
+                    origin: pose(g.origin),
+                },
+                header: h,
+                data: g.cells,
+            });
+        }
+    }
+
+    fn stop(&mut self, _now_ms: u64) {
+        let (done, confirmed) = mpsc::channel();
+        let sent = self
+            .cmd
+            .take()
+            .is_some_and(|c| c.send(CmdOut::Stop(done)).is_ok())
+            && confirmed.recv_timeout(STOP_FLUSH).is_ok();
+        // The reliable writer delivers (and repairs) asynchronously: give the
+        // zero twist time to arrive before the participant goes.
+        std::thread::sleep(STOP_FLUSH);
+        if let Some(t) = self.cmd_thread.take() {
+            let _ = t.join();
+        }
+        if sent {
+            tracing::info!("zero twist published on cmd_vel");
+        } else {
+            tracing::warn!("could not confirm the zero twist on cmd_vel");
+        }
+    }
+}

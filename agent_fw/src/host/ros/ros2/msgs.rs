@@ -1,0 +1,322 @@
+//! The ROS 2 messages Outrider speaks, as serde structs in field order: on a
+//! DDS wire a ROS 2 message is its IDL struct in plain CDR (XCDR1, little
+//! endian after the encapsulation header: each primitive aligned to its size,
+//! `u32` lengths before strings, NUL-terminated, and sequences; none before
+//! fixed arrays). ROS 2 differs from ROS 1 where it matters here: `Header` has
+//! no `seq`, `builtin_interfaces/Time` is `{int32 sec, uint32 nanosec}`, and
+//! `DiagnosticStatus.level` is a `byte` (`u8`). [`TYPES`] names each type as
+//! DDS sees it (`<pkg>::msg::dds_::<Type>_`: its package and type name).
+
+use serde::{Deserialize, Serialize};
+
+pub use crate::host::ros::fixed::Fixed;
+
+/// `builtin_interfaces/Time`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Time {
+    pub sec: i32,
+    pub nanosec: u32,
+}
+
+impl Time {
+    /// Nanoseconds (0 for an unset stamp).
+    pub fn ns(&self) -> i64 {
+        i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
+    }
+
+    /// From nanoseconds since the epoch (clamped to the `i32` seconds).
+    pub fn from_ns(ns: i64) -> Time {
+        let sec = ns.div_euclid(1_000_000_000);
+        Time {
+            sec: i32::try_from(sec).unwrap_or(if sec < 0 { i32::MIN } else { i32::MAX }),
+            nanosec: ns.rem_euclid(1_000_000_000) as u32,
+        }
+    }
+}
+
+/// `std_msgs/Header`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Header {
+    pub stamp: Time,
+    pub frame_id: String,
+}
+
+/// `geometry_msgs/Vector3` (also `Point`: the same fields).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Vector3 {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+}
+
+/// `geometry_msgs/Quaternion`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Quaternion {
+    pub x: f64,
+    pub y: f64,
+    pub z: f64,
+    pub w: f64,
+}
+
+/// `geometry_msgs/Pose`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Pose {
+    pub position: Vector3,
+    pub orientation: Quaternion,
+}
+
+/// `geometry_msgs/PoseWithCovariance`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseWithCovariance {
+    pub pose: Pose,
+    pub covariance: Fixed<36>,
+}
+
+/// `geometry_msgs/Twist`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Twist {
+    pub linear: Vector3,
+    pub angular: Vector3,
+}
+
+/// `geometry_msgs/TwistStamped`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistStamped {
+    pub header: Header,
+    pub twist: Twist,
+}
+
+/// `geometry_msgs/TwistWithCovariance`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct TwistWithCovariance {
+    pub twist: Twist,
+    pub covariance: Fixed<36>,
+}
+
+/// `geometry_msgs/PoseStamped`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PoseStamped {
+    pub header: Header,
+    pub pose: Pose,
+}
+
+/// `nav_msgs/Odometry`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Odometry {
+    pub header: Header,
+    pub child_frame_id: String,
+    pub pose: PoseWithCovariance,
+    pub twist: TwistWithCovariance,
+}
+
+/// `sensor_msgs/Imu`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Imu {
+    pub header: Header,
+    pub orientation: Quaternion,
+    pub orientation_covariance: Fixed<9>,
+    pub angular_velocity: Vector3,
+    pub angular_velocity_covariance: Fixed<9>,
+    pub linear_acceleration: Vector3,
+    pub linear_acceleration_covariance: Fixed<9>,
+}
+
+/// `sensor_msgs/NavSatStatus`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NavSatStatus {
+    pub status: i8,
+    pub service: u16,
+}
+
+/// `sensor_msgs/NavSatFix`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct NavSatFix {
+    pub header: Header,
+    pub status: NavSatStatus,
+    pub latitude: f64,
+    pub longitude: f64,
+    pub altitude: f64,
+    pub position_covariance: Fixed<9>,
+    pub position_covariance_type: u8,
+}
+
+/// `sensor_msgs/LaserScan`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LaserScan {
+    pub header: Header,
+    pub angle_min: f32,
+    pub angle_max: f32,
+    pub angle_increment: f32,
+    pub time_increment: f32,
+    pub scan_time: f32,
+    pub range_min: f32,
+    pub range_max: f32,
+    pub ranges: Vec<f32>,
+    pub intensities: Vec<f32>,
+}
+
+/// `nav_msgs/Path`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct Path {
+    pub header: Header,
+    pub poses: Vec<PoseStamped>,
+}
+
+/// `nav_msgs/MapMetaData`.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct MapMetaData {
+    pub map_load_time: Time,
+    pub resolution: f32,
+    pub width: u32,
+    pub height: u32,
+    pub origin: Pose,
+}
+
+/// `nav_msgs/OccupancyGrid`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct OccupancyGrid {
+    pub header: Header,
+    pub info: MapMetaData,
+    pub data: Vec<i8>,
+}
+
+/// `diagnostic_msgs/KeyValue`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct KeyValue {
+    pub key: String,
+    pub value: String,
+}
+
+/// `diagnostic_msgs/DiagnosticStatus` (`level` is a ROS 2 `byte`: `u8`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticStatus {
+    pub level: u8,
+    pub name: String,
+    pub message: String,
+    pub hardware_id: String,
+    pub values: Vec<KeyValue>,
+}
+
+/// `diagnostic_msgs/DiagnosticArray`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct DiagnosticArray {
+    pub header: Header,
+    pub status: Vec<DiagnosticStatus>,
+}
+
+macro_rules! ros_messages {
+    ($($t:ident = $pkg:literal),* $(,)?) => {
+        $( impl ros2_client::Message for $t {} )*
+        /// Each message type this transport publishes or subscribes: (Rust
+        /// name, ROS 2 package, ROS 2 type name).
+        pub const TYPES: &[(&str, &str, &str)] = &[ $( (stringify!($t), $pkg, stringify!($t)) ),* ];
+    };
+}
+
+ros_messages! {
+    Twist = "geometry_msgs",
+    TwistStamped = "geometry_msgs",
+    PoseStamped = "geometry_msgs",
+    Odometry = "nav_msgs",
+    Path = "nav_msgs",
+    OccupancyGrid = "nav_msgs",
+    Imu = "sensor_msgs",
+    NavSatFix = "sensor_msgs",
+    LaserScan = "sensor_msgs",
+    DiagnosticArray = "diagnostic_msgs",
+}
+
+/// The ROS 2 package of message type `rust_name` (one of [`TYPES`]).
+pub fn package_of(rust_name: &str) -> &'static str {
+    TYPES
+        .iter()
+        .find(|(n, _, _)| *n == rust_name)
+        .map_or("", |t| t.1)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use serde::de::DeserializeOwned;
+
+    fn cdr<T: Serialize>(m: &T) -> Vec<u8> {
+        cdr_encoding::to_vec::<T, byteorder::LittleEndian>(m).expect("serialize")
+    }
+
+    fn back<T: DeserializeOwned>(b: &[u8]) -> T {
+        cdr_encoding::from_bytes::<T, byteorder::LittleEndian>(b)
+            .expect("deserialize")
+            .0
+    }
+
+    #[test]
+    fn dds_names_are_the_rmw_ones() {
+        let dds = |ty: &str| ros2_client::MessageTypeName::new(package_of(ty), ty).dds_msg_type();
+        assert_eq!(dds("Twist"), "geometry_msgs::msg::dds_::Twist_");
+        assert_eq!(dds("NavSatFix"), "sensor_msgs::msg::dds_::NavSatFix_");
+        assert_eq!(package_of("DiagnosticArray"), "diagnostic_msgs");
+        assert_eq!(package_of("LaserScan"), "sensor_msgs");
+        assert_eq!(package_of("Nope"), "");
+    }
+
+    #[test]
+    fn a_header_is_sec_nanosec_then_the_frame_id_with_its_nul() {
+        let h = Header {
+            stamp: Time {
+                sec: -2,
+                nanosec: 7,
+            },
+            frame_id: "odom".into(),
+        };
+        let b = cdr(&h);
+        assert_eq!(b[..4], (-2i32).to_le_bytes());
+        assert_eq!(b[4..8], 7u32.to_le_bytes());
+        assert_eq!(b[8..12], 5u32.to_le_bytes(), "the length counts the NUL");
+        assert_eq!(&b[12..], b"odom\0");
+        assert_eq!(back::<Header>(&b), h);
+    }
+
+    #[test]
+    fn cdr_aligns_doubles_after_a_header_and_round_trips_an_odometry() {
+        let mut o = Odometry {
+            header: Header {
+                stamp: Time::from_ns(1_700_000_000_123_456_789),
+                frame_id: "odom".into(),
+            },
+            child_frame_id: "base_link".into(),
+            ..Odometry::default()
+        };
+        o.twist.twist.linear.x = 1.25;
+        o.pose.covariance = Fixed(core::array::from_fn(|i| i as f64));
+        let b = cdr(&o);
+        // header 17 → pad to 20, child_frame_id 4 + 10 = 34 → pad to 40,
+        // pose 7 + 36 doubles, twist 6 + 36 doubles.
+        assert_eq!(b.len(), 40 + 8 * (43 + 42));
+        assert_eq!(b[40..48], 0f64.to_le_bytes());
+        assert_eq!(back::<Odometry>(&b), o);
+    }
+
+    #[test]
+    fn a_diagnostic_level_is_one_byte() {
+        let d = DiagnosticStatus {
+            level: 2,
+            name: "n".into(),
+            ..DiagnosticStatus::default()
+        };
+        let b = cdr(&d);
+        assert_eq!(b[0], 2);
+        assert_eq!(b[1..4], [0, 0, 0], "padding before the name's length");
+        assert_eq!(b[4..8], 2u32.to_le_bytes());
+        assert_eq!(back::<DiagnosticStatus>(&b), d);
+    }
+
+    #[test]
+    fn time_from_ns_splits_and_clamps() {
+        let t = Time::from_ns(1_500_000_001);
+        assert_eq!((t.sec, t.nanosec), (1, 500_000_001));
+        assert_eq!(t.ns(), 1_500_000_001);
+        assert_eq!(Time::from_ns(i64::MAX).sec, i32::MAX);
+        let neg = Time::from_ns(-1);
+        assert_eq!((neg.sec, neg.nanosec), (-1, 999_999_999));
+    }
+}
