@@ -20,7 +20,10 @@ lines to --log: {"t", "x", "y", "yaw", "v", "w"} five times a second, and
 {"t", "cmd": [v, w]} for every command received; "t" is wall-clock time, s.
 
 --mute-odom-after S stops the odometry after S seconds of driving (a sensor
-that goes silent). --domain picks the DDS domain (ROS_DOMAIN_ID).
+that goes silent). --garbage-imu-every N also writes, every N-th IMU sample,
+one that does not decode as an Imu (a bare Header under Imu's type name, from
+a second participant: a driver built against other message definitions).
+--domain picks the DDS domain (ROS_DOMAIN_ID).
 """
 
 import argparse
@@ -157,6 +160,11 @@ class LaserScan(IdlStruct, typename=ros("sensor_msgs", "LaserScan")):
     intensities: sequence[float32] = field(default_factory=list)
 
 
+@dataclass
+class TruncatedImu(IdlStruct, typename=ros("sensor_msgs", "Imu")):
+    header: Header = field(default_factory=Header)
+
+
 def enu_to_geo(lat0, lon0, e, n):
     """Flat-earth ENU -> WGS84 around the datum (mm-exact over 100 m)."""
     phi = math.radians(lat0)
@@ -181,6 +189,7 @@ def main():
     ap.add_argument("--log", required=True)
     ap.add_argument("--domain", type=int, default=0)
     ap.add_argument("--mute-odom-after", type=float, default=None)
+    ap.add_argument("--garbage-imu-every", type=int, default=0)
     a = ap.parse_args()
 
     log = open(a.log, "w", buffering=1)
@@ -209,6 +218,11 @@ def main():
     imu_pub = writer("/sensors/imu_0/data", Imu)
     fix_pub = writer("/sensors/gps_0/fix", NavSatFix)
     scan_pub = writer("/sensors/lidar2d_0/scan", LaserScan)
+
+    garbage_pub = None
+    if a.garbage_imu_every > 0:
+        dp_bad = DomainParticipant(a.domain)
+        garbage_pub = DataWriter(dp_bad, Topic(dp_bad, "rt/sensors/imu_0/data", TruncatedImu), qos=qos)
 
     stop = threading.Event()
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
@@ -261,6 +275,8 @@ def main():
         m.linear_acceleration.y = v * w
         m.linear_acceleration.z = 9.81
         imu_pub.write(m)
+        if garbage_pub is not None and k % a.garbage_imu_every == 0:
+            garbage_pub.write(TruncatedImu(header=Header(stamp=t, frame_id="imu_0_link")))
 
         if k % 10 == 0:
             lat, lon = enu_to_geo(a.datum_lat, a.datum_lon, x, y)

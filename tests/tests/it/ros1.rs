@@ -116,7 +116,7 @@ fn the_agent_drives_a_rospy_robot_into_the_goal_region_for_the_base() {
     }
     // Every 10th odometry message is bad: a wrong frame, a NaN, a stale stamp.
     drives_into_the_goal_region(
-        Rig::start("ros1", 15.0, &["--bad-odom-every", "10"], ros1_side),
+        &mut Rig::start("ros1", 15.0, &["--bad-odom-every", "10"], ros1_side),
         "ROS 1 robot connected",
     );
 }
@@ -128,7 +128,7 @@ fn a_terminated_agent_leaves_the_rospy_robot_stopped_with_a_zero_twist() {
     if ros1_peers().is_none() {
         return;
     }
-    stops_with_a_zero_twist_on_sigterm(Rig::start("ros1", 80.0, &[], ros1_side));
+    stops_with_a_zero_twist_on_sigterm(&mut Rig::start("ros1", 80.0, &[], ros1_side));
 }
 
 /// The odometry goes silent mid-drive: the agent holds the robot.
@@ -137,7 +137,7 @@ fn silent_odometry_holds_the_rospy_robot() {
     if ros1_peers().is_none() {
         return;
     }
-    holds_on_silent_odometry(Rig::start(
+    holds_on_silent_odometry(&mut Rig::start(
         "ros1",
         80.0,
         &["--mute-odom-after", "2.0"],

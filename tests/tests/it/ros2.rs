@@ -107,15 +107,10 @@ fn in_private_network(name: &str, body: impl FnOnce()) {
     );
 }
 
-/// Inside the namespace: `lo` up with a multicast route, and nothing else.
+/// Inside the namespace: nothing but `lo` (checked first, so that a run
+/// marked inside by mistake changes no real network), brought up with a
+/// multicast route.
 fn loopback_only_network() {
-    for args in [
-        &["link", "set", "lo", "up"][..],
-        &["route", "add", "224.0.0.0/4", "dev", "lo"][..],
-    ] {
-        let s = Command::new("ip").args(args).status().expect("ip");
-        assert!(s.success(), "ip {args:?}: {s}");
-    }
     let links = Command::new("ip")
         .args(["-o", "link", "show"])
         .output()
@@ -126,6 +121,13 @@ fn loopback_only_network() {
         .filter_map(|l| l.split(':').nth(1).map(str::trim))
         .collect();
     assert_eq!(names, ["lo"], "not a private network namespace: {links}");
+    for args in [
+        &["link", "set", "lo", "up"][..],
+        &["route", "add", "224.0.0.0/4", "dev", "lo"][..],
+    ] {
+        let s = Command::new("ip").args(args).status().expect("ip");
+        assert!(s.success(), "ip {args:?}: {s}");
+    }
 }
 
 /// The Cyclone DDS robot, on loopback.
@@ -164,7 +166,7 @@ fn the_agent_drives_a_cyclonedds_robot_into_the_goal_region_for_the_base() {
         "ros2::the_agent_drives_a_cyclonedds_robot_into_the_goal_region_for_the_base",
         || {
             drives_into_the_goal_region(
-                Rig::start("ros2", 15.0, &[], ros2_side),
+                &mut Rig::start("ros2", 15.0, &[], ros2_side),
                 "ROS 2 robot connected",
             )
         },
@@ -177,7 +179,7 @@ fn the_agent_drives_a_cyclonedds_robot_into_the_goal_region_for_the_base() {
 fn a_terminated_agent_leaves_the_cyclonedds_robot_stopped_with_a_zero_twist() {
     in_private_network(
         "ros2::a_terminated_agent_leaves_the_cyclonedds_robot_stopped_with_a_zero_twist",
-        || stops_with_a_zero_twist_on_sigterm(Rig::start("ros2", 80.0, &[], ros2_side)),
+        || stops_with_a_zero_twist_on_sigterm(&mut Rig::start("ros2", 80.0, &[], ros2_side)),
     );
 }
 
@@ -185,11 +187,31 @@ fn a_terminated_agent_leaves_the_cyclonedds_robot_stopped_with_a_zero_twist() {
 #[test]
 fn silent_odometry_holds_the_cyclonedds_robot() {
     in_private_network("ros2::silent_odometry_holds_the_cyclonedds_robot", || {
-        holds_on_silent_odometry(Rig::start(
+        holds_on_silent_odometry(&mut Rig::start(
             "ros2",
             80.0,
             &["--mute-odom-after", "2.0"],
             ros2_side,
         ))
     });
+}
+
+/// A driver built against other message definitions: IMU samples that do not
+/// decode are counted and dropped (logged once), never a crash, and the agent
+/// drives on the ones that do.
+#[test]
+fn undecodable_samples_are_dropped_and_the_cyclonedds_robot_still_reaches_the_goal() {
+    in_private_network(
+        "ros2::undecodable_samples_are_dropped_and_the_cyclonedds_robot_still_reaches_the_goal",
+        || {
+            let mut rig = Rig::start("ros2", 15.0, &["--garbage-imu-every", "5"], ros2_side);
+            drives_into_the_goal_region(&mut rig, "ROS 2 robot connected");
+            let log = rig.agent.log();
+            assert!(
+                log.contains("/sensors/imu_0/data: a message that does not decode"),
+                "no undecodable IMU sample was reported\n{}",
+                rig.logs()
+            );
+        },
+    );
 }

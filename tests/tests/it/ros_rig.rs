@@ -324,7 +324,7 @@ impl Rig {
 /// A 15 m mission: the daemon sees it complete, the robot's true pose ends in
 /// the goal region, it was commanded above 0.5 m/s, and the agent said
 /// `connected` when it joined the robot.
-pub fn drives_into_the_goal_region(mut rig: Rig, connected: &str) {
+pub fn drives_into_the_goal_region(rig: &mut Rig, connected: &str) {
     let status = rig.daemon.wait();
     assert!(
         status.success(),
@@ -353,7 +353,7 @@ pub fn drives_into_the_goal_region(mut rig: Rig, connected: &str) {
 /// (On an 80 m mission.) SIGTERM while the robot drives: the agent's last word on `cmd_vel` is a
 /// zero twist. The robot has no command timeout of its own, so without that
 /// zero it would drive on; with it, it stops.
-pub fn stops_with_a_zero_twist_on_sigterm(mut rig: Rig) {
+pub fn stops_with_a_zero_twist_on_sigterm(rig: &mut Rig) {
     wait_until("the robot driving at 0.5 m/s", || {
         assert!(rig.agent.alive(), "agent_fw exited\n{}", rig.logs());
         rig.robot_log().poses.last().is_some_and(|p| p.3 > 0.5)
@@ -401,7 +401,7 @@ pub fn stops_with_a_zero_twist_on_sigterm(mut rig: Rig) {
 
 /// (With the robot started with `--mute-odom-after 2.0`.) The odometry goes silent mid-drive: the agent holds the robot with a zero
 /// twist (the robot's own log shows it stop) and says why.
-pub fn holds_on_silent_odometry(mut rig: Rig) {
+pub fn holds_on_silent_odometry(rig: &mut Rig) {
     wait_until("the hold after the odometry went silent", || {
         assert!(rig.agent.alive(), "agent_fw exited\n{}", rig.logs());
         rig.agent.log().contains("odometry silent for more than")
