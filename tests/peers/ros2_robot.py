@@ -20,10 +20,16 @@ lines to --log: {"t", "x", "y", "yaw", "v", "w"} five times a second, and
 {"t", "cmd": [v, w]} for every command received; "t" is wall-clock time, s.
 
 --mute-odom-after S stops the odometry after S seconds of driving (a sensor
-that goes silent). --garbage-imu-every N also writes, every N-th IMU sample,
+that goes silent). --bad-odom-every N makes every Nth odometry message bad
+(in turn: a wrong frame id, a NaN speed, a stale stamp). --garbage-imu-every N also writes, every N-th IMU sample,
 one that does not decode as an Imu (a bare Header under Imu's type name, from
 a second participant: a driver built against other message definitions).
 --domain picks the DDS domain (ROS_DOMAIN_ID).
+
+It also listens, like RViz would, to what the agent publishes for operators,
+and logs one record per message: {"t", "topic": "path", "poses", "frame"},
+{"topic": "goal", "x", "y", "frame"}, {"topic": "map", "width", "height",
+"resolution", "frame", "known"} and {"topic": "diag", "names", "values"}.
 """
 
 import argparse
@@ -161,6 +167,55 @@ class LaserScan(IdlStruct, typename=ros("sensor_msgs", "LaserScan")):
 
 
 @dataclass
+class PoseStamped(IdlStruct, typename=ros("geometry_msgs", "PoseStamped")):
+    header: Header = field(default_factory=Header)
+    pose: Pose = field(default_factory=Pose)
+
+
+@dataclass
+class Path(IdlStruct, typename=ros("nav_msgs", "Path")):
+    header: Header = field(default_factory=Header)
+    poses: sequence[PoseStamped] = field(default_factory=list)
+
+
+@dataclass
+class MapMetaData(IdlStruct, typename=ros("nav_msgs", "MapMetaData")):
+    map_load_time: Time = field(default_factory=Time)
+    resolution: float32 = 0.0
+    width: uint32 = 0
+    height: uint32 = 0
+    origin: Pose = field(default_factory=Pose)
+
+
+@dataclass
+class OccupancyGrid(IdlStruct, typename=ros("nav_msgs", "OccupancyGrid")):
+    header: Header = field(default_factory=Header)
+    info: MapMetaData = field(default_factory=MapMetaData)
+    data: sequence[int8] = field(default_factory=list)
+
+
+@dataclass
+class KeyValue(IdlStruct, typename=ros("diagnostic_msgs", "KeyValue")):
+    key: str = ""
+    value: str = ""
+
+
+@dataclass
+class DiagnosticStatus(IdlStruct, typename=ros("diagnostic_msgs", "DiagnosticStatus")):
+    level: uint8 = 0
+    name: str = ""
+    message: str = ""
+    hardware_id: str = ""
+    values: sequence[KeyValue] = field(default_factory=list)
+
+
+@dataclass
+class DiagnosticArray(IdlStruct, typename=ros("diagnostic_msgs", "DiagnosticArray")):
+    header: Header = field(default_factory=Header)
+    status: sequence[DiagnosticStatus] = field(default_factory=list)
+
+
+@dataclass
 class TruncatedImu(IdlStruct, typename=ros("sensor_msgs", "Imu")):
     header: Header = field(default_factory=Header)
 
@@ -189,6 +244,7 @@ def main():
     ap.add_argument("--log", required=True)
     ap.add_argument("--domain", type=int, default=0)
     ap.add_argument("--mute-odom-after", type=float, default=None)
+    ap.add_argument("--bad-odom-every", type=int, default=0)
     ap.add_argument("--garbage-imu-every", type=int, default=0)
     a = ap.parse_args()
 
@@ -214,6 +270,32 @@ def main():
         return DataWriter(dp, Topic(dp, "rt" + name, ty), qos=qos)
 
     cmd_reader = DataReader(dp, Topic(dp, "rt/platform/cmd_vel_unstamped", Twist), qos=qos)
+    def reader(name, ty):
+        return DataReader(dp, Topic(dp, "rt" + name, ty), qos=qos)
+
+    def on_path(t, m):
+        write({"t": t, "topic": "path", "poses": len(m.poses), "frame": m.header.frame_id})
+
+    def on_goal(t, m):
+        p = m.pose.position
+        write({"t": t, "topic": "goal", "x": p.x, "y": p.y, "frame": m.header.frame_id})
+
+    def on_map(t, m):
+        i = m.info
+        known = sum(1 for c in m.data if c != -1)
+        write({"t": t, "topic": "map", "width": i.width, "height": i.height,
+               "resolution": i.resolution, "frame": m.header.frame_id, "known": known})
+
+    def on_diag(t, m):
+        values = {kv.key: kv.value for st in m.status for kv in st.values}
+        write({"t": t, "topic": "diag", "names": [st.name for st in m.status], "values": values})
+
+    listeners = [
+        (reader("/outrider/path", Path), Path, on_path),
+        (reader("/outrider/goal", PoseStamped), PoseStamped, on_goal),
+        (reader("/outrider/map", OccupancyGrid), OccupancyGrid, on_map),
+        (reader("/diagnostics", DiagnosticArray), DiagnosticArray, on_diag),
+    ]
     odom_pub = writer("/platform/odom", Odometry)
     imu_pub = writer("/sensors/imu_0/data", Imu)
     fix_pub = writer("/sensors/gps_0/fix", NavSatFix)
@@ -240,6 +322,10 @@ def main():
             with lock:
                 state["cv"], state["cw"] = msg.linear.x, msg.angular.z
             write({"t": now, "cmd": [msg.linear.x, msg.angular.z]})
+        for rd, ty, on in listeners:
+            for msg in rd.take(N=10):
+                if isinstance(msg, ty):
+                    on(now, msg)
         with lock:
             s = state
             v_prev = s["v"]
@@ -266,6 +352,15 @@ def main():
             o.pose.pose.orientation.w = math.cos(yaw / 2)
             o.twist.twist.linear.x = v
             o.twist.twist.angular.z = w
+            n_bad = a.bad_odom_every
+            if n_bad and k % n_bad == n_bad - 1:
+                kind = (k // n_bad) % 3
+                if kind == 0:
+                    o.header.frame_id = "wrong_frame"
+                elif kind == 1:
+                    o.twist.twist.linear.x = float("nan")
+                else:
+                    o.header.stamp = stamp(now - 5.0)
             odom_pub.write(o)
 
         m = Imu(header=Header(stamp=t, frame_id="imu_0_link"))

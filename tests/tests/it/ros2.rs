@@ -166,7 +166,7 @@ fn the_agent_drives_a_cyclonedds_robot_into_the_goal_region_for_the_base() {
         "ros2::the_agent_drives_a_cyclonedds_robot_into_the_goal_region_for_the_base",
         || {
             drives_into_the_goal_region(
-                &mut Rig::start("ros2", 15.0, &[], ros2_side),
+                &mut Rig::start("ros2", 15.0, &["--bad-odom-every", "10"], ros2_side),
                 "ROS 2 robot connected",
             )
         },
@@ -204,7 +204,12 @@ fn undecodable_samples_are_dropped_and_the_cyclonedds_robot_still_reaches_the_go
     in_private_network(
         "ros2::undecodable_samples_are_dropped_and_the_cyclonedds_robot_still_reaches_the_goal",
         || {
-            let mut rig = Rig::start("ros2", 15.0, &["--garbage-imu-every", "5"], ros2_side);
+            let mut rig = Rig::start(
+                "ros2",
+                15.0,
+                &["--bad-odom-every", "10", "--garbage-imu-every", "5"],
+                ros2_side,
+            );
             drives_into_the_goal_region(&mut rig, "ROS 2 robot connected");
             let log = rig.agent.log();
             assert!(

@@ -162,11 +162,20 @@ pub fn write_agent(dir: &Path) -> (PathBuf, PathBuf) {
     (config, key_dir)
 }
 
-/// The robot's JSON lines: its poses and the commands it received.
+/// The robot's JSON lines: its poses, the commands it received and what it
+/// heard on the operator topics (`topic` records, kept whole).
 #[derive(Default)]
 pub struct RobotLog {
     pub poses: Vec<(f64, f64, f64, f64)>,
     pub cmds: Vec<(f64, f64, f64)>,
+    pub heard: Vec<Value>,
+}
+
+impl RobotLog {
+    /// The last record heard on `topic`.
+    pub fn last(&self, topic: &str) -> Option<&Value> {
+        self.heard.iter().rev().find(|v| v["topic"] == topic)
+    }
 }
 
 pub fn robot_log(path: &Path) -> RobotLog {
@@ -179,7 +188,9 @@ pub fn robot_log(path: &Path) -> RobotLog {
             continue; // a line being written
         };
         let num = |k: &str| v.get(k).and_then(Value::as_f64);
-        if let Some(c) = v.get("cmd").and_then(Value::as_array) {
+        if v.get("topic").is_some() {
+            log.heard.push(v);
+        } else if let Some(c) = v.get("cmd").and_then(Value::as_array) {
             let c: Vec<f64> = c.iter().filter_map(Value::as_f64).collect();
             if let (Some(t), [cv, cw]) = (num("t"), c.as_slice()) {
                 log.cmds.push((t, *cv, *cw));
@@ -321,9 +332,10 @@ impl Rig {
     }
 }
 
-/// A 15 m mission: the daemon sees it complete, the robot's true pose ends in
-/// the goal region, it was commanded above 0.5 m/s, and the agent said
-/// `connected` when it joined the robot.
+/// A 15 m mission, the robot started with `--bad-odom-every 10`: the daemon
+/// sees it complete, the robot's true pose ends in the goal region, it was
+/// commanded above 0.5 m/s, the agent said `connected` when it joined the
+/// robot, and the robot heard the operator views as RViz would.
 pub fn drives_into_the_goal_region(rig: &mut Rig, connected: &str) {
     let status = rig.daemon.wait();
     assert!(
@@ -348,6 +360,71 @@ pub fn drives_into_the_goal_region(rig: &mut Rig, connected: &str) {
         "the robot was never commanded above 0.5 m/s (max {top:.2})"
     );
     assert!(rig.agent.log().contains(connected), "{}", rig.agent.log());
+    // What RViz would show, decoded by the robot's ROS stack: the path and goal in the mission
+    // frame, the 200 x 200 occupancy window at 0.25 m with seen cells, and the
+    // diagnostics counting the bad odometry it dropped.
+    let path = log.heard.iter().filter(|v| v["topic"] == "path");
+    let longest = path.filter_map(|v| v["poses"].as_u64()).max();
+    assert!(
+        longest.is_some_and(|n| n >= 2),
+        "no path with poses: {longest:?}"
+    );
+    let goal = log
+        .heard
+        .iter()
+        .find(|v| v["topic"] == "goal")
+        .expect("a goal");
+    let (gx, gy) = (
+        goal["x"].as_f64().unwrap_or(f64::NAN),
+        goal["y"].as_f64().unwrap_or(f64::NAN),
+    );
+    assert!(
+        ((gx - 15.0).powi(2) + gy.powi(2)).sqrt() < 3.0,
+        "goal at ({gx:.2}, {gy:.2})"
+    );
+    assert_eq!(goal["frame"], "map");
+    let map = log.last("map").expect("an occupancy grid");
+    assert_eq!(
+        (map["width"].as_u64(), map["height"].as_u64()),
+        (Some(200), Some(200)),
+        "{map}"
+    );
+    assert_eq!(
+        (map["resolution"].as_f64(), &map["frame"]),
+        (Some(0.25), &Value::from("map"))
+    );
+    assert!(
+        map["known"].as_u64().is_some_and(|n| n > 100),
+        "hardly any seen cells: {map}"
+    );
+    let diag = log.last("diag").expect("diagnostics");
+    let names: Vec<&str> = diag["names"]
+        .as_array()
+        .into_iter()
+        .flatten()
+        .filter_map(Value::as_str)
+        .collect();
+    for part in ["link", "estimator", "executor", "ros_inputs"] {
+        assert!(
+            names.contains(&format!("outrider/agent1/{part}").as_str()),
+            "{names:?}"
+        );
+    }
+    let count = |k: &str| {
+        diag["values"][k]
+            .as_str()
+            .and_then(|v| v.parse::<u64>().ok())
+            .unwrap_or_else(|| panic!("{k} in {diag}"))
+    };
+    let (accepted, dropped) = (count("odometry_accepted"), count("odometry_dropped"));
+    assert!(
+        accepted > 100 && dropped > 3,
+        "odometry accepted {accepted}, dropped {dropped}"
+    );
+    assert!(
+        dropped * 5 < accepted,
+        "more odometry dropped ({dropped}) than the robot spoiled"
+    );
 }
 
 /// (On an 80 m mission.) SIGTERM while the robot drives: the agent's last word on `cmd_vel` is a

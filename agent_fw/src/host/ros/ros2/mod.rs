@@ -5,7 +5,8 @@
 //! by the rmw conventions: topic `rt/<name>`, type
 //! `<pkg>::msg::dds_::<Type>_`, CDR.
 //!
-//! - [`RobotIo::poll`] takes what each subscription has received, once per
+//! - [`RobotIo::poll`] takes what each subscription (odometry, IMU, fix,
+//!   scan, point cloud) has received, once per
 //!   [`WALL_TICK`], stamps it with its arrival and feeds the sans-IO
 //!   [`RosInputs`]; a message that does not decode is counted and logged.
 //! - The `cmd_vel` thread publishes what [`RobotIo::command`] sends (at the
@@ -43,10 +44,11 @@ use serde::de::DeserializeOwned;
 
 use self::msgs::{
     DiagnosticArray, DiagnosticStatus, Header, Imu, KeyValue, LaserScan, MapMetaData, NavSatFix,
-    OccupancyGrid, Odometry, Path, Pose, PoseStamped, Quaternion, Time, Twist, TwistStamped,
-    Vector3,
+    OccupancyGrid, Odometry, Path, PointCloud2, Pose, PoseStamped, Quaternion, Time, Twist,
+    TwistStamped, Vector3,
 };
 use super::RosConfig;
+use super::cloud::{CloudIn, FieldIn};
 use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
 use super::inputs::RosInputs;
 use super::outputs::{Outputs, PoseOut};
@@ -248,6 +250,7 @@ pub struct Ros2Robot {
     imu: Sub<Imu>,
     fix: Option<Sub<NavSatFix>>,
     scan: Option<Sub<LaserScan>>,
+    cloud: Option<Sub<PointCloud2>>,
     views: Views,
     cmd: Option<mpsc::SyncSender<CmdOut>>,
     cmd_thread: Option<std::thread::JoinHandle<()>>,
@@ -343,6 +346,11 @@ impl Ros2Robot {
         } else {
             Some(subscribe(&mut node, &cfg.resolve(&t.scan), "LaserScan")?)
         };
+        let cloud = if t.cloud.is_empty() {
+            None
+        } else {
+            Some(subscribe(&mut node, &cfg.resolve(&t.cloud), "PointCloud2")?)
+        };
         let cmd_topic = cfg.resolve(&t.cmd_vel);
         let cmd_qos = command_qos(CMD_WHEN_FULL);
         let cmd_pub = if cfg.cmd_vel_stamped {
@@ -395,6 +403,7 @@ impl Ros2Robot {
             imu,
             fix,
             scan,
+            cloud,
             views,
             cmd: Some(cmd),
             cmd_thread: Some(cmd_thread),
@@ -478,6 +487,35 @@ impl Ros2Robot {
                 );
             }
         }
+        if let Some(s) = &mut self.cloud {
+            let mut clouds = Vec::new();
+            s.drain(&mut clouds);
+            for m in &clouds {
+                let fields: Vec<FieldIn<'_>> = m
+                    .fields
+                    .iter()
+                    .map(|f| FieldIn {
+                        name: &f.name,
+                        offset: f.offset,
+                        datatype: f.datatype,
+                    })
+                    .collect();
+                self.inputs.handle_cloud(
+                    l,
+                    w,
+                    &header(&m.header),
+                    &CloudIn {
+                        fields: &fields,
+                        is_bigendian: m.is_bigendian,
+                        point_step: m.point_step,
+                        width: m.width,
+                        height: m.height,
+                        row_step: m.row_step,
+                        data: &m.data,
+                    },
+                );
+            }
+        }
     }
 
     /// Messages that did not decode, over every subscription.
@@ -486,6 +524,7 @@ impl Ros2Robot {
             + self.imu.errors
             + self.fix.as_ref().map_or(0, |s| s.errors)
             + self.scan.as_ref().map_or(0, |s| s.errors)
+            + self.cloud.as_ref().map_or(0, |s| s.errors)
     }
 }
 

@@ -155,6 +155,29 @@ pub struct LaserScan {
     pub intensities: Vec<f32>,
 }
 
+/// `sensor_msgs/PointField`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PointField {
+    pub name: String,
+    pub offset: u32,
+    pub datatype: u8,
+    pub count: u32,
+}
+
+/// `sensor_msgs/PointCloud2`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PointCloud2 {
+    pub header: Header,
+    pub height: u32,
+    pub width: u32,
+    pub fields: Vec<PointField>,
+    pub is_bigendian: bool,
+    pub point_step: u32,
+    pub row_step: u32,
+    pub data: Vec<u8>,
+    pub is_dense: bool,
+}
+
 /// `nav_msgs/Path`.
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 pub struct Path {
@@ -223,6 +246,7 @@ ros_messages! {
     Imu = "sensor_msgs",
     NavSatFix = "sensor_msgs",
     LaserScan = "sensor_msgs",
+    PointCloud2 = "sensor_msgs",
     DiagnosticArray = "diagnostic_msgs",
 }
 
@@ -308,6 +332,43 @@ mod tests {
         assert_eq!(b[1..4], [0, 0, 0], "padding before the name's length");
         assert_eq!(b[4..8], 2u32.to_le_bytes());
         assert_eq!(back::<DiagnosticStatus>(&b), d);
+    }
+
+    #[test]
+    fn a_cloud_carries_its_fields_bools_as_bytes_and_its_data_as_a_byte_sequence() {
+        let c = PointCloud2 {
+            header: Header::default(),
+            height: 1,
+            width: 2,
+            fields: vec![PointField {
+                name: "x".into(),
+                offset: 0,
+                datatype: 7,
+                count: 1,
+            }],
+            is_bigendian: true,
+            point_step: 4,
+            row_step: 8,
+            data: vec![1, 2, 3, 4, 5, 6, 7, 8],
+            is_dense: true,
+        };
+        let b = cdr(&c);
+        // header: 8 + 4 + 1 ("") = 13, pad to 16; height, width, the
+        // fields' count at 24; the field: "x" (length 2 at 28, bytes at 32),
+        // offset at 36, datatype at 40, pad, count at 44; then the flag at 48,
+        // the steps at 52 and 56, the data's length at 60, its bytes at 64.
+        assert_eq!(b[16..20], 1u32.to_le_bytes());
+        assert_eq!(b[24..28], 1u32.to_le_bytes(), "one field");
+        assert_eq!(b[28..32], 2u32.to_le_bytes());
+        assert_eq!(&b[32..34], b"x\0");
+        assert_eq!(b[40], 7, "datatype");
+        assert_eq!(b[44..48], 1u32.to_le_bytes(), "count");
+        assert_eq!(b[48], 1, "is_bigendian: one byte");
+        assert_eq!(b[60..64], 8u32.to_le_bytes(), "the data's length");
+        assert_eq!(b[64..72], [1, 2, 3, 4, 5, 6, 7, 8]);
+        assert_eq!(b[72], 1, "is_dense");
+        assert_eq!(b.len(), 73);
+        assert_eq!(back::<PointCloud2>(&b), c);
     }
 
     #[test]
