@@ -70,8 +70,8 @@ fn ros2_peers() -> Option<()> {
 
 /// Runs `body` in a private network namespace: outside, re-runs the test
 /// `name` (its path in this test binary) alone under `unshare -n` and checks
-/// that it ran and passed; inside, brings the loopback interface up with a
-/// multicast route, checks that it is the only interface, and runs `body`.
+/// that it ran and passed; inside, checks that loopback is the only
+/// interface, brings it up with a multicast route, and runs `body`.
 fn in_private_network(name: &str, body: impl FnOnce()) {
     if std::env::var(INSIDE).is_ok_and(|v| v == "1") {
         loopback_only_network();

@@ -1,9 +1,9 @@
 //! The ROS 2 transport (`--robot ros2[:DOMAIN_ID]`, feature `ros2`): a ROS 2
 //! node on DDS domain `DOMAIN_ID` (default 0), pure Rust (`ros2-client` on
 //! RustDDS: building needs no ROS), behind the synchronous [`RobotIo`]
-//! boundary. It speaks to whatever rmw the robot runs (Cyclone DDS, Fast DDS)
-//! by the rmw conventions: topic `rt/<name>`, type
-//! `<pkg>::msg::dds_::<Type>_`, CDR.
+//! boundary. It speaks to a robot on a DDS rmw by the rmw conventions: topic
+//! `rt/<name>`, type `<pkg>::msg::dds_::<Type>_`, CDR (the tests drive one on
+//! Cyclone DDS).
 //!
 //! - [`RobotIo::poll`] takes what each subscription (odometry, IMU, fix,
 //!   scan, point cloud) has received, once per
@@ -17,12 +17,13 @@
 //! - [`RobotIo::show`] publishes the path, the goal, the occupancy grid and
 //!   the diagnostics at their configured rates, for RViz and Foxglove.
 //!
-//! QoS, as a Clearpath robot's drivers and rmw's profiles have it: the
+//! QoS, from rmw's standard profiles, to match a Clearpath robot's drivers: the
 //! sensors are subscribed best effort, volatile, keep last 10 (the sensor-data
 //! profile: it matches a reliable and a best-effort publisher alike, and a
 //! late sample is worth nothing); `cmd_vel` and the diagnostics are published
-//! reliable, volatile, keep last 10 (rclcpp's default, what a Clearpath
-//! `twist_mux` / platform subscribes with); path, goal and map reliable,
+//! reliable, volatile, keep last 10 (rclcpp's default profile, which a
+//! platform's `cmd_vel` subscriber takes unless told otherwise; a reliable
+//! writer also serves a best-effort reader); path, goal and map reliable,
 //! transient local, keep last 1 (as nav2 latches its map), so RViz joining late
 //! still gets them. `ROS_LOCALHOST_ONLY=1` or
 //! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` keeps DDS on the loopback
