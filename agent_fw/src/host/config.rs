@@ -31,7 +31,8 @@
 //! [ros]                        # --robot ros1:…: node_name, namespace, cmd_vel_stamped,
 //!                              # cmd_period_ms, cmd_timeout_ms, stale_ms, sensor_timeout_ms,
 //!                              # state_period_ms, map_period_ms (see host::ros::RosConfig)
-//!                              # cloud_z_min, cloud_z_max (the height band of a flattened cloud)
+//!                              # cloud_z_min, cloud_z_max (the height band of a flattened cloud),
+//!                              # sensor_reliability (best_effort | reliable), qos_depth
 //! [ros.topics]                 # cmd_vel, odom, imu, fix, scan, cloud, path, goal, map, diagnostics
 //! [ros.frames]                 # world, base, odom, imu, gps, scan ("" accepts any frame id)
 //! ```
@@ -150,6 +151,7 @@ pub mod ranges {
     pub const ROS_SENSOR_TIMEOUT_MS: (i64, i64) = (50, 600_000);
     pub const ROS_STATE_PERIOD_MS: (i64, i64) = (50, 600_000);
     pub const ROS_MAP_PERIOD_MS: (i64, i64) = (100, 3_600_000);
+    pub const ROS_QOS_DEPTH: (i64, i64) = (1, 1000);
     /// The height band of a flattened point cloud, metres in the cloud's frame.
     pub const ROS_CLOUD_Z_M: Real = Real::closed(-10.0, 10.0);
 }
@@ -311,6 +313,8 @@ struct RosToml {
     map_period_ms: Option<i64>,
     cloud_z_min: Option<f64>,
     cloud_z_max: Option<f64>,
+    sensor_reliability: Option<String>,
+    qos_depth: Option<i64>,
     #[serde(default)]
     topics: RosTopicsToml,
     #[serde(default)]
@@ -760,6 +764,21 @@ fn parse_ros(c: &Checker<'_>, f: &RosToml) -> Result<RosConfig, ConfigFileError>
         &mut ros.cloud.z_max,
         c.opt_f32("ros.cloud_z_max", f.cloud_z_max, r::ROS_CLOUD_Z_M)?,
     );
+    set(
+        &mut ros.qos_depth,
+        c.opt_int("ros.qos_depth", f.qos_depth, r::ROS_QOS_DEPTH)?,
+    );
+    match f.sensor_reliability.as_deref() {
+        None => {}
+        Some("best_effort") => ros.sensor_reliable = false,
+        Some("reliable") => ros.sensor_reliable = true,
+        Some(other) => {
+            return Err(invalid(
+                "ros.sensor_reliability",
+                format!("`{other}`: expected best_effort or reliable"),
+            ));
+        }
+    }
     if ros.cloud.z_max <= ros.cloud.z_min {
         return Err(invalid(
             "ros.cloud_z_max",

@@ -60,14 +60,17 @@ fn the_ros_table_defaults_to_clearpath_names_and_takes_overrides() {
     assert_eq!(c.ros.topics.cmd_vel, "platform/cmd_vel_unstamped");
     assert_eq!(c.ros.resolve(&c.ros.topics.odom), "/platform/odom");
     assert_eq!((c.ros.cmd_timeout_ms, c.ros.sensor_timeout_ms), (250, 1000));
+    assert_eq!((c.ros.sensor_reliable, c.ros.qos_depth), (false, 10));
     let text = format!(
         "{MINIMAL}\n[ros]\nnamespace = \"/a200_0000\"\ncmd_vel_stamped = true\nstale_ms = 200\n\
+         sensor_reliability = \"reliable\"\nqos_depth = 5\n\
          [ros.topics]\ncmd_vel = \"cmd_vel\"\nscan = \"\"\n[ros.frames]\nimu = \"\"\n"
     );
     let c = parse(&text).expect("overrides");
     assert_eq!(c.ros.resolve(&c.ros.topics.cmd_vel), "/a200_0000/cmd_vel");
     assert!(c.ros.cmd_vel_stamped);
     assert_eq!(c.ros.stale_ms, 200);
+    assert_eq!((c.ros.sensor_reliable, c.ros.qos_depth), (true, 5));
     assert_eq!(
         (c.ros.topics.scan.as_str(), c.ros.frames.imu.as_str()),
         ("", "")
@@ -102,6 +105,14 @@ fn ros_table_errors_name_the_field() {
             "[ros]\ncmd_period_ms = 100\ncmd_timeout_ms = 100",
             "config file test.toml: field `ros.cmd_timeout_ms`: must be longer than ros.cmd_period_ms \
              (the watchdog would fire between commands)",
+        ),
+        (
+            "[ros]\nsensor_reliability = \"sometimes\"",
+            "config file test.toml: field `ros.sensor_reliability`: `sometimes`: expected best_effort or reliable",
+        ),
+        (
+            "[ros]\nqos_depth = 0",
+            "config file test.toml: field `ros.qos_depth` = 0 is out of range (valid: [1, 1000])",
         ),
         (
             "[ros]\ncloud_z_min = 0.5\ncloud_z_max = 0.5",

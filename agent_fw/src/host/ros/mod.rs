@@ -82,6 +82,12 @@ pub struct RosConfig {
     pub map_period_ms: u32,
     /// How a `PointCloud2` becomes a scan.
     pub cloud: cloud::Flatten,
+    /// QoS: subscribe the sensors reliable (ROS 2) instead of best effort
+    /// (rmw's sensor-data profile, which also matches reliable drivers).
+    pub sensor_reliable: bool,
+    /// QoS: the history depth (ROS 2) or queue size (ROS 1) of the sensor
+    /// subscriptions and of `cmd_vel`.
+    pub qos_depth: u32,
 }
 
 impl Default for RosConfig {
@@ -118,6 +124,8 @@ impl Default for RosConfig {
             state_period_ms: 500,
             map_period_ms: 2000,
             cloud: cloud::Flatten::default(),
+            sensor_reliable: false,
+            qos_depth: 10,
         }
     }
 }

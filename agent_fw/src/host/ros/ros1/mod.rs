@@ -40,7 +40,7 @@ use crate::types::MotorCommand;
 pub const CONNECT_TIMEOUT: Duration = Duration::from_secs(10);
 /// Sensor messages buffered between two ticks at most (the rest are dropped).
 pub const INBOX: usize = 256;
-/// Subscriber queue per topic.
+/// Commands buffered between the loop and the cmd_vel task; the diagnostics queue.
 const QUEUE: usize = 8;
 /// How long `stop` waits for the zero twist to be published and flushed.
 const STOP_FLUSH: Duration = Duration::from_millis(300);
@@ -135,29 +135,40 @@ impl Ros1Robot {
         let start = Instant::now();
         let (tx, inbox) = std_mpsc::sync_channel(INBOX);
         let t = &cfg.topics;
+        let queue = usize::try_from(cfg.qos_depth).unwrap_or(usize::MAX);
         rt.block_on(async {
-            subscribe(&node, &cfg.resolve(&t.odom), start, tx.clone(), |m| {
-                Incoming::Odom(Box::new(m))
-            })
+            subscribe(
+                &node,
+                &cfg.resolve(&t.odom),
+                queue,
+                start,
+                tx.clone(),
+                |m| Incoming::Odom(Box::new(m)),
+            )
             .await?;
-            subscribe(&node, &cfg.resolve(&t.imu), start, tx.clone(), |m| {
+            subscribe(&node, &cfg.resolve(&t.imu), queue, start, tx.clone(), |m| {
                 Incoming::Imu(Box::new(m))
             })
             .await?;
             if !t.fix.is_empty() {
-                subscribe(&node, &cfg.resolve(&t.fix), start, tx.clone(), |m| {
+                subscribe(&node, &cfg.resolve(&t.fix), queue, start, tx.clone(), |m| {
                     Incoming::Fix(Box::new(m))
                 })
                 .await?;
             }
             if !t.scan.is_empty() {
-                subscribe(&node, &cfg.resolve(&t.scan), start, tx.clone(), |m| {
-                    Incoming::Scan(Box::new(m))
-                })
+                subscribe(
+                    &node,
+                    &cfg.resolve(&t.scan),
+                    queue,
+                    start,
+                    tx.clone(),
+                    |m| Incoming::Scan(Box::new(m)),
+                )
                 .await?;
             }
             if !t.cloud.is_empty() {
-                subscribe(&node, &cfg.resolve(&t.cloud), start, tx, |m| {
+                subscribe(&node, &cfg.resolve(&t.cloud), queue, start, tx, |m| {
                     Incoming::Cloud(Box::new(m))
                 })
                 .await?;
@@ -167,11 +178,11 @@ impl Ros1Robot {
         let cmd_topic = cfg.resolve(&t.cmd_vel);
         let cmd_pub = rt.block_on(async {
             if cfg.cmd_vel_stamped {
-                node.advertise::<TwistStamped>(&cmd_topic, QUEUE, false)
+                node.advertise::<TwistStamped>(&cmd_topic, queue, false)
                     .await
                     .map(|p| CmdPublisher::Stamped(p, cfg.frames.base.clone()))
             } else {
-                node.advertise::<Twist>(&cmd_topic, QUEUE, false)
+                node.advertise::<Twist>(&cmd_topic, queue, false)
                     .await
                     .map(CmdPublisher::Plain)
             }
@@ -317,12 +328,13 @@ fn header(h: &Header) -> convert::Header<'_> {
 async fn subscribe<T: roslibrust::RosMessageType>(
     node: &NodeHandle,
     topic: &str,
+    queue: usize,
     start: Instant,
     tx: std_mpsc::SyncSender<Arrival>,
     wrap: fn(T) -> Incoming,
 ) -> Result<(), RobotError> {
     let mut sub = node
-        .subscribe::<T>(topic, QUEUE)
+        .subscribe::<T>(topic, queue)
         .await
         .map_err(|e| ros_err(&format!("cannot subscribe to {topic}"), e))?;
     let topic = topic.to_string();

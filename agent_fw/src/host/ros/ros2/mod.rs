@@ -61,8 +61,8 @@ use crate::types::MotorCommand;
 
 /// Messages taken from one subscription per tick at most (the rest wait).
 pub const INBOX: usize = 256;
-/// History depth of the sensor subscriptions and of `cmd_vel`.
-const DEPTH: usize = 10;
+/// Commands buffered between the loop and the `cmd_vel` thread.
+const CMD_QUEUE: usize = 10;
 /// How long `stop` waits for the zero twist to be written, and then for the
 /// reliable writer to deliver it before the participant goes.
 const STOP_FLUSH: Duration = Duration::from_millis(300);
@@ -80,20 +80,33 @@ fn ros_err(what: &str, e: impl std::fmt::Debug) -> RobotError {
     RobotError::Ros(format!("{what}: {e:?}"))
 }
 
-/// The sensor-data profile (see the module doc).
-fn sensor_qos() -> QosProfile {
+/// The `[ros]` table's history depth.
+fn depth(cfg: &RosConfig) -> usize {
+    usize::try_from(cfg.qos_depth).unwrap_or(usize::MAX)
+}
+
+/// The sensor-data profile (see the module doc), or reliable with
+/// `sensor_reliable`.
+fn sensor_qos(cfg: &RosConfig) -> QosProfile {
+    let reliability = if cfg.sensor_reliable {
+        Reliability::Reliable {
+            when_full: WhenFull::Fail,
+        }
+    } else {
+        Reliability::BestEffort
+    };
     QosProfile::subscription_default()
-        .reliability(Reliability::BestEffort)
+        .reliability(reliability)
         .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: DEPTH })
+        .history(History::KeepLast { depth: depth(cfg) })
 }
 
 /// rclcpp's default profile, for commands and diagnostics.
-fn command_qos(when_full: WhenFull) -> QosProfile {
+fn command_qos(when_full: WhenFull, cfg: &RosConfig) -> QosProfile {
     QosProfile::publisher_default()
         .reliability(Reliability::Reliable { when_full })
         .durability(Durability::Volatile)
-        .history(History::KeepLast { depth: DEPTH })
+        .history(History::KeepLast { depth: depth(cfg) })
 }
 
 /// The latched profile of path, goal and map.
@@ -284,8 +297,9 @@ fn subscribe<M: DeserializeOwned + 'static>(
     node: &mut Node,
     name: &str,
     ty: &str,
+    qos: &QosProfile,
 ) -> Result<Sub<M>, RobotError> {
-    let qos = sensor_qos();
+    let qos = qos.clone();
     let t = topic(node, name, ty, &qos)?;
     let sub = node
         .create_subscription::<M>(&t, Some(qos))
@@ -335,25 +349,41 @@ impl Ros2Robot {
             .new_node(node_name, NodeOptions::new().enable_rosout(false))
             .map_err(|e| ros_err(&format!("cannot create node {name}"), e))?;
         let t = &cfg.topics;
-        let odom = subscribe(&mut node, &cfg.resolve(&t.odom), "Odometry")?;
-        let imu = subscribe(&mut node, &cfg.resolve(&t.imu), "Imu")?;
+        let sensors = sensor_qos(cfg);
+        let odom = subscribe(&mut node, &cfg.resolve(&t.odom), "Odometry", &sensors)?;
+        let imu = subscribe(&mut node, &cfg.resolve(&t.imu), "Imu", &sensors)?;
         let fix = if t.fix.is_empty() {
             None
         } else {
-            Some(subscribe(&mut node, &cfg.resolve(&t.fix), "NavSatFix")?)
+            Some(subscribe(
+                &mut node,
+                &cfg.resolve(&t.fix),
+                "NavSatFix",
+                &sensors,
+            )?)
         };
         let scan = if t.scan.is_empty() {
             None
         } else {
-            Some(subscribe(&mut node, &cfg.resolve(&t.scan), "LaserScan")?)
+            Some(subscribe(
+                &mut node,
+                &cfg.resolve(&t.scan),
+                "LaserScan",
+                &sensors,
+            )?)
         };
         let cloud = if t.cloud.is_empty() {
             None
         } else {
-            Some(subscribe(&mut node, &cfg.resolve(&t.cloud), "PointCloud2")?)
+            Some(subscribe(
+                &mut node,
+                &cfg.resolve(&t.cloud),
+                "PointCloud2",
+                &sensors,
+            )?)
         };
         let cmd_topic = cfg.resolve(&t.cmd_vel);
-        let cmd_qos = command_qos(CMD_WHEN_FULL);
+        let cmd_qos = command_qos(CMD_WHEN_FULL, cfg);
         let cmd_pub = if cfg.cmd_vel_stamped {
             CmdPublisher::Stamped(
                 advertise(&mut node, &cmd_topic, "TwistStamped", cmd_qos)?,
@@ -380,10 +410,10 @@ impl Ros2Robot {
                 &mut node,
                 &cfg.resolve(&t.diagnostics),
                 "DiagnosticArray",
-                command_qos(WhenFull::Fail),
+                command_qos(WhenFull::Fail, cfg),
             )?,
         };
-        let (cmd, cmd_rx) = mpsc::sync_channel(DEPTH);
+        let (cmd, cmd_rx) = mpsc::sync_channel(CMD_QUEUE);
         let timeout = Duration::from_millis(u64::from(cfg.cmd_timeout_ms));
         let cmd_thread = std::thread::Builder::new()
             .name("ros2-cmd_vel".into())
@@ -642,5 +672,26 @@ impl RobotIo for Ros2Robot {
         } else {
             tracing::warn!("could not confirm the zero twist on cmd_vel");
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_ros_table_sets_the_sensor_reliability_and_the_history_depth() {
+        let mut cfg = RosConfig::default();
+        let q = sensor_qos(&cfg);
+        assert!(matches!(q.reliability, Reliability::BestEffort));
+        assert!(matches!(q.history, History::KeepLast { depth: 10 }));
+        cfg.sensor_reliable = true;
+        cfg.qos_depth = 3;
+        let q = sensor_qos(&cfg);
+        assert!(matches!(q.reliability, Reliability::Reliable { .. }));
+        assert!(matches!(q.history, History::KeepLast { depth: 3 }));
+        let c = command_qos(CMD_WHEN_FULL, &cfg);
+        assert!(matches!(c.history, History::KeepLast { depth: 3 }));
+        assert!(matches!(c.durability, Durability::Volatile));
     }
 }
