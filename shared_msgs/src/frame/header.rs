@@ -556,6 +556,13 @@ mod tests {
             assert_eq!(expand(e, e + d, Width::for_distance(d)), e + d);
             assert_eq!(expand(e, e - d, Width::for_distance(d)), e - d);
         }
+        // Exactly half a window away is resolved forwards (RFC 9000 A.3:
+        // only a candidate more than half a window ahead is moved back).
+        assert_eq!(expand(1_000, (1_000 + 128) & 0xff, Width::U8), 1_128);
+        assert_eq!(
+            expand(1_000, (1_000 + 0x8000) & 0xffff, Width::U16),
+            0x8000 + 1_000
+        );
         assert_eq!(Width::for_distance(127), Width::U8);
         assert_eq!(Width::for_distance(128), Width::U16);
         assert_eq!(Width::for_distance(1 << 15), Width::U32);
@@ -595,6 +602,71 @@ mod tests {
         assert_eq!(wire.expand(&e), want);
     }
 
+    /// A header of the given message tag, class and counters, widths as given.
+    fn header(
+        tag: MessageTag,
+        class: TrafficClass,
+        rseq: Option<u32>,
+        ack: Option<Acks>,
+        widths: Widths,
+    ) -> Header {
+        Header {
+            version: WIRE_VERSION,
+            src: AgentId::BASE,
+            dst: AgentId(1),
+            class,
+            tag,
+            session: 0x1234_5678,
+            seq: u32::MAX,
+            rseq,
+            ack,
+            widths,
+        }
+    }
+
+    #[test]
+    fn header_lengths_span_min_to_max_header_len() {
+        // The smallest: a handshake frame (no key id), 1-byte seq, nothing else.
+        let least = header(
+            MessageTag::HandshakeInit,
+            TrafficClass::Telemetry,
+            None,
+            None,
+            Widths::COMPACT,
+        );
+        assert_eq!(least.len(), MIN_HEADER_LEN);
+        // The largest: a data frame with the longest tag, every counter in
+        // full and a 10-byte bitmap; it is written whole and reads back.
+        let longest_tag = MessageTag::ALL
+            .iter()
+            .copied()
+            .filter(|t| !t.is_handshake())
+            .max_by_key(|t| *t as u16)
+            .unwrap_or(MessageTag::Control);
+        let acks = Acks {
+            ack: u32::MAX,
+            bits: u64::MAX,
+        };
+        let most = header(
+            longest_tag,
+            TrafficClass::Reliable,
+            Some(u32::MAX),
+            Some(acks),
+            Widths::FULL,
+        );
+        let bytes = most.write().unwrap_or_else(|_| unreachable!());
+        assert_eq!(bytes.as_slice().len(), MAX_HEADER_LEN);
+        let wire = WireHeader::parse(bytes.as_slice()).unwrap_or_else(|_| unreachable!());
+        assert_eq!(wire.len, MAX_HEADER_LEN);
+        assert_eq!(
+            wire.expand(&Expect {
+                session: most.session,
+                ..Expect::default()
+            }),
+            most
+        );
+    }
+
     #[test]
     fn varints_must_be_minimal() {
         let mut r = Reader {
@@ -602,6 +674,12 @@ mod tests {
             pos: 0,
         };
         assert!(r.varint(64, Field::AckBits).is_err());
+        // Zero itself is one 0x00 byte, minimal (an unknown tag, not a bad varint).
+        let mut r = Reader {
+            bytes: &[0x00],
+            pos: 0,
+        };
+        assert_eq!(r.varint(16, Field::Tag), Ok(0));
         let mut r = Reader {
             bytes: &[0xff, 0xff, 0x03],
             pos: 0,

@@ -1,6 +1,10 @@
-//! Link key parsing and its redacted `Debug`.
+//! Link key parsing, the redacted `Debug` of every key type, and keys
+//! zeroized on drop.
 
-use shared_msgs::frame::{KeyError, LinkKey};
+use std::mem::{MaybeUninit, size_of};
+
+use shared_msgs::AgentId;
+use shared_msgs::frame::{KeyError, LinkKey, Role, SessionKeys};
 
 const HEX: &str = "00112233445566778899aabbccddeeffFFEEDDCCBBAA99887766554433221100";
 
@@ -44,4 +48,63 @@ fn debug_does_not_print_the_key() {
     assert!(!s.to_lowercase().contains("ab"), "{s}");
     assert!(!s.contains("171"), "{s}");
     assert!(s.contains("redacted"));
+}
+
+/// Asserts that a key's `Debug` names its type and shows no key material
+/// (`key` holds only 0xAB bytes).
+fn assert_redacted(debug: &str, type_name: &str) {
+    assert!(debug.starts_with(type_name), "{debug}");
+    assert!(
+        !debug.to_lowercase().contains("ab") && !debug.contains("171"),
+        "{debug}"
+    );
+}
+
+#[test]
+fn debug_of_every_derived_key_is_redacted() {
+    let k = LinkKey::new([0xAB; 32]);
+    assert_redacted(&format!("{:?}", k.handshake_key()), "MacKey(<redacted>)");
+    let (agent, base) = (AgentId(1), AgentId::BASE);
+    let bytes = k.session_key_bytes(agent, base, &[1; 16], &[2; 16]);
+    let id = bytes.id;
+    let shown = format!("{bytes:?}");
+    assert_redacted(&shown, "SessionKeyBytes");
+    assert!(
+        shown.contains(&id.to_string()),
+        "the key id is shown: {shown}"
+    );
+    assert_redacted(
+        &format!("{:?}", bytes.rx(Role::Initiator)),
+        "AeadKey(<redacted>)",
+    );
+    let secrets = bytes.secrets();
+    assert_redacted(&format!("{secrets:?}"), "SessionSecrets");
+    let keys = SessionKeys::for_role(secrets, Role::Responder);
+    assert_redacted(&format!("{keys:?}"), "SessionKeys");
+}
+
+/// The bytes `value` occupied, read back after its destructor ran in place.
+fn bytes_left_after_drop<T>(value: T) -> Vec<u8> {
+    let mut slot = MaybeUninit::new(value);
+    // SAFETY: `slot` holds an initialised `T`, dropped exactly once here; its
+    // memory stays ours and is only read as plain bytes afterwards (the key
+    // types are byte arrays and a u32, without padding).
+    unsafe {
+        slot.assume_init_drop();
+        std::slice::from_raw_parts(slot.as_ptr().cast::<u8>(), size_of::<T>()).to_vec()
+    }
+}
+
+#[test]
+fn key_bytes_are_zeroized_on_drop() {
+    let left = bytes_left_after_drop(LinkKey::new([0xAB; 32]));
+    assert_eq!(left, [0u8; 32]);
+    // A pending session's key bytes: only the 4-byte key id may remain.
+    let k = LinkKey::new([0xAB; 32]);
+    let bytes = k.session_key_bytes(AgentId(1), AgentId::BASE, &[1; 16], &[2; 16]);
+    let id = bytes.id.to_le_bytes();
+    let left = bytes_left_after_drop(bytes);
+    assert_eq!(left.len(), 68);
+    let nonzero = left.iter().filter(|b| **b != 0).count();
+    assert!(nonzero <= id.len(), "{left:?}");
 }

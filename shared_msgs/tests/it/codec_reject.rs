@@ -3,6 +3,7 @@
 //! version, tampered header under re-done framing, arbitrary bytes. There is
 //! no CRC: the AEAD tag covers every byte of the frame.
 
+use std::collections::HashSet;
 use std::sync::OnceLock;
 
 use crate::support::common::*;
@@ -11,6 +12,7 @@ use shared_msgs::frame::{
     self, AeadKey, DATA_TAG_LEN, DecodeError, Field, Header, MAX_ENCODED, RejectCounts,
     RejectReason, WireHeader,
 };
+use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::*;
 
 /// Every sample message plus one frame of exactly 240 bytes, framed (built once).
@@ -275,6 +277,14 @@ fn framing_errors_are_named() {
             len: MAX_ENCODED + 1
         })
     );
+    // A frame is at most MAX_WIRE_FRAME bytes with its delimiter: one more
+    // byte without it is too long, whatever it holds.
+    assert_eq!(
+        frame::decode(&key, &[1u8; MAX_WIRE_FRAME]),
+        Err(DecodeError::TooLong {
+            len: MAX_WIRE_FRAME
+        })
+    );
     // A valid header followed by less than a tag.
     let m = Message::Ack(Ack);
     let raw = unstuff(&encode_body(&key, &header_for(&m, 1, 1), &m));
@@ -287,6 +297,55 @@ fn framing_errors_are_named() {
         frame::decode(&key, &restuff(raw[..3].to_vec())),
         Err(DecodeError::Short { len: 3 })
     );
+}
+
+/// Every decode error has its own message, naming the value it carries.
+#[test]
+fn decode_errors_explain_themselves() {
+    let cases = [
+        (DecodeError::Cobs, ""),
+        (DecodeError::TooLong { len: 321 }, "321"),
+        (DecodeError::Short { len: 5 }, "5"),
+        (
+            DecodeError::Varint {
+                field: Field::AckBits,
+            },
+            "AckBits",
+        ),
+        (DecodeError::Version { got: 9 }, "9"),
+        (DecodeError::Flags { flags: 0x86 }, "0x86"),
+        (DecodeError::UnknownTag(0x77), "0x0077"),
+        (DecodeError::Auth, ""),
+        (DecodeError::Payload, ""),
+        (DecodeError::UnknownSession(0xdead_beef), "0xdeadbeef"),
+    ];
+    let texts: HashSet<String> = cases
+        .iter()
+        .map(|(e, value)| {
+            let text = e.to_string();
+            assert!(text.len() > 10 && text.contains(value), "{e:?}: {text:?}");
+            text
+        })
+        .collect();
+    assert_eq!(texts.len(), cases.len(), "{texts:?}");
+}
+
+/// Every rejection reason has its own stable snake_case name, which `Display`
+/// prints (logs and linkdump's summary show these).
+#[test]
+fn reject_reasons_have_distinct_stable_names() {
+    let names: HashSet<&str> = RejectReason::ALL.iter().map(|r| r.as_str()).collect();
+    assert_eq!(names.len(), RejectReason::COUNT, "{names:?}");
+    for r in RejectReason::ALL {
+        let name = r.to_string();
+        assert_eq!(name, r.as_str());
+        assert!(
+            name.bytes().all(|b| b.is_ascii_lowercase() || b == b'_'),
+            "{name}"
+        );
+    }
+    assert_eq!(RejectReason::StaleSession.as_str(), "stale_session");
+    assert_eq!(RejectReason::Auth.as_str(), "auth");
 }
 
 proptest! {

@@ -3,9 +3,12 @@
 
 use crate::support::common::*;
 use proptest::prelude::*;
-use shared_msgs::frame::{self, EncodeError, MAX_FRAME_OVERHEAD, MAX_PAYLOAD};
+use shared_msgs::frame::{
+    self, DATA_TAG_LEN, EncodeError, Header, MAX_FRAME_OVERHEAD, MAX_PAYLOAD, MIN_FRAME_OVERHEAD,
+    Widths,
+};
 use shared_msgs::limits::{MAX_PATH_NODES, MAX_WIRE_FRAME};
-use shared_msgs::{Message, MessageTag, TrafficClass};
+use shared_msgs::{AgentId, Message, MessageTag, TrafficClass};
 
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(512))]
@@ -72,13 +75,35 @@ fn largest_payload_fills_exactly_one_packet_and_one_more_byte_is_refused() {
     let n = frame::encode(&key, &header_for(&fits, 1, 1), &fits, &mut out).unwrap();
     assert_eq!(n, MAX_WIRE_FRAME);
     assert_eq!(frame::decode(&key, &out[..n - 1]).unwrap().1, fits);
+    // A payload that fits a frame but not the caller's buffer: the buffer is
+    // named as the problem, not the frame.
+    assert_eq!(
+        frame::encode_payload(&fits, &mut [0u8; MAX_PAYLOAD - 1]),
+        Err(EncodeError::BufferTooSmall {
+            needed: MAX_PAYLOAD,
+            got: MAX_PAYLOAD - 1
+        })
+    );
     let over = Message::MacroAction(macro_action_of_payload(MAX_PAYLOAD + 1).unwrap());
+    let too_large = Err(EncodeError::TooLarge {
+        needed: MAX_WIRE_FRAME + 1,
+        limit: MAX_WIRE_FRAME,
+    });
     assert_eq!(
         frame::encode(&key, &header_for(&over, 1, 1), &over, &mut out),
-        Err(EncodeError::TooLarge {
-            needed: MAX_WIRE_FRAME + 1,
-            limit: MAX_WIRE_FRAME
-        })
+        too_large
+    );
+    // The raw path (a queued body) draws the same line at the same size.
+    let mut body = [0u8; MAX_PAYLOAD];
+    let len = frame::encode_payload(&fits, &mut body).unwrap();
+    let header = header_for(&fits, 1, 1);
+    assert_eq!(
+        frame::encode_raw(&key, &header, &body[..len], &mut out),
+        Ok(MAX_WIRE_FRAME)
+    );
+    assert_eq!(
+        frame::encode_raw(&key, &header, &[1u8; MAX_PAYLOAD + 1], &mut out),
+        too_large
     );
 }
 
@@ -169,6 +194,64 @@ fn every_sample_round_trips_in_both_classes() {
             let body = encode_body(&key, &h, &msg);
             assert_eq!(frame::decode(&key, &body), Ok((h, msg.clone())));
         }
+    }
+}
+
+/// A data frame costs between MIN_FRAME_OVERHEAD (a telemetry frame with a
+/// 1-byte seq, nothing to acknowledge) and MAX_FRAME_OVERHEAD (every counter
+/// in full, a 10-byte bitmap) bytes besides its payload.
+#[test]
+fn frame_overhead_spans_the_documented_bounds() {
+    let msg = Message::Telemetry(typical_telemetry());
+    let largest = header_for(&msg, 3, 9);
+    let least = Header {
+        rseq: None,
+        ack: None,
+        widths: Widths::COMPACT,
+        ..largest
+    };
+    for (header, overhead) in [(least, MIN_FRAME_OVERHEAD), (largest, MAX_FRAME_OVERHEAD)] {
+        assert_eq!(frame::frame_len(&header, 0), overhead);
+        let wire = encode_vec(&test_key(), &header, &msg).len();
+        assert_eq!(wire, overhead + payload_len(&msg), "{header:?}");
+    }
+}
+
+/// The ciphertext of a frame (unstuffed, between its header and its tag).
+fn ciphertext(header: &Header, msg: &Message) -> Vec<u8> {
+    let body = encode_body(&test_key(), header, msg);
+    let mut raw = vec![0u8; body.len()];
+    let n = cobs::decode(&body, &mut raw)
+        .expect("valid cobs")
+        .frame_size();
+    raw[header.len()..n - DATA_TAG_LEN].to_vec()
+}
+
+/// The nonce binds the frame's seq, source and destination: the same message
+/// under the same key encrypts differently when any of them changes (a
+/// repeated nonce would repeat the keystream).
+#[test]
+fn the_same_message_encrypts_differently_per_seq_and_direction() {
+    let msg = Message::Telemetry(typical_telemetry());
+    let h = header_for(&msg, 3, 9);
+    let same = ciphertext(&h, &msg);
+    assert_eq!(ciphertext(&h, &msg), same, "sealing is deterministic");
+    let changed = [
+        Header {
+            seq: h.seq + 1,
+            ..h
+        },
+        Header {
+            src: AgentId(7),
+            ..h
+        },
+        Header {
+            dst: AgentId(7),
+            ..h
+        },
+    ];
+    for other in changed {
+        assert_ne!(ciphertext(&other, &msg), same, "{other:?}");
     }
 }
 

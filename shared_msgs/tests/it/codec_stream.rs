@@ -87,6 +87,28 @@ fn frame_of_exactly_capacity_is_kept_one_more_overflows() {
     assert_eq!(acc.push(0), Some(&[9u8][..]));
 }
 
+/// `clear` drops a partial frame and ends a discarded over-long run: the
+/// next bytes start a fresh frame.
+#[test]
+fn clear_drops_the_partial_frame_and_any_overflow_run() {
+    let mut acc = FrameAccumulator::<4>::new();
+    acc.feed(&[1, 2], |_| unreachable!("no delimiter yet"));
+    acc.clear();
+    assert_eq!(acc.pending(), 0);
+    acc.feed(&[3], |_| unreachable!("no delimiter yet"));
+    assert_eq!(
+        acc.push(0),
+        Some(&[3u8][..]),
+        "the bytes before clear are gone"
+    );
+    // Inside an over-long run, clear resynchronises without waiting for a delimiter.
+    acc.feed(&[1, 2, 3, 4, 5, 6], |_| unreachable!("overflowed"));
+    acc.clear();
+    acc.feed(&[8], |_| unreachable!("no delimiter yet"));
+    assert_eq!(acc.push(0), Some(&[8u8][..]));
+    assert_eq!(acc.overflows(), 1);
+}
+
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(256))]
 
@@ -157,6 +179,10 @@ fn replay_window_basics() {
     assert!(!w.check(36), "64 behind is outside the window");
     w.accept(99);
     assert!(!w.check(99), "in-window duplicate refused");
+    // Accepting a seq that fails the check (exactly the window behind) changes nothing.
+    let before = w;
+    w.accept(100 - 64);
+    assert_eq!(w, before);
     w.accept(1000);
     assert_eq!(w.highest(), Some(1000));
     assert!(!w.check(100) && !w.check(936));
