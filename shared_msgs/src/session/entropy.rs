@@ -44,4 +44,20 @@ mod tests {
         assert_ne!(a, simulated(7, 2, 1));
         assert_ne!(a, simulated(8, 1, 1));
     }
+
+    #[test]
+    fn simulated_entropy_is_splitmix64() {
+        // Seed, endpoint and boot 0 start SplitMix64 at state 0, whose first
+        // outputs are the reference values of Steele, Lea and Flood's generator.
+        let want = [
+            0xe220_a839_7b1d_cdafu64,
+            0x6e78_9e6a_a1b9_65f4,
+            0x06c4_5d18_8009_454f,
+            0xf88b_b8a8_724c_81ec,
+        ];
+        let got = simulated(0, 0, 0);
+        for (chunk, w) in got.chunks_exact(8).zip(want) {
+            assert_eq!(chunk, w.to_le_bytes());
+        }
+    }
 }

@@ -3,10 +3,10 @@
 
 use crate::support::session::*;
 use shared_msgs::frame::{
-    self, AeadKey, FrameAuth, Header, RejectReason, WIRE_VERSION, Widths, WireHeader,
+    self, AeadKey, FrameAuth, Header, RejectReason, WIRE_VERSION, Width, Widths, WireHeader,
 };
 use shared_msgs::limits::MAX_WIRE_FRAME;
-use shared_msgs::session::{Event, LinkState, SendError, Session};
+use shared_msgs::session::{ACK_REPEATS, Event, LinkState, Received, SendError, Session};
 use shared_msgs::{Ack, AgentId, Message, MessageTag, TrafficClass};
 
 fn drain_events(s: &mut Session<WINDOW>) -> Vec<Event> {
@@ -77,8 +77,20 @@ fn handshake_comes_first_then_heartbeats_bring_the_link_up() {
         panic!("the Init is authenticated with the handshake key");
     };
     assert_eq!(b.link_state(), LinkState::Lost, "nothing heard yet");
-    a.handle_bytes(0, &init[0]);
-    let resp = drain_tx(&mut a, 0);
+    assert_eq!(b.last_heard(), None);
+    assert_eq!(*b.config(), agent_config(), "the config it was made with");
+    assert_eq!(a.poll_timeout(), None, "a responder waits");
+    a.handle_bytes(5, &init[0]);
+    assert_eq!(a.poll_timeout(), Some(5), "its response is due at once");
+    assert_eq!(
+        a.received(),
+        Received {
+            live: 0,
+            handshake: 1
+        },
+        "an authentic Init, no session frame"
+    );
+    let resp = drain_tx(&mut a, 5);
     assert_eq!(
         headers(&resp).iter().map(|h| h.tag).collect::<Vec<_>>(),
         [MessageTag::HandshakeResponse],
@@ -95,7 +107,15 @@ fn handshake_comes_first_then_heartbeats_bring_the_link_up() {
         headers(&confirm)[0].session,
         u32::from(b.session_id().unwrap() as u8)
     );
-    confirm.iter().for_each(|f| a.handle_bytes(0, f));
+    a.handle_bytes(0, &confirm.concat());
+    assert_eq!(
+        a.received(),
+        Received {
+            live: confirm.len() as u32,
+            handshake: 0
+        },
+        "every confirming frame is live"
+    );
     assert!(a.is_established());
     assert_eq!(a.session_id(), b.session_id());
     let ev = drain_events(&mut a);
@@ -230,6 +250,117 @@ fn pure_ack_after_the_ack_delay_when_nothing_to_piggyback() {
     frames.iter().for_each(|f| a.handle_bytes(due, f));
     assert_eq!(a.in_flight(), 0);
     assert!(a.rtt().srtt_ms().is_some(), "RTT sampled");
+}
+
+/// `b` has received a reliable message from `a` at `now` and owes an ack.
+fn owe_an_ack(a: &mut Session<WINDOW>, b: &mut Session<WINDOW>, now: u64) {
+    assert_eq!(a.send(now, action(0)), Ok(()));
+    drain_tx(a, now).iter().for_each(|f| b.handle_bytes(now, f));
+    assert_eq!(messages(&drain_events(b)), [0]);
+}
+
+#[test]
+fn a_pure_ack_with_news_is_echoed_once_an_ack_delay_later() {
+    let (mut a, mut b) = connected();
+    owe_an_ack(&mut a, &mut b, 1);
+    let delay = u64::from(b.config().ack_delay_ms);
+    let first = headers(&drain_tx(&mut b, 1 + delay));
+    assert_eq!(
+        first.iter().map(|h| h.tag).collect::<Vec<_>>(),
+        [MessageTag::Ack]
+    );
+    assert_eq!(b.poll_timeout(), Some(1 + 2 * delay), "the echo is due");
+    let echo = headers(&drain_tx(&mut b, 1 + 2 * delay));
+    assert_eq!(
+        echo.iter().map(|h| h.tag).collect::<Vec<_>>(),
+        [MessageTag::Ack]
+    );
+    assert_eq!(echo[0].ack, first[0].ack, "the same acknowledgement again");
+    assert!(drain_tx(&mut b, 1 + 3 * delay).is_empty(), "only one echo");
+    assert_eq!((b.stats().acks_sent, b.stats().ack_echoes), (2, 1));
+}
+
+#[test]
+fn an_ack_carried_by_a_data_frame_is_not_echoed() {
+    let (mut a, mut b) = connected();
+    owe_an_ack(&mut a, &mut b, 1);
+    assert_eq!(b.send(1, result(0)), Ok(()));
+    let reply = headers(&drain_tx(&mut b, 1));
+    assert_eq!(reply.len(), 1);
+    assert!(reply[0].ack.is_some(), "the result carries the ack");
+    let delay = u64::from(b.config().ack_delay_ms);
+    assert!(
+        drain_tx(&mut b, 1 + 3 * delay).is_empty(),
+        "no echo, no pure Ack"
+    );
+    assert_eq!(b.stats().acks_sent, 0);
+}
+
+/// A new acknowledgement state rides on the next frame and is repeated on
+/// the ACK_REPEATS frames after it (one lost frame does not lose it), then
+/// frames go without ack fields.
+#[test]
+fn a_new_ack_state_is_repeated_on_the_next_frames_then_dropped() {
+    let (mut a, mut b) = connected();
+    owe_an_ack(&mut a, &mut b, 1);
+    let carried: Vec<bool> = (1..=ACK_REPEATS as u32 + 3)
+        .map(|i| {
+            assert_eq!(b.send(u64::from(i), telemetry(i)), Ok(()));
+            let h = headers(&drain_tx(&mut b, u64::from(i)));
+            assert_eq!(h.len(), 1);
+            h[0].ack.is_some()
+        })
+        .collect();
+    let mut want = vec![true; 1 + usize::from(ACK_REPEATS)];
+    want.resize(carried.len(), false);
+    assert_eq!(carried, want);
+}
+
+/// Once the peer has accepted our frames (its heartbeats say which), our
+/// seq goes out in one byte however far it has counted.
+#[test]
+fn seq_stays_one_byte_while_the_peer_keeps_up() {
+    let (mut a, mut b) = connected();
+    let mut now = 0;
+    for i in 0..300 {
+        now += 10;
+        assert_eq!(a.send(now, telemetry(i)), Ok(()));
+        exchange(&mut a, &mut b, now);
+    }
+    assert!(a.stats().link.frames_sent > 300);
+    assert_eq!(a.send(now + 1, telemetry(0)), Ok(()));
+    let next = headers(&drain_tx(&mut a, now + 1));
+    assert_eq!(next[0].widths.seq, Width::U8, "{next:?}");
+}
+
+/// An ack of several messages tells the sender the peer accepted the newest
+/// of their frames: our seq then goes out in one byte even after many frames
+/// that nothing acknowledged in between.
+#[test]
+fn an_ack_of_several_messages_raises_the_seq_floor_to_the_newest() {
+    let (mut a, mut b) = connected();
+    /// `a` sends `msg` to `b`; whatever `b` answers is lost.
+    fn deliver(a: &mut Session<WINDOW>, b: &mut Session<WINDOW>, now: u64, msg: Message) {
+        assert_eq!(a.send(now, msg), Ok(()));
+        drain_tx(a, now).iter().for_each(|f| b.handle_bytes(now, f));
+        drain_tx(b, now);
+    }
+    deliver(&mut a, &mut b, 1, action(1));
+    for i in 0..200 {
+        deliver(&mut a, &mut b, 2 + u64::from(i), telemetry(i));
+    }
+    deliver(&mut a, &mut b, 300, action(2));
+    let delay = u64::from(b.config().ack_delay_ms);
+    let ack = drain_tx(&mut b, 300 + delay);
+    assert_eq!(
+        headers(&ack).iter().map(|h| h.tag).collect::<Vec<_>>(),
+        [MessageTag::Ack]
+    );
+    a.handle_bytes(300 + delay, &ack[0]);
+    assert_eq!(a.in_flight(), 0, "both acknowledged at once");
+    assert_eq!(a.send(301 + delay, telemetry(0)), Ok(()));
+    let next = headers(&drain_tx(&mut a, 301 + delay));
+    assert_eq!(next[0].widths.seq, Width::U8, "{next:?}");
 }
 
 #[test]
@@ -457,6 +588,7 @@ fn silence_degrades_then_loses_the_link_and_a_frame_restores_it() {
         drain_events(&mut a).first(),
         Some(&Event::LinkState(LinkState::Ok))
     );
+    assert_eq!(a.last_heard(), Some(now));
 }
 
 #[test]

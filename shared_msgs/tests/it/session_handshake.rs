@@ -272,3 +272,34 @@ fn handshake_frames_are_bound_to_the_key_and_the_direction() {
         "nothing but handshakes before a session"
     );
 }
+
+/// Feeds a frame of `agent`'s live session to `base` (which does not hold
+/// its key) at `now`; returns how many handshake requests `base` then sends.
+fn requests_after_an_unknown_frame(
+    agent: &mut Session<WINDOW>,
+    base: &mut Session<WINDOW>,
+    now: u64,
+) -> usize {
+    assert_eq!(agent.send(now, telemetry(1)), Ok(()));
+    base.handle_bytes(now, &drain_tx(agent, now).concat());
+    drain_tx(base, now)
+        .iter()
+        .filter(|f| header(f).tag == MessageTag::HandshakeRequest)
+        .count()
+}
+
+/// A base without a session asks for a handshake at once, then at most once
+/// per quarter of the handshake retry interval however many frames of an
+/// unknown session arrive.
+#[test]
+fn handshake_requests_are_rate_limited() {
+    let mut agent = agent(1, 0);
+    handshake(&mut base(1, 0), &mut agent, 0);
+    let mut restarted = base(2, 0);
+    let gap = u64::from(restarted.config().handshake_retry_ms / 4);
+    let requests: Vec<usize> = [10, 11, 10 + gap - 1, 10 + gap]
+        .into_iter()
+        .map(|now| requests_after_an_unknown_frame(&mut agent, &mut restarted, now))
+        .collect();
+    assert_eq!(requests, [1, 0, 0, 1]);
+}
