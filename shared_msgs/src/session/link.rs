@@ -119,6 +119,16 @@ mod tests {
     }
 
     #[test]
+    fn states_have_stable_names_that_display_prints() {
+        let states = [LinkState::Ok, LinkState::Degraded, LinkState::Lost];
+        let names = states.map(|s| s.to_string());
+        assert_eq!(names, ["ok", "degraded", "lost"]);
+        for (s, n) in states.iter().zip(&names) {
+            assert_eq!(s.name(), n);
+        }
+    }
+
+    #[test]
     fn late_timestamps_do_not_move_last_heard_back() {
         let mut m = LinkMonitor::new(10, 20);
         m.heard(100);

@@ -145,6 +145,16 @@ mod tests {
     }
 
     #[test]
+    fn latest_is_the_newest_sample_not_the_smoothed_one() {
+        let mut e = RttEstimator::new(10, 1000, 8000);
+        assert_eq!((e.latest_ms(), e.samples()), (0, 0));
+        e.on_sample(100);
+        e.on_sample(300);
+        assert_eq!((e.latest_ms(), e.samples()), (300, 2));
+        assert!(e.srtt_ms() < Some(300));
+    }
+
+    #[test]
     fn converges_on_a_steady_rtt_and_respects_min() {
         let mut e = RttEstimator::new(200, 1000, 8000);
         for _ in 0..200 {

@@ -91,6 +91,21 @@ fn every_single_bit_flip_is_rejected() {
     assert!(counts.get(RejectReason::Cobs) > 0, "{counts:?}");
 }
 
+/// The counter summary (what linkdump prints) lists exactly the reasons
+/// recorded, in index order, with their counts.
+#[test]
+fn reject_counts_list_only_the_reasons_recorded() {
+    let mut counts = RejectCounts::new();
+    for r in [RejectReason::Auth, RejectReason::Cobs, RejectReason::Auth] {
+        counts.record(r);
+    }
+    assert_eq!(
+        counts.nonzero().collect::<Vec<_>>(),
+        [(RejectReason::Cobs, 1), (RejectReason::Auth, 2)]
+    );
+    assert_eq!((counts.total(), counts.get(RejectReason::Replay)), (3, 0));
+}
+
 #[test]
 fn flips_under_valid_framing_are_caught_by_the_header_checks_or_the_aead() {
     let key = test_key();
