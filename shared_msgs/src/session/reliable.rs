@@ -40,20 +40,6 @@ pub fn elapsed(now: u64, then: u32) -> u64 {
     u64::from(clock32(now).wrapping_sub(then))
 }
 
-/// Bits of the session id that place each incarnation's reliable numbering in
-/// its own region of the rseq space (see [`initial_rseq`]).
-pub const RSEQ_REGION_SHIFT: u32 = 24;
-
-/// The first rseq of a session, like TCP's initial sequence number: each boot
-/// numbers its reliable messages from `session_id << 24`, so acknowledgements
-/// the peer still sends for this side's previous incarnation (before it heard
-/// of the reboot) fall outside the new window and acknowledge nothing. Holds
-/// while an incarnation sends fewer than 2^24 reliable messages and fewer than
-/// 256 reboots separate the two incarnations.
-pub const fn initial_rseq(session_id: u32) -> u32 {
-    session_id << RSEQ_REGION_SHIFT
-}
-
 /// Reliable transmissions after which an unacknowledged message is declared lost.
 pub const LOSS_THRESHOLD: u32 = 3;
 /// Probe timeouts of one message that are not backed off: a radio loses
