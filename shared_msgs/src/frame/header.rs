@@ -668,6 +668,43 @@ mod tests {
     }
 
     #[test]
+    fn every_counter_width_reads_back() {
+        const WIDTHS: [Width; 3] = [Width::U8, Width::U16, Width::U32];
+        for seq in WIDTHS {
+            for rseq in WIDTHS {
+                for ack in WIDTHS {
+                    let widths = Widths { seq, rseq, ack };
+                    let acks = Acks {
+                        ack: 0x0102_0304,
+                        bits: 5,
+                    };
+                    let h = Header {
+                        seq: 0x0a0b_0c0d,
+                        ..header(
+                            MessageTag::MacroAction,
+                            TrafficClass::Reliable,
+                            Some(0x1122_3344),
+                            Some(acks),
+                            widths,
+                        )
+                    };
+                    let bytes = h.write().unwrap_or_else(|_| unreachable!());
+                    let wire =
+                        WireHeader::parse(bytes.as_slice()).unwrap_or_else(|_| unreachable!());
+                    assert_eq!(wire.widths, widths);
+                    let e = Expect {
+                        session: h.session,
+                        seq: h.seq,
+                        rseq: 0x1122_3344,
+                        ack: acks.ack,
+                    };
+                    assert_eq!(wire.expand(&e), h, "{widths:?}");
+                }
+            }
+        }
+    }
+
+    #[test]
     fn varints_must_be_minimal() {
         let mut r = Reader {
             bytes: &[0x80, 0x00],

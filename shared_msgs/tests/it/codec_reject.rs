@@ -9,8 +9,8 @@ use std::sync::OnceLock;
 use crate::support::common::*;
 use proptest::prelude::*;
 use shared_msgs::frame::{
-    self, AeadKey, DATA_TAG_LEN, DecodeError, Field, Header, MAX_ENCODED, RejectCounts,
-    RejectReason, WireHeader,
+    self, Acks, AeadKey, DATA_TAG_LEN, DecodeError, Expect, Field, Header, MAX_ENCODED,
+    RejectCounts, RejectReason, Widths, WireHeader,
 };
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::*;
@@ -312,6 +312,36 @@ fn framing_errors_are_named() {
         frame::decode(&key, &restuff(raw[..3].to_vec())),
         Err(DecodeError::Short { len: 3 })
     );
+}
+
+/// The associated data binds the expanded counters: a receiver that expands
+/// a truncated rseq or ack to another value than the sender's gets an Auth
+/// failure, never a message under wrong counters.
+#[test]
+fn a_counter_expanded_to_another_value_fails_authentication() {
+    let key = test_key();
+    let m = Message::MacroAction(typical_macro_action());
+    let sent = Header {
+        rseq: Some(300),
+        ack: Some(Acks { ack: 700, bits: 0 }),
+        widths: Widths::COMPACT,
+        ..header_for(&m, 7, 5)
+    };
+    let sealed = frame::parse(&encode_body(&key, &sent, &m)).expect("parses");
+    let right = Expect {
+        session: 7,
+        seq: 5,
+        rseq: 300,
+        ack: 700,
+    };
+    assert_eq!(sealed.open_with(&key, &right), Ok((sent, m)));
+    for wrong in [Expect { rseq: 0, ..right }, Expect { ack: 0, ..right }] {
+        assert_eq!(
+            sealed.open_with(&key, &wrong),
+            Err(DecodeError::Auth),
+            "{wrong:?}"
+        );
+    }
 }
 
 /// Every decode error has its own message, naming the value it carries.
