@@ -635,6 +635,7 @@ mod tests {
             Widths::COMPACT,
         );
         assert_eq!(least.len(), MIN_HEADER_LEN);
+        assert!(!least.is_empty(), "a header is never empty");
         // The largest: a data frame with the longest tag, every counter in
         // full and a 10-byte bitmap; it is written whole and reads back.
         let longest_tag = MessageTag::ALL

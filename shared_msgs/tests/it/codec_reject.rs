@@ -286,6 +286,15 @@ fn framing_errors_are_named() {
     let key = test_key();
     assert_eq!(frame::decode(&key, &[]), Err(DecodeError::Cobs));
     assert_eq!(frame::decode(&key, &[3, 1, 0, 1]), Err(DecodeError::Cobs));
+    // A delimiter inside the bytes of one frame: refused whole, even when
+    // what precedes it is a valid frame.
+    let (_, _, body) = &sample_frames()[0];
+    let glued = [&body[..], &[0], &body[..]].concat();
+    assert_eq!(frame::decode(&key, &glued), Err(DecodeError::Cobs));
+    assert_eq!(
+        frame::decode(&key, &[body.as_slice(), &[0]].concat()),
+        Err(DecodeError::Cobs)
+    );
     assert_eq!(
         frame::decode(&key, &[1u8; MAX_ENCODED + 1]),
         Err(DecodeError::TooLong {
