@@ -133,4 +133,21 @@ mod tests {
         }
         assert!(l.permille() < 5, "no gaps now: {}", l.permille());
     }
+
+    #[test]
+    fn a_peer_restart_starts_the_sequence_afresh() {
+        let mut l = LossEstimator::default();
+        (500..600)
+            .filter(|s| s % 4 != 0)
+            .for_each(|s| l.on_frame(s));
+        let lossy = l.close_interval();
+        assert!(lossy > 0);
+        // The peer restarted: its seqs begin again at 0, all of them received.
+        l.reset_sequence();
+        (0..100).for_each(|s| l.on_frame(s));
+        assert!(
+            l.close_interval() < lossy,
+            "a loss-free interval lowers the estimate"
+        );
+    }
 }

@@ -65,6 +65,11 @@ fn handshake_comes_first_then_heartbeats_bring_the_link_up() {
         drain_tx(&mut a, 0).is_empty(),
         "the responder waits for an Init"
     );
+    assert_eq!(
+        b.poll_timeout(),
+        Some(0),
+        "the initiator's Init is due at once"
+    );
     let init = drain_tx(&mut b, 0);
     assert_eq!(
         headers(&init).iter().map(|h| h.tag).collect::<Vec<_>>(),
@@ -177,12 +182,21 @@ fn oversize_and_session_owned_messages_are_refused() {
             let _ = m.path.push(node);
         }
     }
-    assert!(matches!(a.send(0, big), Err(SendError::TooLarge { .. })));
-    assert_eq!(
-        a.send(0, Message::Ack(Ack)),
-        Err(SendError::SessionOwned(MessageTag::Ack))
-    );
+    let too_large = a.send(0, big).unwrap_err();
+    let SendError::TooLarge { needed, limit } = too_large else {
+        panic!("{too_large:?}");
+    };
+    let owned = a.send(0, Message::Ack(Ack)).unwrap_err();
+    assert_eq!(owned, SendError::SessionOwned(MessageTag::Ack));
     assert_eq!(a.pending_reliable(), 0);
+    // The refusals explain themselves, naming the sizes and the message type.
+    let text = too_large.to_string();
+    assert!(
+        text.contains(&needed.to_string()) && text.contains(&limit.to_string()),
+        "{text}"
+    );
+    assert!(owned.to_string().contains("Ack"), "{owned}");
+    assert!(SendError::Full.to_string().contains("full"));
 }
 
 #[test]
@@ -314,6 +328,30 @@ fn a_new_ack_state_is_repeated_on_the_next_frames_then_dropped() {
     let mut want = vec![true; 1 + usize::from(ACK_REPEATS)];
     want.resize(carried.len(), false);
     assert_eq!(carried, want);
+}
+
+/// Once the peer is in sync, only heartbeats carry our reliable send base
+/// (other non-reliable frames omit it to save bytes).
+#[test]
+fn a_synced_peer_gets_our_send_base_in_heartbeats_only() {
+    let (mut a, mut b) = connected();
+    owe_an_ack(&mut a, &mut b, 1);
+    let now = 1 + u64::from(b.config().ack_delay_ms);
+    drain_tx(&mut b, now)
+        .iter()
+        .for_each(|f| a.handle_bytes(now, f));
+    assert_eq!(a.in_flight(), 0, "b's ack shows it is in sync");
+    assert_eq!(a.send(now, telemetry(1)), Ok(()));
+    let beat = u64::from(a.config().heartbeat_interval_ms);
+    let sent = headers(&[drain_tx(&mut a, now), drain_tx(&mut a, beat)].concat());
+    let base: Vec<(MessageTag, bool)> = sent.iter().map(|h| (h.tag, h.rseq.is_some())).collect();
+    assert_eq!(
+        base,
+        [
+            (MessageTag::Telemetry, false),
+            (MessageTag::Heartbeat, true)
+        ]
+    );
 }
 
 /// Once the peer has accepted our frames (its heartbeats say which), our
