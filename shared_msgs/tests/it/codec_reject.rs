@@ -3,14 +3,16 @@
 //! version, tampered header under re-done framing, arbitrary bytes. There is
 //! no CRC: the AEAD tag covers every byte of the frame.
 
+use std::collections::HashSet;
 use std::sync::OnceLock;
 
 use crate::support::common::*;
 use proptest::prelude::*;
 use shared_msgs::frame::{
-    self, AeadKey, DATA_TAG_LEN, DecodeError, Field, Header, MAX_ENCODED, RejectCounts,
-    RejectReason, WireHeader,
+    self, Acks, AeadKey, DATA_TAG_LEN, DecodeError, Expect, Field, Header, MAX_ENCODED,
+    RejectCounts, RejectReason, Widths, WireHeader,
 };
+use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::*;
 
 /// Every sample message plus one frame of exactly 240 bytes, framed (built once).
@@ -87,6 +89,21 @@ fn every_single_bit_flip_is_rejected() {
     // caught by the tag (one AEAD verify per noisy frame).
     assert!(counts.get(RejectReason::Auth) > 0, "{counts:?}");
     assert!(counts.get(RejectReason::Cobs) > 0, "{counts:?}");
+}
+
+/// The counter summary (what linkdump prints) lists exactly the reasons
+/// recorded, in index order, with their counts.
+#[test]
+fn reject_counts_list_only_the_reasons_recorded() {
+    let mut counts = RejectCounts::new();
+    for r in [RejectReason::Auth, RejectReason::Cobs, RejectReason::Auth] {
+        counts.record(r);
+    }
+    assert_eq!(
+        counts.nonzero().collect::<Vec<_>>(),
+        [(RejectReason::Cobs, 1), (RejectReason::Auth, 2)]
+    );
+    assert_eq!((counts.total(), counts.get(RejectReason::Replay)), (3, 0));
 }
 
 #[test]
@@ -269,10 +286,27 @@ fn framing_errors_are_named() {
     let key = test_key();
     assert_eq!(frame::decode(&key, &[]), Err(DecodeError::Cobs));
     assert_eq!(frame::decode(&key, &[3, 1, 0, 1]), Err(DecodeError::Cobs));
+    // A delimiter inside the bytes of one frame: refused whole, even when
+    // what precedes it is a valid frame.
+    let (_, _, body) = &sample_frames()[0];
+    let glued = [&body[..], &[0], &body[..]].concat();
+    assert_eq!(frame::decode(&key, &glued), Err(DecodeError::Cobs));
+    assert_eq!(
+        frame::decode(&key, &[body.as_slice(), &[0]].concat()),
+        Err(DecodeError::Cobs)
+    );
     assert_eq!(
         frame::decode(&key, &[1u8; MAX_ENCODED + 1]),
         Err(DecodeError::TooLong {
             len: MAX_ENCODED + 1
+        })
+    );
+    // A frame is at most MAX_WIRE_FRAME bytes with its delimiter: one more
+    // byte without it is too long, whatever it holds.
+    assert_eq!(
+        frame::decode(&key, &[1u8; MAX_WIRE_FRAME]),
+        Err(DecodeError::TooLong {
+            len: MAX_WIRE_FRAME
         })
     );
     // A valid header followed by less than a tag.
@@ -287,6 +321,85 @@ fn framing_errors_are_named() {
         frame::decode(&key, &restuff(raw[..3].to_vec())),
         Err(DecodeError::Short { len: 3 })
     );
+}
+
+/// The associated data binds the expanded counters: a receiver that expands
+/// a truncated rseq or ack to another value than the sender's gets an Auth
+/// failure, never a message under wrong counters.
+#[test]
+fn a_counter_expanded_to_another_value_fails_authentication() {
+    let key = test_key();
+    let m = Message::MacroAction(typical_macro_action());
+    let sent = Header {
+        rseq: Some(300),
+        ack: Some(Acks { ack: 700, bits: 0 }),
+        widths: Widths::COMPACT,
+        ..header_for(&m, 7, 5)
+    };
+    let sealed = frame::parse(&encode_body(&key, &sent, &m)).expect("parses");
+    let right = Expect {
+        session: 7,
+        seq: 5,
+        rseq: 300,
+        ack: 700,
+    };
+    assert_eq!(sealed.open_with(&key, &right), Ok((sent, m)));
+    for wrong in [Expect { rseq: 0, ..right }, Expect { ack: 0, ..right }] {
+        assert_eq!(
+            sealed.open_with(&key, &wrong),
+            Err(DecodeError::Auth),
+            "{wrong:?}"
+        );
+    }
+}
+
+/// Every decode error has its own message, naming the value it carries.
+#[test]
+fn decode_errors_explain_themselves() {
+    let cases = [
+        (DecodeError::Cobs, ""),
+        (DecodeError::TooLong { len: 321 }, "321"),
+        (DecodeError::Short { len: 5 }, "5"),
+        (
+            DecodeError::Varint {
+                field: Field::AckBits,
+            },
+            "AckBits",
+        ),
+        (DecodeError::Version { got: 9 }, "9"),
+        (DecodeError::Flags { flags: 0x86 }, "0x86"),
+        (DecodeError::UnknownTag(0x77), "0x0077"),
+        (DecodeError::Auth, ""),
+        (DecodeError::Payload, ""),
+        (DecodeError::UnknownSession(0xdead_beef), "0xdeadbeef"),
+    ];
+    let texts: HashSet<String> = cases
+        .iter()
+        .map(|(e, value)| {
+            let text = e.to_string();
+            assert!(text.len() > 10 && text.contains(value), "{e:?}: {text:?}");
+            text
+        })
+        .collect();
+    assert_eq!(texts.len(), cases.len(), "{texts:?}");
+}
+
+/// Every rejection reason has its own stable snake_case name, which `Display`
+/// prints (logs and linkdump's summary show these).
+#[test]
+fn reject_reasons_have_distinct_stable_names() {
+    let names: HashSet<&str> = RejectReason::ALL.iter().map(|r| r.as_str()).collect();
+    assert_eq!(names.len(), RejectReason::COUNT, "{names:?}");
+    for r in RejectReason::ALL {
+        let name = r.to_string();
+        assert_eq!(name, r.as_str());
+        assert!(
+            name.bytes().all(|b| b.is_ascii_lowercase() || b == b'_'),
+            "{name}"
+        );
+    }
+    assert_eq!(RejectReason::StaleSession.as_str(), "stale_session");
+    assert_eq!(RejectReason::Auth.as_str(), "auth");
 }
 
 proptest! {
