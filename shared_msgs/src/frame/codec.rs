@@ -1,6 +1,6 @@
 //! Encode a message into one wire frame and decode one frame back.
 //!
-//! Unstuffed frame: `header (6..=30) ‖ ciphertext (n) ‖ tag` — an 8-byte
+//! Unstuffed frame: `header (6..=MAX_HEADER_LEN, 28 today) ‖ ciphertext (n) ‖ tag` — an 8-byte
 //! AES-256-CCM tag for data frames, a 16-byte HMAC-SHA256 tag for handshake
 //! frames. No length field and no CRC: the frame's length gives the payload's,
 //! and the tag covers every byte (line noise costs one AEAD verify and is
