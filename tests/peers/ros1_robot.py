@@ -27,8 +27,6 @@ and logs one record per message: {"t", "topic": "path", "poses", "frame"},
 "resolution", "frame", "known"} and {"topic": "diag", "names", "values"}.
 """
 
-import argparse
-import json
 import math
 import signal
 import sys
@@ -40,70 +38,23 @@ from geometry_msgs.msg import PoseStamped, Twist
 from nav_msgs.msg import OccupancyGrid, Odometry, Path
 from sensor_msgs.msg import Imu, LaserScan, NavSatFix, NavSatStatus
 
-WGS84_A = 6378137.0
-WGS84_E2 = 6.69437999014e-3
-
-
-def enu_to_geo(lat0, lon0, e, n):
-    """Flat-earth ENU -> WGS84 around the datum (mm-exact over 100 m)."""
-    phi = math.radians(lat0)
-    s = 1.0 - WGS84_E2 * math.sin(phi) ** 2
-    r_n = WGS84_A / math.sqrt(s)
-    r_m = WGS84_A * (1.0 - WGS84_E2) / s ** 1.5
-    return lat0 + math.degrees(n / r_m), lon0 + math.degrees(e / (r_n * math.cos(phi)))
+from unicycle import DT, Unicycle, arguments
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--datum-lat", type=float, required=True)
-    ap.add_argument("--datum-lon", type=float, required=True)
-    ap.add_argument("--x", type=float, default=0.0)
-    ap.add_argument("--y", type=float, default=0.0)
-    ap.add_argument("--yaw", type=float, default=0.0)
-    ap.add_argument("--log", required=True)
-    ap.add_argument("--mute-odom-after", type=float, default=None)
-    ap.add_argument("--bad-odom-every", type=int, default=0)
-    a = ap.parse_args()
+    a = arguments().parse_args()
+    bot = Unicycle(a)
 
-    log = open(a.log, "w", buffering=1)
-    lock = threading.Lock()
-    state = {"x": a.x, "y": a.y, "yaw": a.yaw, "v": 0.0, "w": 0.0, "cv": 0.0, "cw": 0.0}
-    driving_since = [None]
-
-    def write(rec):
-        with lock:
-            log.write(json.dumps(rec) + "\n")
-
-    def on_cmd(msg):
-        with lock:
-            state["cv"], state["cw"] = msg.linear.x, msg.angular.z
-        write({"t": rospy.get_time(), "cmd": [msg.linear.x, msg.angular.z]})
+    def heard(record):
+        return lambda m: record(rospy.get_time(), m)
 
     rospy.init_node("outrider_test_robot", disable_signals=True)
-    rospy.Subscriber("/platform/cmd_vel_unstamped", Twist, on_cmd, queue_size=10)
-
-    def on_path(m):
-        write({"t": rospy.get_time(), "topic": "path", "poses": len(m.poses), "frame": m.header.frame_id})
-
-    def on_goal(m):
-        p = m.pose.position
-        write({"t": rospy.get_time(), "topic": "goal", "x": p.x, "y": p.y, "frame": m.header.frame_id})
-
-    def on_map(m):
-        i = m.info
-        known = sum(1 for c in m.data if c != -1)
-        write({"t": rospy.get_time(), "topic": "map", "width": i.width, "height": i.height,
-               "resolution": i.resolution, "frame": m.header.frame_id, "known": known})
-
-    def on_diag(m):
-        values = {kv.key: kv.value for st in m.status for kv in st.values}
-        write({"t": rospy.get_time(), "topic": "diag", "names": [st.name for st in m.status],
-               "values": values})
-
-    rospy.Subscriber("/outrider/path", Path, on_path, queue_size=2)
-    rospy.Subscriber("/outrider/goal", PoseStamped, on_goal, queue_size=2)
-    rospy.Subscriber("/outrider/map", OccupancyGrid, on_map, queue_size=1)
-    rospy.Subscriber("/diagnostics", DiagnosticArray, on_diag, queue_size=2)
+    rospy.Subscriber("/platform/cmd_vel_unstamped", Twist,
+                     lambda m: bot.command(rospy.get_time(), m.linear.x, m.angular.z), queue_size=10)
+    rospy.Subscriber("/outrider/path", Path, heard(bot.heard_path), queue_size=2)
+    rospy.Subscriber("/outrider/goal", PoseStamped, heard(bot.heard_goal), queue_size=2)
+    rospy.Subscriber("/outrider/map", OccupancyGrid, heard(bot.heard_map), queue_size=1)
+    rospy.Subscriber("/diagnostics", DiagnosticArray, heard(bot.heard_diag), queue_size=2)
     odom_pub = rospy.Publisher("/platform/odom", Odometry, queue_size=10)
     imu_pub = rospy.Publisher("/sensors/imu_0/data", Imu, queue_size=10)
     fix_pub = rospy.Publisher("/sensors/gps_0/fix", NavSatFix, queue_size=10)
@@ -113,31 +64,14 @@ def main():
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
 
-    dt = 0.02
-    tau = 0.2  # the base controller's speed lag
-    rate = rospy.Rate(1.0 / dt)
+    rate = rospy.Rate(1.0 / DT)
     k = 0
     while not stop.is_set() and not rospy.is_shutdown():
         now = rospy.Time.now()
-        with lock:
-            s = state
-            v_prev = s["v"]
-            s["v"] += (s["cv"] - s["v"]) * dt / tau
-            s["w"] += (s["cw"] - s["w"]) * dt / tau
-            s["yaw"] = math.atan2(math.sin(s["yaw"] + s["w"] * dt), math.cos(s["yaw"] + s["w"] * dt))
-            s["x"] += s["v"] * math.cos(s["yaw"]) * dt
-            s["y"] += s["v"] * math.sin(s["yaw"]) * dt
-            x, y, yaw, v, w = s["x"], s["y"], s["yaw"], s["v"], s["w"]
-        accel = (v - v_prev) / dt
-        if abs(v) > 0.2 and driving_since[0] is None:
-            driving_since[0] = now.to_sec()
-        muted = (
-            a.mute_odom_after is not None
-            and driving_since[0] is not None
-            and now.to_sec() - driving_since[0] > a.mute_odom_after
-        )
+        accel = bot.step(now.to_sec())
+        x, y, yaw, v, w = bot.x, bot.y, bot.yaw, bot.v, bot.w
 
-        if not muted:
+        if not bot.odom_muted(now.to_sec()):
             o = Odometry()
             o.header.stamp = now
             o.header.frame_id = "odom"
@@ -147,15 +81,13 @@ def main():
             o.pose.pose.orientation.w = math.cos(yaw / 2)
             o.twist.twist.linear.x = v
             o.twist.twist.angular.z = w
-            n_bad = a.bad_odom_every
-            if n_bad and k % n_bad == n_bad - 1:
-                kind = (k // n_bad) % 3
-                if kind == 0:
-                    o.header.frame_id = "wrong_frame"
-                elif kind == 1:
-                    o.twist.twist.linear.x = float("nan")
-                else:
-                    o.header.stamp = now - rospy.Duration(5.0)
+            spoil = bot.spoil(k)
+            if spoil == "frame":
+                o.header.frame_id = "wrong_frame"
+            elif spoil == "nan":
+                o.twist.twist.linear.x = float("nan")
+            elif spoil == "stale":
+                o.header.stamp = now - rospy.Duration(5.0)
             odom_pub.publish(o)
 
         m = Imu()
@@ -169,7 +101,7 @@ def main():
         imu_pub.publish(m)
 
         if k % 10 == 0:
-            lat, lon = enu_to_geo(a.datum_lat, a.datum_lon, x, y)
+            lat, lon = bot.geo()
             f = NavSatFix()
             f.header.stamp = now
             f.header.frame_id = "gps_0_link"
@@ -179,7 +111,7 @@ def main():
             f.position_covariance = [0.25, 0, 0, 0, 0.25, 0, 0, 0, 1.0]
             f.position_covariance_type = NavSatFix.COVARIANCE_TYPE_DIAGONAL_KNOWN
             fix_pub.publish(f)
-            write({"t": now.to_sec(), "x": x, "y": y, "yaw": yaw, "v": v, "w": w})
+            bot.pose_record(now.to_sec())
 
         if k % 5 == 0:
             sc = LaserScan()
@@ -198,7 +130,7 @@ def main():
             rate.sleep()
         except rospy.ROSInterruptException:
             break
-    log.close()
+    bot.close()
     return 0
 
 

@@ -32,8 +32,6 @@ and logs one record per message: {"t", "topic": "path", "poses", "frame"},
 "resolution", "frame", "known"} and {"topic": "diag", "names", "values"}.
 """
 
-import argparse
-import json
 import math
 import signal
 import sys
@@ -50,8 +48,7 @@ from cyclonedds.sub import DataReader
 from cyclonedds.topic import Topic
 from cyclonedds.util import duration
 
-WGS84_A = 6378137.0
-WGS84_E2 = 6.69437999014e-3
+from unicycle import DT, Unicycle, arguments
 
 
 def ros(pkg, name):
@@ -220,42 +217,17 @@ class TruncatedImu(IdlStruct, typename=ros("sensor_msgs", "Imu")):
     header: Header = field(default_factory=Header)
 
 
-def enu_to_geo(lat0, lon0, e, n):
-    """Flat-earth ENU -> WGS84 around the datum (mm-exact over 100 m)."""
-    phi = math.radians(lat0)
-    s = 1.0 - WGS84_E2 * math.sin(phi) ** 2
-    r_n = WGS84_A / math.sqrt(s)
-    r_m = WGS84_A * (1.0 - WGS84_E2) / s ** 1.5
-    return lat0 + math.degrees(n / r_m), lon0 + math.degrees(e / (r_n * math.cos(phi)))
-
-
 def stamp(t):
     sec = math.floor(t)
     return Time(sec=int(sec), nanosec=int((t - sec) * 1e9))
 
 
 def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--datum-lat", type=float, required=True)
-    ap.add_argument("--datum-lon", type=float, required=True)
-    ap.add_argument("--x", type=float, default=0.0)
-    ap.add_argument("--y", type=float, default=0.0)
-    ap.add_argument("--yaw", type=float, default=0.0)
-    ap.add_argument("--log", required=True)
+    ap = arguments()
     ap.add_argument("--domain", type=int, default=0)
-    ap.add_argument("--mute-odom-after", type=float, default=None)
-    ap.add_argument("--bad-odom-every", type=int, default=0)
     ap.add_argument("--garbage-imu-every", type=int, default=0)
     a = ap.parse_args()
-
-    log = open(a.log, "w", buffering=1)
-    lock = threading.Lock()
-    state = {"x": a.x, "y": a.y, "yaw": a.yaw, "v": 0.0, "w": 0.0, "cv": 0.0, "cw": 0.0}
-    driving_since = [None]
-
-    def write(rec):
-        with lock:
-            log.write(json.dumps(rec) + "\n")
+    bot = Unicycle(a)
 
     # rmw's default profile, in plain CDR (XCDR1) as rmw_cyclonedds writes it.
     qos = Qos(
@@ -269,32 +241,15 @@ def main():
     def writer(name, ty):
         return DataWriter(dp, Topic(dp, "rt" + name, ty), qos=qos)
 
-    cmd_reader = DataReader(dp, Topic(dp, "rt/platform/cmd_vel_unstamped", Twist), qos=qos)
     def reader(name, ty):
         return DataReader(dp, Topic(dp, "rt" + name, ty), qos=qos)
 
-    def on_path(t, m):
-        write({"t": t, "topic": "path", "poses": len(m.poses), "frame": m.header.frame_id})
-
-    def on_goal(t, m):
-        p = m.pose.position
-        write({"t": t, "topic": "goal", "x": p.x, "y": p.y, "frame": m.header.frame_id})
-
-    def on_map(t, m):
-        i = m.info
-        known = sum(1 for c in m.data if c != -1)
-        write({"t": t, "topic": "map", "width": i.width, "height": i.height,
-               "resolution": i.resolution, "frame": m.header.frame_id, "known": known})
-
-    def on_diag(t, m):
-        values = {kv.key: kv.value for st in m.status for kv in st.values}
-        write({"t": t, "topic": "diag", "names": [st.name for st in m.status], "values": values})
-
+    cmd_reader = reader("/platform/cmd_vel_unstamped", Twist)
     listeners = [
-        (reader("/outrider/path", Path), Path, on_path),
-        (reader("/outrider/goal", PoseStamped), PoseStamped, on_goal),
-        (reader("/outrider/map", OccupancyGrid), OccupancyGrid, on_map),
-        (reader("/diagnostics", DiagnosticArray), DiagnosticArray, on_diag),
+        (reader("/outrider/path", Path), Path, bot.heard_path),
+        (reader("/outrider/goal", PoseStamped), PoseStamped, bot.heard_goal),
+        (reader("/outrider/map", OccupancyGrid), OccupancyGrid, bot.heard_map),
+        (reader("/diagnostics", DiagnosticArray), DiagnosticArray, bot.heard_diag),
     ]
     odom_pub = writer("/platform/odom", Odometry)
     imu_pub = writer("/sensors/imu_0/data", Imu)
@@ -310,57 +265,35 @@ def main():
     signal.signal(signal.SIGTERM, lambda *_: stop.set())
     signal.signal(signal.SIGINT, lambda *_: stop.set())
 
-    dt = 0.02
-    tau = 0.2  # the base controller's speed lag
     k = 0
     next_t = time.monotonic()
     while not stop.is_set():
         now = time.time()
         for msg in cmd_reader.take(N=100):
-            if not isinstance(msg, Twist):
-                continue  # an invalid sample (a writer gone)
-            with lock:
-                state["cv"], state["cw"] = msg.linear.x, msg.angular.z
-            write({"t": now, "cmd": [msg.linear.x, msg.angular.z]})
-        for rd, ty, on in listeners:
+            if isinstance(msg, Twist):  # else an invalid sample (a writer gone)
+                bot.command(now, msg.linear.x, msg.angular.z)
+        for rd, ty, heard in listeners:
             for msg in rd.take(N=10):
                 if isinstance(msg, ty):
-                    on(now, msg)
-        with lock:
-            s = state
-            v_prev = s["v"]
-            s["v"] += (s["cv"] - s["v"]) * dt / tau
-            s["w"] += (s["cw"] - s["w"]) * dt / tau
-            s["yaw"] = math.atan2(math.sin(s["yaw"] + s["w"] * dt), math.cos(s["yaw"] + s["w"] * dt))
-            s["x"] += s["v"] * math.cos(s["yaw"]) * dt
-            s["y"] += s["v"] * math.sin(s["yaw"]) * dt
-            x, y, yaw, v, w = s["x"], s["y"], s["yaw"], s["v"], s["w"]
-        accel = (v - v_prev) / dt
-        if abs(v) > 0.2 and driving_since[0] is None:
-            driving_since[0] = now
-        muted = (
-            a.mute_odom_after is not None
-            and driving_since[0] is not None
-            and now - driving_since[0] > a.mute_odom_after
-        )
+                    heard(now, msg)
+        accel = bot.step(now)
+        x, y, yaw, v, w = bot.x, bot.y, bot.yaw, bot.v, bot.w
         t = stamp(now)
 
-        if not muted:
+        if not bot.odom_muted(now):
             o = Odometry(header=Header(stamp=t, frame_id="odom"), child_frame_id="base_link")
             o.pose.pose.position.x, o.pose.pose.position.y = x, y
             o.pose.pose.orientation.z = math.sin(yaw / 2)
             o.pose.pose.orientation.w = math.cos(yaw / 2)
             o.twist.twist.linear.x = v
             o.twist.twist.angular.z = w
-            n_bad = a.bad_odom_every
-            if n_bad and k % n_bad == n_bad - 1:
-                kind = (k // n_bad) % 3
-                if kind == 0:
-                    o.header.frame_id = "wrong_frame"
-                elif kind == 1:
-                    o.twist.twist.linear.x = float("nan")
-                else:
-                    o.header.stamp = stamp(now - 5.0)
+            spoil = bot.spoil(k)
+            if spoil == "frame":
+                o.header.frame_id = "wrong_frame"
+            elif spoil == "nan":
+                o.twist.twist.linear.x = float("nan")
+            elif spoil == "stale":
+                o.header.stamp = stamp(now - 5.0)
             odom_pub.write(o)
 
         m = Imu(header=Header(stamp=t, frame_id="imu_0_link"))
@@ -374,7 +307,7 @@ def main():
             garbage_pub.write(TruncatedImu(header=Header(stamp=t, frame_id="imu_0_link")))
 
         if k % 10 == 0:
-            lat, lon = enu_to_geo(a.datum_lat, a.datum_lon, x, y)
+            lat, lon = bot.geo()
             f = NavSatFix(
                 header=Header(stamp=t, frame_id="gps_0_link"),
                 status=NavSatStatus(status=0, service=1),  # STATUS_FIX, SERVICE_GPS
@@ -385,7 +318,7 @@ def main():
                 position_covariance_type=2,  # COVARIANCE_TYPE_DIAGONAL_KNOWN
             )
             fix_pub.write(f)
-            write({"t": now, "x": x, "y": y, "yaw": yaw, "v": v, "w": w})
+            bot.pose_record(now)
 
         if k % 5 == 0:
             n = 360
@@ -401,9 +334,9 @@ def main():
             scan_pub.write(sc)
 
         k += 1
-        next_t += dt
+        next_t += DT
         time.sleep(max(0.0, next_t - time.monotonic()))
-    log.close()
+    bot.close()
     return 0
 
 

@@ -61,6 +61,26 @@ impl Default for Flatten {
     }
 }
 
+/// The fields of a cloud of packed float32 `x`, `y`, `z` at offsets 0, 4, 8
+/// (the common layout; other fields may follow within `point_step`).
+pub const XYZ32: [FieldIn<'static>; 3] = [
+    FieldIn {
+        name: "x",
+        offset: 0,
+        datatype: FLOAT32,
+    },
+    FieldIn {
+        name: "y",
+        offset: 4,
+        datatype: FLOAT32,
+    },
+    FieldIn {
+        name: "z",
+        offset: 8,
+        datatype: FLOAT32,
+    },
+];
+
 /// Points a cloud may hold at most (a 128-beam LIDAR at 2048 columns is 262 144).
 pub const MAX_CLOUD_POINTS: u64 = 1 << 20;
 
@@ -167,24 +187,6 @@ pub fn flatten(t_ms: u64, cloud: &CloudIn<'_>, cfg: &Flatten) -> Result<LidarSca
 mod tests {
     use super::*;
 
-    const XYZ: [FieldIn<'static>; 3] = [
-        FieldIn {
-            name: "x",
-            offset: 0,
-            datatype: FLOAT32,
-        },
-        FieldIn {
-            name: "y",
-            offset: 4,
-            datatype: FLOAT32,
-        },
-        FieldIn {
-            name: "z",
-            offset: 8,
-            datatype: FLOAT32,
-        },
-    ];
-
     /// 16-byte points (x, y, z, intensity), little endian, one row.
     fn bytes(points: &[[f32; 3]]) -> Vec<u8> {
         points
@@ -195,7 +197,7 @@ mod tests {
 
     fn cloud<'a>(data: &'a [u8], n: u32) -> CloudIn<'a> {
         CloudIn {
-            fields: &XYZ,
+            fields: &XYZ32,
             is_bigendian: false,
             point_step: 16,
             width: n,
@@ -280,7 +282,7 @@ mod tests {
             ..ok
         };
         let no_z = CloudIn {
-            fields: &XYZ[..2],
+            fields: &XYZ32[..2],
             ..ok
         };
         let ints = [

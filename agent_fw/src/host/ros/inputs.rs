@@ -492,31 +492,13 @@ mod tests {
 
     #[test]
     fn a_point_cloud_is_flattened_through_the_scan_gate() {
-        use super::super::cloud::{FLOAT32, FieldIn};
         let mut r = inputs();
-        let fields = [
-            FieldIn {
-                name: "x",
-                offset: 0,
-                datatype: FLOAT32,
-            },
-            FieldIn {
-                name: "y",
-                offset: 4,
-                datatype: FLOAT32,
-            },
-            FieldIn {
-                name: "z",
-                offset: 8,
-                datatype: FLOAT32,
-            },
-        ];
         let data: Vec<u8> = [2.0f32, 0.0, 0.0]
             .iter()
             .flat_map(|v| v.to_le_bytes())
             .collect();
         let c = CloudIn {
-            fields: &fields,
+            fields: &super::super::cloud::XYZ32,
             is_bigendian: false,
             point_step: 12,
             width: 1,
