@@ -285,44 +285,14 @@ mod tests {
             fields: &XYZ32[..2],
             ..ok
         };
-        let ints = [
-            FieldIn {
-                name: "x",
-                offset: 0,
-                datatype: 2,
-            },
-            FieldIn {
-                name: "y",
-                offset: 4,
-                datatype: FLOAT32,
-            },
-            FieldIn {
-                name: "z",
-                offset: 8,
-                datatype: FLOAT32,
-            },
-        ];
+        let mut ints = XYZ32;
+        ints[0].datatype = 2;
         let int_x = CloudIn {
             fields: &ints,
             ..ok
         };
-        let past_point = [
-            FieldIn {
-                name: "x",
-                offset: 14,
-                datatype: FLOAT32,
-            },
-            FieldIn {
-                name: "y",
-                offset: 4,
-                datatype: FLOAT32,
-            },
-            FieldIn {
-                name: "z",
-                offset: 8,
-                datatype: FLOAT32,
-            },
-        ];
+        let mut past_point = XYZ32;
+        past_point[0].offset = 14;
         let overhang = CloudIn {
             fields: &past_point,
             ..ok

@@ -24,6 +24,13 @@ pub mod ros1;
 #[cfg(feature = "ros2")]
 pub mod ros2;
 
+/// ROS time now (wall clock), ns since the epoch; 0 if the clock is before it.
+pub(crate) fn wall_ns() -> i64 {
+    std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
+}
+
 /// Topic names (relative names resolve under [`RosConfig::namespace`]).
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct RosTopics {

@@ -15,7 +15,7 @@
 mod msgs;
 
 use std::sync::mpsc as std_mpsc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use roslibrust::ros1::{NodeHandle, Publisher};
 use tokio::sync::{mpsc, oneshot};
@@ -25,11 +25,11 @@ use self::msgs::{
     OccupancyGrid, Odometry, Path, PointCloud2, Pose, PoseStamped, Quaternion, Time, Twist,
     TwistStamped, Vector3,
 };
-use super::RosConfig;
 use super::cloud::{CloudIn, FieldIn};
 use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
 use super::inputs::RosInputs;
 use super::outputs::{Outputs, PoseOut};
+use super::{RosConfig, wall_ns};
 use crate::host::gps::SerialGps;
 use crate::host::robot::{
     AgentView, RobotError, RobotEvent, RobotIo, ViewWants, WALL_TICK, elapsed_ms,
@@ -44,13 +44,6 @@ pub const INBOX: usize = 256;
 const QUEUE: usize = 8;
 /// How long `stop` waits for the zero twist to be published and flushed.
 const STOP_FLUSH: Duration = Duration::from_millis(300);
-
-/// ROS time now, ns.
-fn wall_ns() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
-}
 
 enum Incoming {
     Odom(Box<Odometry>),

@@ -32,7 +32,7 @@
 mod msgs;
 
 use std::sync::mpsc;
-use std::time::{Duration, Instant, SystemTime, UNIX_EPOCH};
+use std::time::{Duration, Instant};
 
 use ros2_client::dds::rustdds::DomainParticipantBuilder;
 use ros2_client::qos::{Durability, History, Reliability, WhenFull};
@@ -48,11 +48,11 @@ use self::msgs::{
     OccupancyGrid, Odometry, Path, PointCloud2, Pose, PoseStamped, Quaternion, Time, Twist,
     TwistStamped, Vector3,
 };
-use super::RosConfig;
 use super::cloud::{CloudIn, FieldIn};
 use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
 use super::inputs::RosInputs;
 use super::outputs::{Outputs, PoseOut};
+use super::{RosConfig, wall_ns};
 use crate::host::gps::SerialGps;
 use crate::host::robot::{
     AgentView, RobotError, RobotEvent, RobotIo, ViewWants, WALL_TICK, elapsed_ms,
@@ -68,13 +68,6 @@ const CMD_QUEUE: usize = 10;
 const STOP_FLUSH: Duration = Duration::from_millis(300);
 /// How long a reliable `cmd_vel` write may wait for a full send window.
 const CMD_WHEN_FULL: WhenFull = WhenFull::Wait(Duration::from_millis(20));
-
-/// ROS time now, ns.
-fn wall_ns() -> i64 {
-    SystemTime::now()
-        .duration_since(UNIX_EPOCH)
-        .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))
-}
 
 fn ros_err(what: &str, e: impl std::fmt::Debug) -> RobotError {
     RobotError::Ros(format!("{what}: {e:?}"))
