@@ -96,6 +96,14 @@ enum Cmd {
         /// linked by pseudo-terminal serial pairs (instead of in lockstep).
         #[arg(long)]
         processes: bool,
+        /// With --processes: how the agents reach their simulated robots.
+        /// `sim`: the simulator protocol. `ros1` (a roscore of its own on
+        /// loopback) or `ros1:http://HOST:PORT`, `ros2` or `ros2:DOMAIN_ID`:
+        /// each robot's drivers (odometry, IMU, NavSatFix, LaserScan,
+        /// cmd_vel) under `/<robot>`, each agent_fw on `--robot ros1|ros2`, in
+        /// real time. Needs a hil_sim built with `--features ros1,ros2`.
+        #[arg(long, value_name = "IO", default_value = "sim")]
+        robot_io: hil_sim::processes::RobotIoKind,
         /// Simulated seconds per wall second. With --processes: 0.25 to 4
         /// (default 1; the daemon runs on the wall clock, the agents on the
         /// simulated one). In lockstep: the run sleeps to keep this pace
@@ -147,6 +155,7 @@ fn main() -> ExitCode {
             processes: true,
             time_scale,
             console,
+            robot_io,
             ..
         } => {
             if console.is_some() {
@@ -162,7 +171,7 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             let scale = time_scale.unwrap_or(hil_sim::processes::DEFAULT_TIME_SCALE);
-            return run_processes(&common, planner, scale);
+            return run_processes(&common, planner, scale, robot_io);
         }
         Cmd::Run {
             common,
@@ -171,8 +180,15 @@ fn main() -> ExitCode {
             console,
             console_token,
             linger_s,
+            robot_io,
             ..
         } => {
+            if robot_io.is_ros() {
+                eprintln!(
+                    "hil_sim: --robot-io {robot_io} serves the real agent_fw processes: add --processes"
+                );
+                return ExitCode::from(2);
+            }
             let live = LiveOptions {
                 time_scale: time_scale.or(console.map(|_| 1.0)),
                 console,
@@ -335,7 +351,12 @@ fn load_setup(common: &Common) -> Result<Setup, ExitCode> {
 }
 
 /// `hil_sim run --processes`: the shipped binaries in the loop.
-fn run_processes(common: &Common, planner: String, time_scale: f64) -> ExitCode {
+fn run_processes(
+    common: &Common,
+    planner: String,
+    time_scale: f64,
+    robot_io: hil_sim::processes::RobotIoKind,
+) -> ExitCode {
     use hil_sim::processes::{self, ProcessSettings};
     let setup = match load_setup(common) {
         Ok(s) => s,
@@ -349,10 +370,11 @@ fn run_processes(common: &Common, planner: String, time_scale: f64) -> ExitCode 
         record: common.record.clone(),
         speeds: common.speeds,
         speed_profile: common.speed_profile.clone(),
+        robot_io,
     };
     eprintln!(
-        "running {} with the real base_daemon and agent_fw over pty serial links (time scale {time_scale}) ...",
-        setup.loaded.mission.name
+        "running {} with the real base_daemon and agent_fw over pty serial links, robots over {} (time scale {time_scale}) ...",
+        setup.loaded.mission.name, settings.robot_io
     );
     let run = match processes::run(&setup, &settings) {
         Ok(r) => r,
@@ -369,6 +391,7 @@ fn run_processes(common: &Common, planner: String, time_scale: f64) -> ExitCode 
         run.achieved_scale
     );
     print!("{}", run.daemon_stdout);
+    print!("{}", processes::load_table(&run, &settings.robot_io));
     println!(
         "{}",
         demo::table(&run.report, std::slice::from_ref(&run.timing))

@@ -144,6 +144,18 @@ impl ChildGuard {
         log: &Path,
         pipe_stdout: bool,
     ) -> Result<ChildGuard, ProcessError> {
+        Self::spawn_env(name, bin, args, log, pipe_stdout, &[])
+    }
+
+    /// [`Self::spawn`] with `env` added to the child's environment.
+    pub fn spawn_env(
+        name: &str,
+        bin: &Path,
+        args: &[String],
+        log: &Path,
+        pipe_stdout: bool,
+        env: &[(String, String)],
+    ) -> Result<ChildGuard, ProcessError> {
         let spawn_err = |source| ProcessError::Spawn {
             name: name.into(),
             bin: bin.to_path_buf(),
@@ -161,6 +173,7 @@ impl ChildGuard {
                 "RUST_LOG",
                 std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into()),
             )
+            .envs(env.iter().map(|(k, v)| (k, v)))
             .stdin(Stdio::null())
             .stdout(if pipe_stdout {
                 Stdio::piped()
@@ -210,6 +223,20 @@ impl ChildGuard {
             .find(|&i| text.is_char_boundary(i))
             .unwrap_or(text.len());
         text.get(start..).unwrap_or_default().to_string()
+    }
+
+    /// CPU seconds (user + system) the running child has used so far, from
+    /// `/proc/<pid>/stat`; `None` once it was reaped or off Linux.
+    pub fn cpu_s(&self) -> Option<f64> {
+        let pid = self.child.as_ref()?.id();
+        let stat = std::fs::read_to_string(format!("/proc/{pid}/stat")).ok()?;
+        // Fields after the parenthesised command name: state is field 3, utime 14, stime 15.
+        let rest = stat.get(stat.rfind(')')? + 2..)?;
+        let f: Vec<&str> = rest.split_whitespace().collect();
+        let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
+        // SAFETY: sysconf only reads a system constant.
+        let hz = unsafe { libc::sysconf(libc::_SC_CLK_TCK) };
+        (hz > 0).then(|| ticks as f64 / hz as f64)
     }
 
     /// Kills (SIGKILL) and reaps the child if it still runs.

@@ -92,6 +92,19 @@ fn write(path: &Path, text: &str) -> Result<(), ProcessError> {
     })
 }
 
+/// Appends `text` to the file at `path`.
+pub fn append(path: &Path, text: &str) -> Result<(), ProcessError> {
+    use std::io::Write as _;
+    std::fs::OpenOptions::new()
+        .append(true)
+        .open(path)
+        .and_then(|mut f| f.write_all(text.as_bytes()))
+        .map_err(|source| ProcessError::Write {
+            path: path.to_path_buf(),
+            source,
+        })
+}
+
 fn mkdir(path: &Path) -> Result<(), ProcessError> {
     std::fs::create_dir_all(path).map_err(|source| ProcessError::Write {
         path: path.to_path_buf(),

@@ -20,6 +20,7 @@ pub mod bridge;
 pub mod children;
 pub mod files;
 pub mod robot;
+pub mod ros_io;
 
 use std::io::Read;
 use std::net::TcpListener;
@@ -42,6 +43,7 @@ use crate::setup::Setup;
 use bridge::Bridge;
 use children::{ChildGuard, find_or_build_children};
 use robot::{SensorLink, encode_tick};
+pub use ros_io::RobotIoKind;
 
 /// Default ratio of simulated to wall time.
 pub const DEFAULT_TIME_SCALE: f64 = 1.0;
@@ -112,6 +114,21 @@ pub struct ProcessSettings {
     /// The daemon's speed profile (`base_daemon run --speed-profile`): it
     /// reads and updates it.
     pub speed_profile: Option<PathBuf>,
+    /// How the agents reach their robots (`--robot-io`): the simulator
+    /// protocol, or the robots' drivers over ROS 1 or ROS 2 (see [`ros_io`]).
+    pub robot_io: RobotIoKind,
+}
+
+/// What one agent cost and, over ROS, what went between it and its robot.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct AgentLoad {
+    pub agent: String,
+    /// CPU seconds the agent process used (user + system), if measured.
+    pub cpu_s: Option<f64>,
+    /// Over ROS: messages the robot's drivers published, per sensor
+    /// (odometry, IMU, fix, scan), and twists received on `cmd_vel`.
+    pub published: [u64; 4],
+    pub cmd_vel: u64,
 }
 
 /// The result of a process run.
@@ -128,6 +145,17 @@ pub struct ProcessRun {
     pub summary: Option<MissionSummary>,
     /// Simulated seconds per wall second actually achieved.
     pub achieved_scale: f64,
+    /// Per agent: its CPU use and its ROS traffic.
+    pub load: Vec<AgentLoad>,
+}
+
+/// How a robot's agent gets its sensors and commands its motors.
+enum Port {
+    /// The simulator protocol over TCP: each tick answered.
+    Sim(SensorLink),
+    /// The robot's drivers over ROS, in real time.
+    #[cfg(any(feature = "ros1", feature = "ros2"))]
+    Ros(Box<ros_io::RosRobot>),
 }
 
 /// One robot during the run.
@@ -135,7 +163,7 @@ struct Robot {
     name: String,
     hw: Hardware,
     measured: Measured,
-    link: SensorLink,
+    port: Port,
     bridge: Bridge,
     goal: (f64, f64),
     goal_radius_m: f64,
@@ -176,6 +204,13 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
     if !(scale.is_finite() && (MIN_TIME_SCALE..=MAX_TIME_SCALE).contains(&scale)) {
         return Err(ProcessError::TimeScale(scale));
     }
+    let io = &settings.robot_io;
+    io.check_built()?;
+    if io.is_ros() && scale != 1.0 {
+        return Err(ProcessError::Setup(format!(
+            "--robot-io {io} runs in real time (ROS time is the wall clock): --time-scale must be 1, not {scale}"
+        )));
+    }
     let (daemon_bin, agent_bin) = find_or_build_children()?;
     let stop = agent_fw::host::signals::stop_flag()
         .map_err(|e| ProcessError::Setup(format!("installing signal handlers: {e}")))?;
@@ -193,6 +228,15 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
     let clock = Arc::new(AtomicU64::new(0));
 
     // Robots: files, radio bridge, sensor listener, hardware.
+    let master = match io {
+        RobotIoKind::Ros1(given) => Some(ros_io::master(given.as_deref(), logs)?),
+        _ => None,
+    };
+    let ros_env = if io.is_ros() {
+        ros_io::loopback_env()
+    } else {
+        Vec::new()
+    };
     let mut pending = Vec::new();
     for (i, spec) in m.agents.iter().enumerate() {
         let kind = setup
@@ -205,6 +249,9 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         let cfg = lockstep::agent_config(setup, i, &params, kind);
         let key = lockstep::link_key(seed, cfg.agent.0);
         let f = files::write_agent(work.path(), &key_dir, &spec.id, &cfg, kind, &key, scale)?;
+        if io.is_ros() {
+            files::append(&f.config, &ros_io::agent_ros_table(&spec.id))?;
+        }
         let stream = 100 * (i as u64 + 1);
         let faults = &setup.scenario.faults;
         let bridge = Bridge::start(
@@ -276,40 +323,66 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
             agent: spec.id.clone(),
             why: e.to_string(),
         })?;
+        let robot = match (io, &master) {
+            (RobotIoKind::Ros1(_), Some(m)) => format!("ros1:{}", m.url),
+            (RobotIoKind::Ros2(d), _) => format!("ros2:{d}"),
+            _ => format!("sim:{addr}"),
+        };
         let args = vec![
             "--config".to_string(),
             p.1.config.display().to_string(),
             "--link".into(),
             format!("serial:{}@{PTY_BAUD}", p.2.agent_port),
-            "--sensors".into(),
-            format!("sim:{addr}"),
+            "--robot".into(),
+            robot,
             "--key".into(),
             p.1.key.display().to_string(),
             "--nv".into(),
             p.1.nv.display().to_string(),
         ];
-        agents.push(ChildGuard::spawn(
+        agents.push(ChildGuard::spawn_env(
             &format!("agent_fw ({})", spec.id),
             &agent_bin,
             &args,
             &logs.join(format!("agent_fw-{}.log", spec.id)),
             false,
+            &ros_env,
         )?);
     }
     let mut robots = Vec::new();
     for (spec, (cfg, _, bridge, listener, hw, start)) in m.agents.iter().zip(pending) {
-        let link = SensorLink::accept(&listener, &spec.id, cfg.agent.0, || {
-            if let Some(s) = daemon.try_wait() {
-                return Err(exited(&daemon, s.to_string()));
+        let port = match io {
+            RobotIoKind::Sim => Port::Sim(SensorLink::accept(
+                &listener,
+                &spec.id,
+                cfg.agent.0,
+                || {
+                    if let Some(s) = daemon.try_wait() {
+                        return Err(exited(&daemon, s.to_string()));
+                    }
+                    agents_alive(&mut agents)
+                },
+            )?),
+            #[cfg(any(feature = "ros1", feature = "ros2"))]
+            _ => Port::Ros(Box::new(ros_io::RosRobot::connect(
+                io,
+                master.as_ref().map(|m| m.url.as_str()),
+                &spec.id,
+                cfg.estimator.gps_uere_m,
+            )?)),
+            #[cfg(not(any(feature = "ros1", feature = "ros2")))]
+            _ => {
+                return Err(ProcessError::Setup(format!(
+                    "--robot-io {io}: this hil_sim was built without ROS"
+                )));
             }
-            agents_alive(&mut agents)
-        })?;
+        };
         let goal = m.graph.node(spec.goal).enu;
         robots.push(Robot {
             name: spec.id.clone(),
             hw,
             measured: Measured::default(),
-            link,
+            port,
             bridge,
             goal,
             goal_radius_m: f64::from(cfg.executor.goal_radius_m),
@@ -336,20 +409,37 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         }
         clock.store(now, Ordering::Relaxed);
         for r in robots.iter_mut() {
-            let out = r.link.outbox();
-            encode_tick(&mut r.hw, now, dt, &setup.world, &mut r.measured, out).map_err(
-                |e| match e {
-                    ProcessError::Protocol { why, .. } => ProcessError::Protocol {
-                        agent: r.name.clone(),
-                        why,
-                    },
-                    e => e,
-                },
-            )?;
-            r.link.flush()?;
+            match &mut r.port {
+                Port::Sim(link) => {
+                    let out = link.outbox();
+                    encode_tick(&mut r.hw, now, dt, &setup.world, &mut r.measured, out).map_err(
+                        |e| match e {
+                            ProcessError::Protocol { why, .. } => ProcessError::Protocol {
+                                agent: r.name.clone(),
+                                why,
+                            },
+                            e => e,
+                        },
+                    )?;
+                    link.flush()?;
+                }
+                #[cfg(any(feature = "ros1", feature = "ros2"))]
+                Port::Ros(ros) => {
+                    r.hw.step(now, dt, &setup.world, None, &mut r.measured);
+                    let stamp = agent_fw::host::ros::wall_ns();
+                    ros.publish(&r.name, now, stamp, dt, &r.measured)?;
+                }
+            }
+        }
+        if io.is_ros() {
+            agents_alive(&mut agents)?;
         }
         for r in robots.iter_mut() {
-            let cmd = r.link.motor(now, || agents_alive(&mut agents))?;
+            let cmd = match &mut r.port {
+                Port::Sim(link) => link.motor(now, || agents_alive(&mut agents))?,
+                #[cfg(any(feature = "ros1", feature = "ros2"))]
+                Port::Ros(ros) => ros.motor(now),
+            };
             if cmd.v != 0.0 || cmd.omega != 0.0 {
                 r.commands += 1;
             }
@@ -382,8 +472,17 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
             None
         }
     };
+    let load = robots
+        .iter()
+        .zip(agents.iter())
+        .map(|(r, a)| agent_load(r, a))
+        .collect();
     for r in robots.iter_mut() {
-        r.link.shutdown();
+        match &mut r.port {
+            Port::Sim(link) => link.shutdown(),
+            #[cfg(any(feature = "ros1", feature = "ros2"))]
+            Port::Ros(_) => {}
+        }
     }
     for a in agents.iter_mut() {
         a.wait_or_kill(AGENT_STOP);
@@ -410,7 +509,56 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         daemon_stdout,
         summary,
         achieved_scale,
+        load,
     })
+}
+
+/// The agents' CPU use and, over ROS, the message rates, as printed lines.
+pub fn load_table(run: &ProcessRun, io: &RobotIoKind) -> String {
+    let wall = run.timing.wall_s.max(1e-9);
+    let mut s = String::new();
+    for l in &run.load {
+        let cpu = l.cpu_s.map_or("CPU not measured".into(), |c| {
+            format!("CPU {c:.1} s = {:.1} % of one core", 100.0 * c / wall)
+        });
+        s += &format!("agent_fw ({}): {cpu}", l.agent);
+        if io.is_ros() {
+            let hz = |n: u64| n as f64 / wall;
+            let [o, i, f, sc] = l.published;
+            s += &format!(
+                "; robot published odom {:.1} Hz, imu {:.1} Hz, fix {:.1} Hz, scan {:.1} Hz; cmd_vel received {:.1} Hz",
+                hz(o),
+                hz(i),
+                hz(f),
+                hz(sc),
+                hz(l.cmd_vel)
+            );
+        }
+        s.push('\n');
+    }
+    s
+}
+
+/// Robot `r`'s agent's CPU so far and its ROS traffic.
+fn agent_load(r: &Robot, agent: &ChildGuard) -> AgentLoad {
+    let (agent, cpu_s) = (r.name.clone(), agent.cpu_s());
+    match &r.port {
+        Port::Sim(_) => AgentLoad {
+            agent,
+            cpu_s,
+            ..AgentLoad::default()
+        },
+        #[cfg(any(feature = "ros1", feature = "ros2"))]
+        Port::Ros(ros) => {
+            let c = ros.counts();
+            AgentLoad {
+                agent,
+                cpu_s,
+                published: [c.odom, c.imu, c.fix, c.scan],
+                cmd_vel: c.cmd_vel,
+            }
+        }
+    }
 }
 
 /// The daemon's mission as its journal holds it (`None` if it journaled nothing).
@@ -555,6 +703,7 @@ mod tests {
                 record: None,
                 speeds: SpeedModel::Learned,
                 speed_profile: None,
+                robot_io: RobotIoKind::Sim,
             };
             assert!(
                 matches!(run(&setup, &s), Err(ProcessError::TimeScale(_))),

@@ -294,3 +294,47 @@ fn run_mission(blocked: bool) {
         "outputs written"
     );
 }
+
+/// `--robot-io` refusals, each naming what is wrong, before anything starts:
+/// ROS robots without `--processes`, a name that is none, a time scale other
+/// than 1 over ROS (ROS time is the wall clock) or, in a build without the
+/// ROS features, the feature to build with.
+#[test]
+fn robot_io_is_refused_where_it_cannot_work() {
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/tiny/blocked.toml");
+    let run = |args: &[&str]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_hil_sim"))
+            .arg("run")
+            .args(args)
+            .arg("--scenario")
+            .arg(&scenario)
+            .output()
+            .expect("hil_sim runs");
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).to_string(),
+        )
+    };
+    let (code, err) = run(&["--robot-io", "ros1"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains(
+            "hil_sim: --robot-io ros1 serves the real agent_fw processes: add --processes"
+        ),
+        "{err}"
+    );
+    let (code, err) = run(&["--processes", "--robot-io", "ros3"]);
+    assert_eq!(code, Some(2), "{err}");
+    assert!(
+        err.contains("`ros3`: expected sim, ros1, ros1:http://HOST:PORT, ros2 or ros2:DOMAIN_ID"),
+        "{err}"
+    );
+    let (code, err) = run(&["--processes", "--robot-io", "ros2:4", "--time-scale", "2"]);
+    assert_eq!(code, Some(1), "{err}");
+    let want = if cfg!(feature = "ros2") {
+        "hil_sim: --robot-io ros2:4 runs in real time (ROS time is the wall clock): --time-scale must be 1, not 2"
+    } else {
+        "hil_sim: --robot-io ros2:4: this hil_sim was built without ROS (rebuild it with `--features ros2`)"
+    };
+    assert!(err.contains(want), "{err}");
+}

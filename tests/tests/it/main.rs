@@ -9,6 +9,8 @@ mod support;
 mod demo;
 mod faults;
 mod goal_adjust;
+mod netns;
 mod ros1;
 mod ros2;
 mod ros_rig;
+mod ros_sim;

@@ -16,118 +16,45 @@
 //! (interface `lo`), RustDDS through `ROS_LOCALHOST_ONLY=1`.
 
 use std::path::Path;
-use std::process::{Command, Stdio};
+use std::process::Command;
 
 use base_recorder::peer::gate;
-use hil_sim::processes::children::{die_with_parent, find_or_build_children};
+
+use crate::netns;
 
 use crate::ros_rig::{
     Rig, RobotSide, drives_into_the_goal_region, holds_on_silent_odometry,
     stops_with_a_zero_twist_on_sigterm,
 };
 
-/// Set (to 1) in the re-run of a test inside its network namespace.
-const INSIDE: &str = "OUTRIDER_ROS2_NETNS";
 /// The DDS domain of the tests (any: each namespace is a network of its own).
 const DOMAIN: u8 = 7;
 /// The Python with the `cyclonedds` package (`python3 -m pip install cyclonedds`).
 const PYTHON: &str = "python3";
 
-fn succeeds(cmd: &mut Command) -> bool {
-    cmd.stdin(Stdio::null())
-        .stdout(Stdio::null())
-        .stderr(Stdio::null())
-        .status()
-        .is_ok_and(|s| s.success())
-}
-
 /// The peer (Python's cyclonedds) and a private network namespace, or a skip
 /// (a failure with OUTRIDER_REQUIRE_PEERS=1) saying which is missing.
 fn ros2_peers() -> Option<()> {
-    let cyclonedds = succeeds(Command::new(PYTHON).args([
+    let cyclonedds = netns::succeeds(Command::new(PYTHON).args([
         "-c",
         "import cyclonedds.domain, cyclonedds.idl, cyclonedds.pub, cyclonedds.sub",
     ]));
-    let ip = succeeds(Command::new("ip").arg("-V"));
-    let netns = succeeds(Command::new("unshare").args(["-n", "--", "true"]));
-    gate(if cyclonedds && ip && netns {
-        Ok(())
-    } else {
-        Err(format!(
-            "ROS 2 peer tests need Python's cyclonedds ({PYTHON} -m pip install cyclonedds: {}), \
-             iproute2's ip ({}) and a private network namespace (unshare -n, as root or with \
-             user namespaces: {}), since DDS multicasts and no packet may leave the machine",
+    let ns = netns::available();
+    gate(match (cyclonedds, ns) {
+        (true, Ok(())) => Ok(()),
+        (_, ns) => Err(format!(
+            "ROS 2 peer tests need Python's cyclonedds ({PYTHON} -m pip install cyclonedds: {}) \
+             and, since DDS multicasts and no packet may leave the machine, {}",
             if cyclonedds { "found" } else { "missing" },
-            if ip { "found" } else { "missing" },
-            if netns {
-                "permitted"
-            } else {
-                "not permitted here"
-            },
-        ))
+            ns.err()
+                .unwrap_or_else(|| "a private network namespace (found)".into()),
+        )),
     })
 }
 
-/// Runs `body` in a private network namespace: outside, re-runs the test
-/// `name` (its path in this test binary) alone under `unshare -n` and checks
-/// that it ran and passed; inside, checks that loopback is the only
-/// interface, brings it up with a multicast route, and runs `body`.
+/// Runs `body` in its own network namespace once the peers are there.
 fn in_private_network(name: &str, body: impl FnOnce()) {
-    if std::env::var(INSIDE).is_ok_and(|v| v == "1") {
-        loopback_only_network();
-        body();
-        return;
-    }
-    if ros2_peers().is_none() {
-        return;
-    }
-    // Built outside, so that nothing inside needs more than loopback.
-    find_or_build_children().expect("the binaries");
-    let exe = std::env::current_exe().expect("the test binary");
-    let mut cmd = Command::new("unshare");
-    cmd.args(["-n", "--"])
-        .arg(&exe)
-        .args([name, "--exact", "--nocapture", "--test-threads=1"])
-        .env(INSIDE, "1")
-        .stdin(Stdio::null());
-    die_with_parent(&mut cmd);
-    // The re-run's own waits carry the hang guard.
-    let child = cmd.output().expect("unshare -n runs the test");
-    let out = String::from_utf8_lossy(&child.stdout);
-    let err = String::from_utf8_lossy(&child.stderr);
-    assert!(
-        child.status.success(),
-        "{name} in its network namespace: {}\n--- stdout\n{out}\n--- stderr\n{err}",
-        child.status
-    );
-    // A name that matched nothing would pass too: it must have run.
-    assert!(
-        out.contains("test result: ok. 1 passed"),
-        "{name} did not run in its network namespace\n--- stdout\n{out}\n--- stderr\n{err}"
-    );
-}
-
-/// Inside the namespace: nothing but `lo` (checked first, so that a run
-/// marked inside by mistake changes no real network), brought up with a
-/// multicast route.
-fn loopback_only_network() {
-    let links = Command::new("ip")
-        .args(["-o", "link", "show"])
-        .output()
-        .expect("ip link");
-    let links = String::from_utf8_lossy(&links.stdout);
-    let names: Vec<&str> = links
-        .lines()
-        .filter_map(|l| l.split(':').nth(1).map(str::trim))
-        .collect();
-    assert_eq!(names, ["lo"], "not a private network namespace: {links}");
-    for args in [
-        &["link", "set", "lo", "up"][..],
-        &["route", "add", "224.0.0.0/4", "dev", "lo"][..],
-    ] {
-        let s = Command::new("ip").args(args).status().expect("ip");
-        assert!(s.success(), "ip {args:?}: {s}");
-    }
+    netns::in_private_network(name, &[], ros2_peers, body);
 }
 
 /// The Cyclone DDS robot, on loopback.

@@ -211,6 +211,20 @@ pub enum Level {
     Stale = 3,
 }
 
+impl From<Level> for i8 {
+    /// ROS 1's `int8` level.
+    fn from(l: Level) -> i8 {
+        l as i8
+    }
+}
+
+impl From<Level> for u8 {
+    /// ROS 2's `byte` level.
+    fn from(l: Level) -> u8 {
+        l as u8
+    }
+}
+
 /// One `DiagnosticStatus`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Diagnostic {

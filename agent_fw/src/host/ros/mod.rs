@@ -4,7 +4,9 @@
 //! out-of-order, wrong-frame and non-finite samples counted and dropped, silent
 //! sensors turned into a safe hold), the sans-IO output side ([`outputs`]: the
 //! `cmd_vel` and view schedule, the views in neutral shapes), the conversions
-//! to and from the ROS message shapes ([`convert`]), and the transports: ROS 1
+//! to and from the ROS message shapes ([`convert`]), the messages of both ROS
+//! versions with the agent's and the robot driver's copies into them
+//! ([`msgs`]), and the transports: ROS 1
 //! ([`ros1`], feature `ros1`: TCPROS through `roslibrust`) and ROS 2 (`ros2`,
 //! feature `ros2`: DDS through `ros2-client` on RustDDS).
 //!
@@ -18,6 +20,8 @@ pub mod cloud;
 pub mod convert;
 pub mod fixed;
 pub mod inputs;
+#[cfg(any(feature = "ros1", feature = "ros2"))]
+pub mod msgs;
 pub mod outputs;
 #[cfg(feature = "ros1")]
 pub mod ros1;
@@ -25,7 +29,7 @@ pub mod ros1;
 pub mod ros2;
 
 /// ROS time now (wall clock), ns since the epoch; 0 if the clock is before it.
-pub(crate) fn wall_ns() -> i64 {
+pub fn wall_ns() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
         .map_or(0, |d| i64::try_from(d.as_nanos()).unwrap_or(i64::MAX))

@@ -12,7 +12,10 @@
 //! - The view task publishes the path, the goal, the occupancy grid and the
 //!   diagnostics at their configured rates, for RViz and Foxglove.
 
-mod msgs;
+mod driver;
+pub mod msgs;
+
+pub use driver::Ros1Driver;
 
 use std::sync::mpsc as std_mpsc;
 use std::time::{Duration, Instant};
@@ -21,14 +24,13 @@ use roslibrust::ros1::{NodeHandle, Publisher};
 use tokio::sync::{mpsc, oneshot};
 
 use self::msgs::{
-    DiagnosticArray, DiagnosticStatus, Header, Imu, KeyValue, LaserScan, MapMetaData, NavSatFix,
-    OccupancyGrid, Odometry, Path, PointCloud2, Pose, PoseStamped, Quaternion, Time, Twist,
-    TwistStamped, Vector3,
+    DiagnosticArray, Header, Imu, LaserScan, NavSatFix, OccupancyGrid, Odometry, Path, PointCloud2,
+    PoseStamped, Twist, TwistStamped,
 };
-use super::cloud::{CloudIn, FieldIn};
-use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
 use super::inputs::RosInputs;
-use super::outputs::{Outputs, PoseOut};
+use super::msgs::RosHeader;
+use super::msgs::feed::{self, Sensor, StateMsgs};
+use super::outputs::Outputs;
 use super::{RosConfig, wall_ns};
 use crate::host::gps::SerialGps;
 use crate::host::robot::{
@@ -67,7 +69,7 @@ enum CmdOut {
 }
 
 enum ViewOut {
-    State(Box<(Path, PoseStamped, DiagnosticArray)>),
+    State(Box<StateMsgs<Header, i8>>),
     Map(Box<OccupancyGrid>),
 }
 
@@ -92,6 +94,37 @@ fn ros_err(what: &str, e: impl std::fmt::Display) -> RobotError {
     RobotError::Ros(format!("{what}: {e}"))
 }
 
+/// A one-worker tokio runtime and node `name` registered with the master at
+/// `master`.
+fn start_node(
+    master: &str,
+    name: &str,
+) -> Result<(tokio::runtime::Runtime, NodeHandle), RobotError> {
+    let rt = tokio::runtime::Builder::new_multi_thread()
+        .worker_threads(1)
+        .thread_name("ros1")
+        .enable_all()
+        .build()
+        .map_err(|e| ros_err("cannot start the ROS runtime", e))?;
+    let node = rt
+        .block_on(async {
+            tokio::time::timeout(CONNECT_TIMEOUT, NodeHandle::new(master, name)).await
+        })
+        .map_err(|_| {
+            RobotError::Ros(format!(
+                "the ROS master at {master} did not answer within {} s (is roscore running?)",
+                CONNECT_TIMEOUT.as_secs()
+            ))
+        })?
+        .map_err(|e| {
+            ros_err(
+                &format!("cannot register node {name} with the ROS master at {master}"),
+                e,
+            )
+        })?;
+    Ok((rt, node))
+}
+
 impl Ros1Robot {
     /// Registers with the master at `master` as agent `agent`'s node, subscribes
     /// the sensors and advertises `cmd_vel` and the operator topics.
@@ -102,29 +135,8 @@ impl Ros1Robot {
         uere_m: f32,
         gps: Option<SerialGps>,
     ) -> Result<Ros1Robot, RobotError> {
-        let rt = tokio::runtime::Builder::new_multi_thread()
-            .worker_threads(1)
-            .thread_name("ros1")
-            .enable_all()
-            .build()
-            .map_err(|e| ros_err("cannot start the ROS runtime", e))?;
         let name = cfg.node_name_for(agent);
-        let node = rt
-            .block_on(async {
-                tokio::time::timeout(CONNECT_TIMEOUT, NodeHandle::new(master, &name)).await
-            })
-            .map_err(|_| {
-                RobotError::Ros(format!(
-                    "the ROS master at {master} did not answer within {} s (is roscore running?)",
-                    CONNECT_TIMEOUT.as_secs()
-                ))
-            })?
-            .map_err(|e| {
-                ros_err(
-                    &format!("cannot register node {name} with the ROS master at {master}"),
-                    e,
-                )
-            })?;
+        let (rt, node) = start_node(master, &name)?;
         let start = Instant::now();
         let (tx, inbox) = std_mpsc::sync_channel(INBOX);
         let t = &cfg.topics;
@@ -225,96 +237,14 @@ impl Ros1Robot {
     }
 
     fn feed(&mut self, a: Arrival) {
-        let (l, w) = (a.local_ms, a.wall_ns);
+        let (i, l, w) = (&mut self.inputs, a.local_ms, a.wall_ns);
         match &a.msg {
-            Incoming::Odom(m) => {
-                let tw = &m.twist.twist;
-                self.inputs.handle_odom(
-                    l,
-                    w,
-                    &header(&m.header),
-                    &OdomIn {
-                        v: tw.linear.x,
-                        omega: tw.angular.z,
-                    },
-                );
-            }
-            Incoming::Imu(m) => self.inputs.handle_imu(
-                l,
-                w,
-                &header(&m.header),
-                &ImuIn {
-                    gyro_z: m.angular_velocity.z,
-                    accel_x: m.linear_acceleration.x,
-                    accel_y: m.linear_acceleration.y,
-                },
-            ),
-            Incoming::Fix(m) => self.inputs.handle_fix(
-                l,
-                w,
-                &header(&m.header),
-                &FixIn {
-                    status: m.status.status,
-                    latitude: m.latitude,
-                    longitude: m.longitude,
-                    altitude: m.altitude,
-                    covariance: m.position_covariance.0,
-                    covariance_type: m.position_covariance_type,
-                },
-            ),
-            Incoming::Cloud(m) => {
-                let fields: Vec<FieldIn<'_>> = m
-                    .fields
-                    .iter()
-                    .map(|f| FieldIn {
-                        name: &f.name,
-                        offset: f.offset,
-                        datatype: f.datatype,
-                    })
-                    .collect();
-                self.inputs.handle_cloud(
-                    l,
-                    w,
-                    &header(&m.header),
-                    &CloudIn {
-                        fields: &fields,
-                        is_bigendian: m.is_bigendian,
-                        point_step: m.point_step,
-                        width: m.width,
-                        height: m.height,
-                        row_step: m.row_step,
-                        data: &m.data,
-                    },
-                );
-            }
-            Incoming::Scan(m) => self.inputs.handle_scan(
-                l,
-                w,
-                &header(&m.header),
-                &ScanIn {
-                    angle_min: m.angle_min,
-                    angle_increment: m.angle_increment,
-                    range_min: m.range_min,
-                    range_max: m.range_max,
-                    ranges: &m.ranges,
-                },
-            ),
+            Incoming::Odom(m) => m.feed(i, l, w),
+            Incoming::Imu(m) => m.feed(i, l, w),
+            Incoming::Fix(m) => m.feed(i, l, w),
+            Incoming::Scan(m) => m.feed(i, l, w),
+            Incoming::Cloud(m) => m.feed(i, l, w),
         }
-    }
-
-    fn stamped(frame: &str) -> Header {
-        Header {
-            seq: 0,
-            stamp: Time::from_ns(wall_ns()),
-            frame_id: frame.to_string(),
-        }
-    }
-}
-
-fn header(h: &Header) -> convert::Header<'_> {
-    convert::Header {
-        stamp_ns: h.stamp.ns(),
-        frame_id: &h.frame_id,
     }
 }
 
@@ -364,26 +294,11 @@ enum CmdPublisher {
 
 impl CmdPublisher {
     async fn publish(&self, v: f64, w: f64) {
-        let twist = Twist {
-            linear: Vector3 {
-                x: v,
-                y: 0.0,
-                z: 0.0,
-            },
-            angular: Vector3 {
-                x: 0.0,
-                y: 0.0,
-                z: w,
-            },
-        };
+        let twist = feed::twist(v, w);
         let r = match self {
             CmdPublisher::Plain(p) => p.publish(&twist).await,
             CmdPublisher::Stamped(p, frame) => {
-                let header = Header {
-                    seq: 0,
-                    stamp: Time::from_ns(wall_ns()),
-                    frame_id: frame.clone(),
-                };
+                let header = Header::at_ns(wall_ns(), frame);
                 p.publish(&TwistStamped { header, twist }).await
             }
         };
@@ -434,13 +349,12 @@ async fn view_task(p: Views, mut rx: mpsc::Receiver<ViewOut>) {
     while let Some(v) = rx.recv().await {
         let r = match v {
             ViewOut::State(s) => {
-                let (path, goal, diag) = *s;
-                let mut r = p.0.publish(&path).await;
-                if r.is_ok() && !goal.header.frame_id.is_empty() {
-                    r = p.1.publish(&goal).await;
+                let mut r = p.0.publish(&s.path).await;
+                if let (true, Some(goal)) = (r.is_ok(), &s.goal) {
+                    r = p.1.publish(goal).await;
                 }
                 if r.is_ok() {
-                    r = p.3.publish(&diag).await;
+                    r = p.3.publish(&s.diagnostics).await;
                 }
                 r
             }
@@ -449,20 +363,6 @@ async fn view_task(p: Views, mut rx: mpsc::Receiver<ViewOut>) {
         if let Err(e) = r {
             tracing::warn!("publishing the operator topics: {e}");
         }
-    }
-}
-
-fn pose(p: PoseOut) -> Pose {
-    let [x, y, z] = p.position;
-    let [qx, qy, qz, qw] = p.orientation;
-    Pose {
-        position: Vector3 { x, y, z },
-        orientation: Quaternion {
-            x: qx,
-            y: qy,
-            z: qz,
-            w: qw,
-        },
     }
 }
 
@@ -504,61 +404,13 @@ impl RobotIo for Ros1Robot {
     }
 
     fn show(&mut self, view: &AgentView) {
-        let world = self.cfg.frames.world.clone();
+        let world = &self.cfg.frames.world;
         if let Some(s) = self.outputs.state(view, &self.inputs.stats_values()) {
-            let h = Self::stamped(&world);
-            let poses = s
-                .path
-                .into_iter()
-                .map(|p| PoseStamped {
-                    header: h.clone(),
-                    pose: pose(p),
-                })
-                .collect();
-            let goal = match s.goal {
-                Some(g) => PoseStamped {
-                    header: h.clone(),
-                    pose: pose(g),
-                },
-                None => PoseStamped::default(),
-            };
-            let status = s
-                .status
-                .into_iter()
-                .map(|d| DiagnosticStatus {
-                    level: d.level as i8,
-                    name: d.name,
-                    message: d.message,
-                    hardware_id: s.hardware_id.clone(),
-                    values: d
-                        .values
-                        .into_iter()
-                        .map(|(key, value)| KeyValue { key, value })
-                        .collect(),
-                })
-                .collect();
-            let diag = DiagnosticArray {
-                header: Self::stamped(""),
-                status,
-            };
-            let path = Path { header: h, poses };
-            let _ = self
-                .view
-                .try_send(ViewOut::State(Box::new((path, goal, diag))));
+            let msgs = feed::state(s, world, wall_ns());
+            let _ = self.view.try_send(ViewOut::State(Box::new(msgs)));
         }
         if let Some(g) = self.outputs.grid(view) {
-            let h = Self::stamped(&world);
-            let grid = OccupancyGrid {
-                info: MapMetaData {
-                    map_load_time: h.stamp,
-                    resolution: g.resolution,
-                    width: g.width,
-                    height: g.height,
-                    origin: pose(g.origin),
-                },
-                header: h,
-                data: g.cells,
-            };
+            let grid = feed::grid(g, world, wall_ns());
             let _ = self.view.try_send(ViewOut::Map(Box::new(grid)));
         }
     }

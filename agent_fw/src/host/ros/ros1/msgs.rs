@@ -1,21 +1,21 @@
-//! The ROS 1 messages Outrider speaks, as serde structs in field order (the
-//! ROS 1 wire format is the fields in order, little endian, `u32` lengths
-//! before strings and variable arrays), each with its type name, MD5 sum and
-//! full definition for the TCPROS connection header. The definitions in
-//! `defs/` are the standard ones (`gendeps --cat`), and a test recomputes every
-//! MD5 sum from them, so a field typed wrong here cannot hide.
+//! The ROS 1 instances of the shared messages ([`crate::host::ros::msgs`]):
+//! ROS 1's `time` and `std_msgs/Header` (with its `seq`), and each message's
+//! type name, MD5 sum and full definition for the TCPROS connection header.
+//! The ROS 1 wire format is the fields in order, little endian, `u32` lengths
+//! before strings and variable arrays. The definitions in `defs/` are the
+//! standard ones (`gendeps --cat`), and a test recomputes every MD5 sum from
+//! them, so a field typed wrong in the shared structs cannot hide.
 
 use roslibrust::{MessageDescriptor, RosMessageType};
 use serde::{Deserialize, Serialize};
 
-pub use crate::host::ros::fixed::Fixed;
+use crate::host::ros::msgs::{self as m, RosHeader, RosTime};
 
 macro_rules! messages {
-    ($( $(#[$m:meta])* $name:ident = $ros:literal, $md5:literal, $def:literal { $($field:ident : $ty:ty),* $(,)? } )*) => {
+    ($( $(#[$m:meta])* $name:ident = $generic:ty, $ros:literal, $md5:literal, $def:literal; )*) => {
         $(
             $(#[$m])*
-            #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-            pub struct $name { $(pub $field: $ty),* }
+            pub type $name = $generic;
             impl RosMessageType for $name {
                 const DESCRIPTION: MessageDescriptor = MessageDescriptor::new::<Self>(
                     $ros, $md5, include_str!(concat!("defs/", $def)), "", &[0; 32],
@@ -37,14 +37,13 @@ pub struct Time {
     pub nsecs: u32,
 }
 
-impl Time {
-    /// Nanoseconds (0 for an unset stamp).
-    pub fn ns(&self) -> i64 {
+impl RosTime for Time {
+    fn ns(&self) -> i64 {
         i64::from(self.secs) * 1_000_000_000 + i64::from(self.nsecs)
     }
 
-    /// From nanoseconds since the epoch (clamped to the `u32` seconds of ROS 1).
-    pub fn from_ns(ns: i64) -> Time {
+    /// Clamped to the `u32` seconds of ROS 1.
+    fn from_ns(ns: i64) -> Time {
         let secs = ns.div_euclid(1_000_000_000);
         Time {
             secs: u32::try_from(secs.max(0)).unwrap_or(u32::MAX),
@@ -61,170 +60,60 @@ pub struct Header {
     pub frame_id: String,
 }
 
-/// `geometry_msgs/Vector3` (also `Point`: the same fields).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Vector3 {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
+impl RosHeader for Header {
+    type Time = Time;
+
+    fn new(stamp: Time, frame_id: &str) -> Header {
+        Header {
+            seq: 0,
+            stamp,
+            frame_id: frame_id.to_string(),
+        }
+    }
+
+    fn stamp(&self) -> Time {
+        self.stamp
+    }
+
+    fn frame_id(&self) -> &str {
+        &self.frame_id
+    }
 }
 
-/// `geometry_msgs/Quaternion`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Quaternion {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-    pub w: f64,
-}
-
-/// `geometry_msgs/Pose`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Pose {
-    pub position: Vector3,
-    pub orientation: Quaternion,
-}
-
-/// `geometry_msgs/PoseWithCovariance`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PoseWithCovariance {
-    pub pose: Pose,
-    pub covariance: Fixed<36>,
-}
-
-/// `geometry_msgs/TwistWithCovariance`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TwistWithCovariance {
-    pub twist: Twist,
-    pub covariance: Fixed<36>,
-}
-
-/// `sensor_msgs/NavSatStatus`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct NavSatStatus {
-    pub status: i8,
-    pub service: u16,
-}
-
+/// `diagnostic_msgs/DiagnosticStatus` (`level` is a ROS 1 `byte`: `int8`).
+pub type DiagnosticStatus = m::DiagnosticStatus<i8>;
 /// `nav_msgs/MapMetaData`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MapMetaData {
-    pub map_load_time: Time,
-    pub resolution: f32,
-    pub width: u32,
-    pub height: u32,
-    pub origin: Pose,
-}
-
-/// `sensor_msgs/PointField`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PointField {
-    pub name: String,
-    pub offset: u32,
-    pub datatype: u8,
-    pub count: u32,
-}
-
-/// `diagnostic_msgs/KeyValue`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct KeyValue {
-    pub key: String,
-    pub value: String,
-}
-
-/// `diagnostic_msgs/DiagnosticStatus` (`level` is a ROS 1 `byte`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct DiagnosticStatus {
-    pub level: i8,
-    pub name: String,
-    pub message: String,
-    pub hardware_id: String,
-    pub values: Vec<KeyValue>,
-}
+pub type MapMetaData = m::MapMetaData<Time>;
 
 messages! {
     /// `geometry_msgs/Twist`.
-    #[derive(Copy)]
-    Twist = "geometry_msgs/Twist", "9f195f881246fdfa2798d1d3eebca84a", "twist.msg" {
-        linear: Vector3, angular: Vector3,
-    }
+    Twist = m::Twist, "geometry_msgs/Twist", "9f195f881246fdfa2798d1d3eebca84a", "twist.msg";
     /// `geometry_msgs/TwistStamped`.
-    TwistStamped = "geometry_msgs/TwistStamped", "98d34b0043a2093cf9d9345ab6eef12e", "twiststamped.msg" {
-        header: Header, twist: Twist,
-    }
+    TwistStamped = m::TwistStamped<Header>, "geometry_msgs/TwistStamped", "98d34b0043a2093cf9d9345ab6eef12e", "twiststamped.msg";
     /// `geometry_msgs/PoseStamped`.
-    PoseStamped = "geometry_msgs/PoseStamped", "d3812c3cbc69362b77dc0b19b345f8f5", "posestamped.msg" {
-        header: Header, pose: Pose,
-    }
+    PoseStamped = m::PoseStamped<Header>, "geometry_msgs/PoseStamped", "d3812c3cbc69362b77dc0b19b345f8f5", "posestamped.msg";
     /// `sensor_msgs/Imu`.
-    Imu = "sensor_msgs/Imu", "6a62c6daae103f4ff57a132d6f95cec2", "imu.msg" {
-        header: Header,
-        orientation: Quaternion,
-        orientation_covariance: Fixed<9>,
-        angular_velocity: Vector3,
-        angular_velocity_covariance: Fixed<9>,
-        linear_acceleration: Vector3,
-        linear_acceleration_covariance: Fixed<9>,
-    }
+    Imu = m::Imu<Header>, "sensor_msgs/Imu", "6a62c6daae103f4ff57a132d6f95cec2", "imu.msg";
     /// `sensor_msgs/NavSatFix`.
-    NavSatFix = "sensor_msgs/NavSatFix", "2d3a8cd499b9b4a0249fb98fd05cfa48", "navsatfix.msg" {
-        header: Header,
-        status: NavSatStatus,
-        latitude: f64,
-        longitude: f64,
-        altitude: f64,
-        position_covariance: Fixed<9>,
-        position_covariance_type: u8,
-    }
+    NavSatFix = m::NavSatFix<Header>, "sensor_msgs/NavSatFix", "2d3a8cd499b9b4a0249fb98fd05cfa48", "navsatfix.msg";
     /// `sensor_msgs/LaserScan`.
-    LaserScan = "sensor_msgs/LaserScan", "90c7ef2dc6895d81024acba2ac42f369", "laserscan.msg" {
-        header: Header,
-        angle_min: f32,
-        angle_max: f32,
-        angle_increment: f32,
-        time_increment: f32,
-        scan_time: f32,
-        range_min: f32,
-        range_max: f32,
-        ranges: Vec<f32>,
-        intensities: Vec<f32>,
-    }
+    LaserScan = m::LaserScan<Header>, "sensor_msgs/LaserScan", "90c7ef2dc6895d81024acba2ac42f369", "laserscan.msg";
     /// `sensor_msgs/PointCloud2`.
-    PointCloud2 = "sensor_msgs/PointCloud2", "1158d486dd51d683ce2f1be655c3c181", "pointcloud2.msg" {
-        header: Header,
-        height: u32,
-        width: u32,
-        fields: Vec<PointField>,
-        is_bigendian: bool,
-        point_step: u32,
-        row_step: u32,
-        data: Vec<u8>,
-        is_dense: bool,
-    }
+    PointCloud2 = m::PointCloud2<Header>, "sensor_msgs/PointCloud2", "1158d486dd51d683ce2f1be655c3c181", "pointcloud2.msg";
     /// `nav_msgs/Odometry`.
-    Odometry = "nav_msgs/Odometry", "cd5e73d190d741a2f92e81eda573aca7", "odometry.msg" {
-        header: Header,
-        child_frame_id: String,
-        pose: PoseWithCovariance,
-        twist: TwistWithCovariance,
-    }
+    Odometry = m::Odometry<Header>, "nav_msgs/Odometry", "cd5e73d190d741a2f92e81eda573aca7", "odometry.msg";
     /// `nav_msgs/Path`.
-    Path = "nav_msgs/Path", "6227e2b7e9cce15051f669a5e197bbf7", "path.msg" {
-        header: Header, poses: Vec<PoseStamped>,
-    }
+    Path = m::Path<Header>, "nav_msgs/Path", "6227e2b7e9cce15051f669a5e197bbf7", "path.msg";
     /// `nav_msgs/OccupancyGrid`.
-    OccupancyGrid = "nav_msgs/OccupancyGrid", "3381f2d731d4076ec5c71b0759edbe4e", "occupancygrid.msg" {
-        header: Header, info: MapMetaData, data: Vec<i8>,
-    }
+    OccupancyGrid = m::OccupancyGrid<Header, Time>, "nav_msgs/OccupancyGrid", "3381f2d731d4076ec5c71b0759edbe4e", "occupancygrid.msg";
     /// `diagnostic_msgs/DiagnosticArray`.
-    DiagnosticArray = "diagnostic_msgs/DiagnosticArray", "60810da900de1dd6ddd437c3503511da", "diagnosticarray.msg" {
-        header: Header, status: Vec<DiagnosticStatus>,
-    }
+    DiagnosticArray = m::DiagnosticArray<Header, i8>, "diagnostic_msgs/DiagnosticArray", "60810da900de1dd6ddd437c3503511da", "diagnosticarray.msg";
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::host::ros::msgs::{Fixed, PoseWithCovariance, Vector3};
 
     #[test]
     fn every_md5_sum_is_the_one_computed_from_its_definition() {

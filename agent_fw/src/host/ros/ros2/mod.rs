@@ -29,7 +29,10 @@
 //! `ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST` keeps DDS on the loopback
 //! interface, as they do for rmw.
 
-mod msgs;
+mod driver;
+pub mod msgs;
+
+pub use driver::Ros2Driver;
 
 use std::sync::mpsc;
 use std::time::{Duration, Instant};
@@ -44,14 +47,13 @@ use serde::Serialize;
 use serde::de::DeserializeOwned;
 
 use self::msgs::{
-    DiagnosticArray, DiagnosticStatus, Header, Imu, KeyValue, LaserScan, MapMetaData, NavSatFix,
-    OccupancyGrid, Odometry, Path, PointCloud2, Pose, PoseStamped, Quaternion, Time, Twist,
-    TwistStamped, Vector3,
+    DiagnosticArray, Header, Imu, LaserScan, NavSatFix, OccupancyGrid, Odometry, Path, PointCloud2,
+    PoseStamped, Twist, TwistStamped,
 };
-use super::cloud::{CloudIn, FieldIn};
-use super::convert::{self, FixIn, ImuIn, OdomIn, ScanIn};
 use super::inputs::RosInputs;
-use super::outputs::{Outputs, PoseOut};
+use super::msgs::RosHeader;
+use super::msgs::feed::{self, Sensor, StateMsgs};
+use super::outputs::Outputs;
 use super::{RosConfig, wall_ns};
 use crate::host::gps::SerialGps;
 use crate::host::robot::{
@@ -126,13 +128,14 @@ struct Sub<M: 'static> {
     errors: u64,
 }
 
-impl<M: DeserializeOwned + 'static> Sub<M> {
-    /// The messages received since the last call (at most [`INBOX`]); a
-    /// message that does not decode is counted, and the first one logged.
-    fn drain(&mut self, out: &mut Vec<M>) {
+impl<M: DeserializeOwned + Sensor + 'static> Sub<M> {
+    /// Feeds the messages received since the last call (at most [`INBOX`])
+    /// to `inputs`; a message that does not decode is counted, and the first
+    /// one logged.
+    fn feed(&mut self, inputs: &mut RosInputs, local_ms: u64, wall_ns: i64) {
         for _ in 0..INBOX {
             match self.sub.take() {
-                Ok(Some((m, _info))) => out.push(m),
+                Ok(Some((m, _info))) => m.feed(inputs, local_ms, wall_ns),
                 Ok(None) => break,
                 Err(e) => {
                     if self.errors == 0 {
@@ -158,23 +161,12 @@ enum CmdPublisher {
 
 impl CmdPublisher {
     fn publish(&self, v: f64, w: f64) {
-        let twist = Twist {
-            linear: Vector3 {
-                x: v,
-                y: 0.0,
-                z: 0.0,
-            },
-            angular: Vector3 {
-                x: 0.0,
-                y: 0.0,
-                z: w,
-            },
-        };
+        let twist = feed::twist(v, w);
         let r = match self {
             CmdPublisher::Plain(p) => p.publish(twist).map_err(|e| format!("{e:?}")),
             CmdPublisher::Stamped(p, frame) => p
                 .publish(TwistStamped {
-                    header: stamped(frame),
+                    header: Header::at_ns(wall_ns(), frame),
                     twist,
                 })
                 .map_err(|e| format!("{e:?}")),
@@ -212,34 +204,6 @@ fn cmd_thread(p: CmdPublisher, rx: mpsc::Receiver<CmdOut>, timeout: Duration) {
             }
             Err(mpsc::RecvTimeoutError::Timeout) => {}
         }
-    }
-}
-
-fn stamped(frame: &str) -> Header {
-    Header {
-        stamp: Time::from_ns(wall_ns()),
-        frame_id: frame.to_string(),
-    }
-}
-
-fn header(h: &Header) -> convert::Header<'_> {
-    convert::Header {
-        stamp_ns: h.stamp.ns(),
-        frame_id: &h.frame_id,
-    }
-}
-
-fn pose(p: PoseOut) -> Pose {
-    let [x, y, z] = p.position;
-    let [qx, qy, qz, qw] = p.orientation;
-    Pose {
-        position: Vector3 { x, y, z },
-        orientation: Quaternion {
-            x: qx,
-            y: qy,
-            z: qz,
-            w: qw,
-        },
     }
 }
 
@@ -315,6 +279,27 @@ fn advertise<M: Serialize>(
         .map_err(|e| ros_err(&format!("cannot advertise {name}"), e))
 }
 
+/// Joins DDS domain `domain` (loopback only if the ROS environment says so,
+/// the returned flag) with node `name`.
+fn join(domain: u16, name: &str) -> Result<(Context, Node, bool), RobotError> {
+    let mut dp = DomainParticipantBuilder::new(domain);
+    let local = localhost_only();
+    if local {
+        dp = dp.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
+    }
+    let dp = dp
+        .build()
+        .map_err(|e| ros_err(&format!("cannot join DDS domain {domain}"), e))?;
+    let context = Context::from_domain_participant(dp)
+        .map_err(|e| ros_err("cannot start the ROS 2 context", e))?;
+    let node_name =
+        NodeName::new("/", name).map_err(|e| ros_err(&format!("bad node name {name}"), e))?;
+    let node = context
+        .new_node(node_name, NodeOptions::new().enable_rosout(false))
+        .map_err(|e| ros_err(&format!("cannot create node {name}"), e))?;
+    Ok((context, node, local))
+}
+
 impl Ros2Robot {
     /// Joins DDS domain `domain` as agent `agent`'s node, subscribes the
     /// sensors and advertises `cmd_vel` and the operator topics.
@@ -325,22 +310,8 @@ impl Ros2Robot {
         uere_m: f32,
         gps: Option<SerialGps>,
     ) -> Result<Ros2Robot, RobotError> {
-        let mut dp = DomainParticipantBuilder::new(domain);
-        let local = localhost_only();
-        if local {
-            dp = dp.with_only_networks([std::net::Ipv4Addr::LOCALHOST]);
-        }
-        let dp = dp
-            .build()
-            .map_err(|e| ros_err(&format!("cannot join DDS domain {domain}"), e))?;
-        let context = Context::from_domain_participant(dp)
-            .map_err(|e| ros_err("cannot start the ROS 2 context", e))?;
         let name = cfg.node_name_for(agent);
-        let node_name =
-            NodeName::new("/", &name).map_err(|e| ros_err(&format!("bad node name {name}"), e))?;
-        let mut node = context
-            .new_node(node_name, NodeOptions::new().enable_rosout(false))
-            .map_err(|e| ros_err(&format!("cannot create node {name}"), e))?;
+        let (context, mut node, local) = join(domain, &name)?;
         let t = &cfg.topics;
         let sensors = sensor_qos(cfg);
         let odom = subscribe(&mut node, &cfg.resolve(&t.odom), "Odometry", &sensors)?;
@@ -446,99 +417,17 @@ impl Ros2Robot {
     /// Takes what every subscription received and feeds the input gates.
     fn receive(&mut self) {
         let (l, w) = (elapsed_ms(self.start), wall_ns());
-        let mut odom = Vec::new();
-        self.odom.drain(&mut odom);
-        for m in &odom {
-            let tw = &m.twist.twist;
-            self.inputs.handle_odom(
-                l,
-                w,
-                &header(&m.header),
-                &OdomIn {
-                    v: tw.linear.x,
-                    omega: tw.angular.z,
-                },
-            );
-        }
-        let mut imu = Vec::new();
-        self.imu.drain(&mut imu);
-        for m in &imu {
-            self.inputs.handle_imu(
-                l,
-                w,
-                &header(&m.header),
-                &ImuIn {
-                    gyro_z: m.angular_velocity.z,
-                    accel_x: m.linear_acceleration.x,
-                    accel_y: m.linear_acceleration.y,
-                },
-            );
-        }
+        let i = &mut self.inputs;
+        self.odom.feed(i, l, w);
+        self.imu.feed(i, l, w);
         if let Some(s) = &mut self.fix {
-            let mut fixes = Vec::new();
-            s.drain(&mut fixes);
-            for m in &fixes {
-                self.inputs.handle_fix(
-                    l,
-                    w,
-                    &header(&m.header),
-                    &FixIn {
-                        status: m.status.status,
-                        latitude: m.latitude,
-                        longitude: m.longitude,
-                        altitude: m.altitude,
-                        covariance: m.position_covariance.0,
-                        covariance_type: m.position_covariance_type,
-                    },
-                );
-            }
+            s.feed(i, l, w);
         }
         if let Some(s) = &mut self.scan {
-            let mut scans = Vec::new();
-            s.drain(&mut scans);
-            for m in &scans {
-                self.inputs.handle_scan(
-                    l,
-                    w,
-                    &header(&m.header),
-                    &ScanIn {
-                        angle_min: m.angle_min,
-                        angle_increment: m.angle_increment,
-                        range_min: m.range_min,
-                        range_max: m.range_max,
-                        ranges: &m.ranges,
-                    },
-                );
-            }
+            s.feed(i, l, w);
         }
         if let Some(s) = &mut self.cloud {
-            let mut clouds = Vec::new();
-            s.drain(&mut clouds);
-            for m in &clouds {
-                let fields: Vec<FieldIn<'_>> = m
-                    .fields
-                    .iter()
-                    .map(|f| FieldIn {
-                        name: &f.name,
-                        offset: f.offset,
-                        datatype: f.datatype,
-                    })
-                    .collect();
-                self.inputs.handle_cloud(
-                    l,
-                    w,
-                    &header(&m.header),
-                    &CloudIn {
-                        fields: &fields,
-                        is_bigendian: m.is_bigendian,
-                        point_step: m.point_step,
-                        width: m.width,
-                        height: m.height,
-                        row_step: m.row_step,
-                        data: &m.data,
-                    },
-                );
-            }
+            s.feed(i, l, w);
         }
     }
 
@@ -591,59 +480,16 @@ impl RobotIo for Ros2Robot {
         values.push(("decode_errors".into(), self.decode_errors().to_string()));
         values.push(("cmd_vel_overflow".into(), self.cmd_overflow.to_string()));
         if let Some(s) = self.outputs.state(view, &values) {
-            let h = stamped(world);
-            let path = Path {
-                header: h.clone(),
-                poses: s
-                    .path
-                    .into_iter()
-                    .map(|p| PoseStamped {
-                        header: h.clone(),
-                        pose: pose(p),
-                    })
-                    .collect(),
-            };
-            let status = s
-                .status
-                .into_iter()
-                .map(|d| DiagnosticStatus {
-                    level: d.level as u8,
-                    name: d.name,
-                    message: d.message,
-                    hardware_id: s.hardware_id.clone(),
-                    values: d
-                        .values
-                        .into_iter()
-                        .map(|(key, value)| KeyValue { key, value })
-                        .collect(),
-                })
-                .collect();
+            let m: StateMsgs<Header, u8> = feed::state(s, world, wall_ns());
             // Best effort: a full send window drops a view (the next replaces it).
-            let _ = self.views.path.publish(path);
-            if let Some(g) = s.goal {
-                let _ = self.views.goal.publish(PoseStamped {
-                    header: h,
-                    pose: pose(g),
-                });
+            let _ = self.views.path.publish(m.path);
+            if let Some(g) = m.goal {
+                let _ = self.views.goal.publish(g);
             }
-            let _ = self.views.diagnostics.publish(DiagnosticArray {
-                header: stamped(""),
-                status,
-            });
+            let _ = self.views.diagnostics.publish(m.diagnostics);
         }
         if let Some(g) = self.outputs.grid(view) {
-            let h = stamped(world);
-            let _ = self.views.map.publish(OccupancyGrid {
-                info: MapMetaData {
-                    map_load_time: h.stamp,
-                    resolution: g.resolution,
-                    width: g.width,
-                    height: g.height,
-                    origin: pose(g.origin),
-                },
-                header: h,
-                data: g.cells,
-            });
+            let _ = self.views.map.publish(feed::grid(g, world, wall_ns()));
         }
     }
 

@@ -1,5 +1,5 @@
-//! The ROS 2 messages Outrider speaks, as serde structs in field order: on a
-//! DDS wire a ROS 2 message is its IDL struct in plain CDR (XCDR1, little
+//! The ROS 2 instances of the shared messages ([`crate::host::ros::msgs`]):
+//! on a DDS wire a ROS 2 message is its IDL struct in plain CDR (XCDR1, little
 //! endian after the encapsulation header: each primitive aligned to its size,
 //! `u32` lengths before strings, NUL-terminated, and sequences; none before
 //! fixed arrays). ROS 2 differs from ROS 1 where it matters here: `Header` has
@@ -9,7 +9,7 @@
 
 use serde::{Deserialize, Serialize};
 
-pub use crate::host::ros::fixed::Fixed;
+use crate::host::ros::msgs::{self as m, RosHeader, RosTime};
 
 /// `builtin_interfaces/Time`.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
@@ -18,14 +18,13 @@ pub struct Time {
     pub nanosec: u32,
 }
 
-impl Time {
-    /// Nanoseconds (0 for an unset stamp).
-    pub fn ns(&self) -> i64 {
+impl RosTime for Time {
+    fn ns(&self) -> i64 {
         i64::from(self.sec) * 1_000_000_000 + i64::from(self.nanosec)
     }
 
-    /// From nanoseconds since the epoch (clamped to the `i32` seconds).
-    pub fn from_ns(ns: i64) -> Time {
+    /// Clamped to the `i32` seconds.
+    fn from_ns(ns: i64) -> Time {
         let sec = ns.div_euclid(1_000_000_000);
         Time {
             sec: i32::try_from(sec).unwrap_or(if sec < 0 { i32::MIN } else { i32::MAX }),
@@ -41,191 +40,38 @@ pub struct Header {
     pub frame_id: String,
 }
 
-/// `geometry_msgs/Vector3` (also `Point`: the same fields).
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Vector3 {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
+impl RosHeader for Header {
+    type Time = Time;
+
+    fn new(stamp: Time, frame_id: &str) -> Header {
+        Header {
+            stamp,
+            frame_id: frame_id.to_string(),
+        }
+    }
+
+    fn stamp(&self) -> Time {
+        self.stamp
+    }
+
+    fn frame_id(&self) -> &str {
+        &self.frame_id
+    }
 }
 
-/// `geometry_msgs/Quaternion`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Quaternion {
-    pub x: f64,
-    pub y: f64,
-    pub z: f64,
-    pub w: f64,
-}
-
-/// `geometry_msgs/Pose`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Pose {
-    pub position: Vector3,
-    pub orientation: Quaternion,
-}
-
-/// `geometry_msgs/PoseWithCovariance`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PoseWithCovariance {
-    pub pose: Pose,
-    pub covariance: Fixed<36>,
-}
-
-/// `geometry_msgs/Twist`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Twist {
-    pub linear: Vector3,
-    pub angular: Vector3,
-}
-
-/// `geometry_msgs/TwistStamped`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TwistStamped {
-    pub header: Header,
-    pub twist: Twist,
-}
-
-/// `geometry_msgs/TwistWithCovariance`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct TwistWithCovariance {
-    pub twist: Twist,
-    pub covariance: Fixed<36>,
-}
-
-/// `geometry_msgs/PoseStamped`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PoseStamped {
-    pub header: Header,
-    pub pose: Pose,
-}
-
-/// `nav_msgs/Odometry`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Odometry {
-    pub header: Header,
-    pub child_frame_id: String,
-    pub pose: PoseWithCovariance,
-    pub twist: TwistWithCovariance,
-}
-
-/// `sensor_msgs/Imu`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Imu {
-    pub header: Header,
-    pub orientation: Quaternion,
-    pub orientation_covariance: Fixed<9>,
-    pub angular_velocity: Vector3,
-    pub angular_velocity_covariance: Fixed<9>,
-    pub linear_acceleration: Vector3,
-    pub linear_acceleration_covariance: Fixed<9>,
-}
-
-/// `sensor_msgs/NavSatStatus`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct NavSatStatus {
-    pub status: i8,
-    pub service: u16,
-}
-
-/// `sensor_msgs/NavSatFix`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct NavSatFix {
-    pub header: Header,
-    pub status: NavSatStatus,
-    pub latitude: f64,
-    pub longitude: f64,
-    pub altitude: f64,
-    pub position_covariance: Fixed<9>,
-    pub position_covariance_type: u8,
-}
-
-/// `sensor_msgs/LaserScan`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct LaserScan {
-    pub header: Header,
-    pub angle_min: f32,
-    pub angle_max: f32,
-    pub angle_increment: f32,
-    pub time_increment: f32,
-    pub scan_time: f32,
-    pub range_min: f32,
-    pub range_max: f32,
-    pub ranges: Vec<f32>,
-    pub intensities: Vec<f32>,
-}
-
-/// `sensor_msgs/PointField`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PointField {
-    pub name: String,
-    pub offset: u32,
-    pub datatype: u8,
-    pub count: u32,
-}
-
-/// `sensor_msgs/PointCloud2`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct PointCloud2 {
-    pub header: Header,
-    pub height: u32,
-    pub width: u32,
-    pub fields: Vec<PointField>,
-    pub is_bigendian: bool,
-    pub point_step: u32,
-    pub row_step: u32,
-    pub data: Vec<u8>,
-    pub is_dense: bool,
-}
-
-/// `nav_msgs/Path`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct Path {
-    pub header: Header,
-    pub poses: Vec<PoseStamped>,
-}
-
-/// `nav_msgs/MapMetaData`.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct MapMetaData {
-    pub map_load_time: Time,
-    pub resolution: f32,
-    pub width: u32,
-    pub height: u32,
-    pub origin: Pose,
-}
-
-/// `nav_msgs/OccupancyGrid`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct OccupancyGrid {
-    pub header: Header,
-    pub info: MapMetaData,
-    pub data: Vec<i8>,
-}
-
-/// `diagnostic_msgs/KeyValue`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct KeyValue {
-    pub key: String,
-    pub value: String,
-}
-
+pub type Twist = m::Twist;
+pub type TwistStamped = m::TwistStamped<Header>;
+pub type PoseStamped = m::PoseStamped<Header>;
+pub type Odometry = m::Odometry<Header>;
+pub type Imu = m::Imu<Header>;
+pub type NavSatFix = m::NavSatFix<Header>;
+pub type LaserScan = m::LaserScan<Header>;
+pub type PointCloud2 = m::PointCloud2<Header>;
+pub type Path = m::Path<Header>;
+pub type OccupancyGrid = m::OccupancyGrid<Header, Time>;
 /// `diagnostic_msgs/DiagnosticStatus` (`level` is a ROS 2 `byte`: `u8`).
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct DiagnosticStatus {
-    pub level: u8,
-    pub name: String,
-    pub message: String,
-    pub hardware_id: String,
-    pub values: Vec<KeyValue>,
-}
-
-/// `diagnostic_msgs/DiagnosticArray`.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
-pub struct DiagnosticArray {
-    pub header: Header,
-    pub status: Vec<DiagnosticStatus>,
-}
+pub type DiagnosticStatus = m::DiagnosticStatus<u8>;
+pub type DiagnosticArray = m::DiagnosticArray<Header, u8>;
 
 macro_rules! ros_messages {
     ($($t:ident = $pkg:literal),* $(,)?) => {
@@ -261,6 +107,7 @@ pub fn package_of(rust_name: &str) -> &'static str {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::host::ros::msgs::{Fixed, PointField};
     use serde::de::DeserializeOwned;
 
     fn cdr<T: Serialize>(m: &T) -> Vec<u8> {
