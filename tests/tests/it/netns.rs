@@ -78,6 +78,8 @@ pub fn in_private_network(
         "{name} in its network namespace: {}\n--- stdout\n{out}\n--- stderr\n{err}",
         child.status
     );
+    // What the re-run printed (seen with --nocapture).
+    print!("{out}");
     // A name that matched nothing would pass too: it must have run.
     assert!(
         out.contains("test result: ok. 1 passed"),

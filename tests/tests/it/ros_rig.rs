@@ -172,6 +172,25 @@ pub struct RobotLog {
 }
 
 impl RobotLog {
+    /// The robot's true track as a Markdown table, a row every `every_s`
+    /// seconds (and the last), with the distance to `goal` (shown by
+    /// `--nocapture`: the track into the goal region, in the closing note).
+    pub fn track(&self, every_s: f64, goal: (f64, f64)) -> String {
+        let mut s = String::from(
+            "| t (s) | x (m) | y (m) | v (m/s) | to goal (m) |\n|---|---|---|---|---|\n",
+        );
+        let mut next = f64::NEG_INFINITY;
+        let last = self.poses.len().saturating_sub(1);
+        for (i, &(t, x, y, v)) in self.poses.iter().enumerate() {
+            if t >= next || i == last {
+                let d = (x - goal.0).hypot(y - goal.1);
+                s += &format!("| {t:.1} | {x:.2} | {y:.2} | {v:.2} | {d:.2} |\n");
+                next = t + every_s;
+            }
+        }
+        s
+    }
+
     /// The last record heard on `topic`.
     pub fn last(&self, topic: &str) -> Option<&Value> {
         self.heard.iter().rev().find(|v| v["topic"] == topic)
@@ -344,6 +363,10 @@ pub fn drives_into_the_goal_region(rig: &mut Rig, connected: &str) {
         rig.logs()
     );
     let log = rig.robot_log();
+    println!(
+        "the robot's track ({connected}):\n{}",
+        log.track(2.0, (15.0, 0.0))
+    );
     let &(_, x, y, _) = log.poses.last().expect("the robot logged its pose");
     let to_goal = ((x - 15.0).powi(2) + y.powi(2)).sqrt();
     // The executor stops once its estimate is inside the default 2.5 m goal

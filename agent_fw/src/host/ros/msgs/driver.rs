@@ -69,6 +69,22 @@ pub trait RobotDriver {
     fn counts(&self) -> DriverCounts;
 }
 
+/// The newest of the twists `next` yields (at most `max` of them), each
+/// counted in `counts`.
+pub fn newest(
+    counts: &mut DriverCounts,
+    max: usize,
+    mut next: impl FnMut() -> Option<(f64, f64)>,
+) -> Option<(f64, f64)> {
+    let mut last = None;
+    for _ in 0..max {
+        let Some(c) = next() else { break };
+        counts.cmd_vel += 1;
+        last = Some(c);
+    }
+    last
+}
+
 /// The twist as (forward, yaw rate).
 pub fn command(t: &Twist) -> (f64, f64) {
     (t.linear.x, t.angular.z)
@@ -182,6 +198,95 @@ mod tests {
     use super::*;
     use crate::host::ros::convert::gps_fix;
     use crate::perception::gps::{FixMode, FixQuality, GpsFix};
+
+    /// A header of neither ROS version, for the round trips.
+    #[derive(Clone, Debug, Default, PartialEq)]
+    struct H(i64, String);
+
+    #[derive(Clone, Copy, Debug, Default, PartialEq)]
+    struct T(i64);
+
+    impl crate::host::ros::msgs::RosTime for T {
+        fn ns(&self) -> i64 {
+            self.0
+        }
+        fn from_ns(ns: i64) -> T {
+            T(ns)
+        }
+    }
+
+    impl RosHeader for H {
+        type Time = T;
+        fn new(stamp: T, frame_id: &str) -> H {
+            H(stamp.0, frame_id.into())
+        }
+        fn stamp(&self) -> T {
+            T(self.0)
+        }
+        fn frame_id(&self) -> &str {
+            &self.1
+        }
+    }
+
+    #[test]
+    fn what_a_driver_publishes_is_what_the_agent_reads() {
+        use crate::host::ros::RosConfig;
+        use crate::host::ros::inputs::RosInputs;
+        use crate::host::ros::msgs::feed::Sensor;
+        let cfg = RosConfig::default();
+        let mut inputs = RosInputs::new(&cfg, 2.5, 0);
+        let now_ns = 1_700_000_000_000_000_000;
+        let o = OdomOut {
+            x: 3.0,
+            y: -1.0,
+            yaw: 0.5,
+            v: 1.25,
+            omega: -0.2,
+        };
+        let odom = odometry::<H>(now_ns, &cfg.frames, &o);
+        assert_eq!(
+            (odom.header.1.as_str(), odom.child_frame_id.as_str()),
+            ("odom", "base_link")
+        );
+        odom.feed(&mut inputs, 10, now_ns);
+        let i = ImuIn {
+            gyro_z: 0.3,
+            accel_x: 0.1,
+            accel_y: -0.05,
+        };
+        imu::<H>(now_ns, &cfg.frames.imu, &i).feed(&mut inputs, 10, now_ns);
+        let ranges = [4.0f32, f32::INFINITY, 7.5];
+        let s = ScanIn {
+            angle_min: -0.5,
+            angle_increment: 0.5,
+            range_min: 0.1,
+            range_max: 30.0,
+            ranges: &ranges,
+        };
+        let ls = scan::<H>(now_ns, &cfg.frames.scan, &s);
+        assert_eq!(ls.angle_max, 0.5);
+        ls.feed(&mut inputs, 10, now_ns);
+        let tick = inputs.take_tick(10);
+        let od = tick.odom.expect("odometry accepted");
+        assert_eq!((od.v, od.omega), (1.25, -0.2));
+        let im = tick.imu.expect("IMU accepted");
+        assert_eq!((im.gyro_z, im.accel_x, im.accel_y), (0.3, 0.1, -0.05));
+        let sc = tick.scan.expect("scan accepted");
+        assert_eq!(sc.ranges.as_slice(), &ranges);
+        assert_eq!((sc.angle_min, sc.angle_increment), (-0.5, 0.5));
+    }
+
+    #[test]
+    fn the_newest_twist_wins_and_every_one_is_counted_up_to_the_bound() {
+        let mut counts = DriverCounts::default();
+        let mut queue = vec![(0.5, 0.0), (1.0, 0.1), (1.5, 0.2)].into_iter();
+        assert_eq!(newest(&mut counts, 8, || queue.next()), Some((1.5, 0.2)));
+        assert_eq!(counts.cmd_vel, 3);
+        let mut endless = || Some((2.0, 0.0));
+        assert_eq!(newest(&mut counts, 4, &mut endless), Some((2.0, 0.0)));
+        assert_eq!(counts.cmd_vel, 7, "bounded by `max`");
+        assert_eq!(newest(&mut counts, 4, || None), None);
+    }
 
     #[test]
     fn a_receivers_fix_survives_the_trip_through_navsatfix() {

@@ -125,17 +125,8 @@ impl RobotDriver for Ros1Driver {
     }
 
     fn poll_cmd(&mut self) -> Option<(f64, f64)> {
-        let mut last = None;
-        for _ in 0..INBOX {
-            match self.cmd.try_recv() {
-                Ok(c) => {
-                    self.counts.cmd_vel += 1;
-                    last = Some(c);
-                }
-                Err(_) => break,
-            }
-        }
-        last
+        let rx = &self.cmd;
+        driver::newest(&mut self.counts, INBOX, || rx.try_recv().ok())
     }
 
     fn counts(&self) -> DriverCounts {

@@ -106,25 +106,15 @@ impl RobotDriver for Ros2Driver {
     }
 
     fn poll_cmd(&mut self) -> Option<(f64, f64)> {
-        let mut last = None;
-        for _ in 0..INBOX {
-            let c = match &self.cmd {
-                CmdSub::Plain(s) => s.take().ok().flatten().map(|(m, _)| driver::command(&m)),
-                CmdSub::Stamped(s) => s
-                    .take()
-                    .ok()
-                    .flatten()
-                    .map(|(m, _)| driver::command(&m.twist)),
-            };
-            match c {
-                Some(c) => {
-                    self.counts.cmd_vel += 1;
-                    last = Some(c);
-                }
-                None => break,
-            }
-        }
-        last
+        let sub = &self.cmd;
+        driver::newest(&mut self.counts, INBOX, || match sub {
+            CmdSub::Plain(s) => s.take().ok().flatten().map(|(m, _)| driver::command(&m)),
+            CmdSub::Stamped(s) => s
+                .take()
+                .ok()
+                .flatten()
+                .map(|(m, _)| driver::command(&m.twist)),
+        })
     }
 
     fn counts(&self) -> DriverCounts {
