@@ -36,8 +36,7 @@ use shared_msgs::session::entropy;
 use shared_msgs::{AgentId, Message, NodeId, PrimitiveKind, VehicleClass};
 
 use crate::hardware::{Hardware, Measured};
-use crate::scenario::{FaultKind, FaultSpec};
-use crate::sensors::gps::GpsFault;
+use crate::scenario::{FaultKind, FaultSpec, FaultTimeline};
 use crate::setup::Setup;
 use crate::vehicle::VehicleParams;
 
@@ -251,7 +250,8 @@ pub struct AgentReport {
     /// The estimate behind it, with its observations (for a speed profile).
     #[serde(skip)]
     pub speed: SpeedEstimate,
-    /// What its firmware counted (lockstep only; not in report.json).
+    /// What its firmware counted (a process run reads it back from the
+    /// agent's log: `processes::faults::onboard_from_log`); not in report.json.
     #[serde(skip)]
     pub onboard: OnboardCounts,
 }
@@ -327,7 +327,8 @@ struct Robot {
     trajectory: Track,
     waits: Vec<WaitSpan>,
     wait_since: Option<u64>,
-    rebooted: Vec<bool>,
+    /// Its hardware faults (the radio's are in `up` and `down`).
+    faults: FaultTimeline,
     /// What earlier boots of the firmware counted (a reboot starts from zero).
     onboard_before: OnboardCounts,
 }
@@ -354,7 +355,7 @@ impl OnboardCounts {
         }
     }
 
-    fn plus(self, o: OnboardCounts) -> Self {
+    pub(crate) fn plus(self, o: OnboardCounts) -> Self {
         let mut nav = self.nav;
         nav.add(o.nav);
         OnboardCounts {
@@ -592,7 +593,7 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
             trajectory: Track::new(start),
             waits: Vec::new(),
             wait_since: None,
-            rebooted: vec![false; faults.len()],
+            faults: FaultTimeline::for_agent(faults, &spec.id),
             onboard_before: OnboardCounts::default(),
         });
     }
@@ -617,35 +618,19 @@ fn run_here(setup: &Setup, settings: RunSettings) -> Result<(RunReport, Timing),
         let t_s = now as f64 / 1000.0;
         for r in robots.iter_mut() {
             // Faults of this instant.
-            let mut gps_fault = None;
-            r.hw.vehicle.stalled = false;
-            let name = r.name.clone();
-            for (fi, f) in faults.iter().enumerate().filter(|(_, f)| f.agent == name) {
-                match f.kind {
-                    FaultKind::GpsGlitch if f.active(t_s) => {
-                        gps_fault = Some(GpsFault::Glitch {
-                            de: f.de.unwrap_or(50.0),
-                            dn: f.dn.unwrap_or(0.0),
-                        })
-                    }
-                    FaultKind::GpsDropout if f.active(t_s) => gps_fault = Some(GpsFault::Dropout),
-                    FaultKind::GpsFixLoss if f.active(t_s) => gps_fault = Some(GpsFault::FixLoss),
-                    FaultKind::MotorStall if f.active(t_s) => r.hw.vehicle.stalled = true,
-                    FaultKind::Reboot if t_s >= f.at_s && !r.rebooted[fi] => {
-                        r.rebooted[fi] = true;
-                        r.hw.vehicle
-                            .command(now, agent_fw::types::MotorCommand::STOP);
-                        r.boot(now, false)?;
-                    }
-                    _ => {}
-                }
+            let fault = r.faults.at(t_s);
+            r.hw.vehicle.stalled = fault.stalled;
+            if fault.reboot {
+                r.hw.vehicle
+                    .command(now, agent_fw::types::MotorCommand::STOP);
+                r.boot(now, false)?;
             }
             // Physics and sensors.
             r.hw.step(
                 now,
                 TICK_MS as f64 / 1000.0,
                 &setup.world,
-                gps_fault,
+                fault.gps,
                 &mut measured,
             );
             let st = r.hw.vehicle.state;

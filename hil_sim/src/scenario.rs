@@ -28,6 +28,10 @@
 //! kind = "link_outage"           # link_outage | gps_glitch | gps_dropout | gps_fix_loss | motor_stall | reboot
 //! ```
 //!
+//! Both runners apply the hardware faults of the timeline (all but
+//! `link_outage`, which is the radio's) through one [`FaultTimeline`] per robot,
+//! so a fault means the same in lockstep and in process mode.
+//!
 //! Every number has a valid range (the constants in [`ranges`]), checked when
 //! the scenario is loaded, before any world is built: a value outside it or a
 //! non-finite float is an error naming the item, the value and the range. The
@@ -40,6 +44,7 @@ use base_core::load::bounds::{FloatRange, IntRange, OutOfRange};
 use serde::Deserialize;
 use shared_msgs::files::{FileError, MAX_CONFIG_FILE, read_text_capped};
 
+use crate::sensors::gps::GpsFault;
 use crate::world::{Obstacle, SlowZone};
 
 /// The valid range of every number of a scenario file, in one place.
@@ -156,6 +161,74 @@ pub struct FaultSpec {
 impl FaultSpec {
     pub fn active(&self, t_s: f64) -> bool {
         t_s >= self.at_s && t_s < self.at_s + self.duration_s.max(0.0)
+    }
+}
+
+/// Default GPS glitch offset east, metres (when `de` is absent).
+pub const DEFAULT_GLITCH_DE_M: f64 = 50.0;
+
+/// What the hardware fault timeline does to one robot at one instant.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct FaultsNow {
+    /// The GPS fault in force (of several, the last listed).
+    pub gps: Option<GpsFault>,
+    /// The motors are stalled (a `motor_stall` is active).
+    pub stalled: bool,
+    /// A `reboot` fell due: power-cycle the onboard computer now (each
+    /// `reboot` fault is due once, at the first instant at or after `at_s`).
+    pub reboot: bool,
+}
+
+/// One robot's hardware faults (`link_outage` is the radio's: see
+/// `lockstep::radio_config`), and which of its reboots have happened.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct FaultTimeline {
+    faults: Vec<FaultSpec>,
+    rebooted: Vec<bool>,
+}
+
+impl FaultTimeline {
+    /// The faults of `faults` that strike robot `agent`'s hardware.
+    pub fn for_agent(faults: &[FaultSpec], agent: &str) -> FaultTimeline {
+        let faults: Vec<FaultSpec> = faults
+            .iter()
+            .filter(|f| f.agent == agent && f.kind != FaultKind::LinkOutage)
+            .cloned()
+            .collect();
+        FaultTimeline {
+            rebooted: vec![false; faults.len()],
+            faults,
+        }
+    }
+
+    /// Whether a `reboot` is on the timeline.
+    pub fn has_reboot(&self) -> bool {
+        self.faults.iter().any(|f| f.kind == FaultKind::Reboot)
+    }
+
+    /// The faults in force at `t_s` (simulated seconds); a reboot is reported
+    /// once (the call marks it done).
+    pub fn at(&mut self, t_s: f64) -> FaultsNow {
+        let mut now = FaultsNow::default();
+        for (f, done) in self.faults.iter().zip(self.rebooted.iter_mut()) {
+            match f.kind {
+                FaultKind::GpsGlitch if f.active(t_s) => {
+                    now.gps = Some(GpsFault::Glitch {
+                        de: f.de.unwrap_or(DEFAULT_GLITCH_DE_M),
+                        dn: f.dn.unwrap_or(0.0),
+                    })
+                }
+                FaultKind::GpsDropout if f.active(t_s) => now.gps = Some(GpsFault::Dropout),
+                FaultKind::GpsFixLoss if f.active(t_s) => now.gps = Some(GpsFault::FixLoss),
+                FaultKind::MotorStall if f.active(t_s) => now.stalled = true,
+                FaultKind::Reboot if t_s >= f.at_s && !*done => {
+                    *done = true;
+                    now.reboot = true;
+                }
+                _ => {}
+            }
+        }
+        now
     }
 }
 
@@ -380,6 +453,48 @@ kind = "link_outage"
         assert_eq!(s.faults[0].kind, FaultKind::LinkOutage);
         assert!(s.faults[0].active(45.0) && !s.faults[0].active(60.0));
         assert_eq!(s.radio.latency_ms, 40);
+    }
+
+    fn fault(at_s: f64, duration_s: f64, agent: &str, kind: FaultKind) -> FaultSpec {
+        FaultSpec {
+            at_s,
+            duration_s,
+            agent: agent.into(),
+            kind,
+            de: None,
+            dn: None,
+        }
+    }
+
+    #[test]
+    fn the_timeline_applies_one_robots_hardware_faults_and_each_reboot_once() {
+        let faults = [
+            fault(1.0, 2.0, "a", FaultKind::GpsGlitch),
+            fault(2.0, 2.0, "a", FaultKind::GpsDropout),
+            fault(0.0, 10.0, "a", FaultKind::LinkOutage),
+            fault(5.0, 1.0, "a", FaultKind::MotorStall),
+            fault(7.0, 0.0, "a", FaultKind::Reboot),
+            fault(0.0, 10.0, "b", FaultKind::GpsFixLoss),
+        ];
+        let mut t = FaultTimeline::for_agent(&faults, "a");
+        assert!(t.has_reboot());
+        assert_eq!(t.at(0.5), FaultsNow::default(), "the outage is the radio's");
+        let glitch = Some(GpsFault::Glitch { de: 50.0, dn: 0.0 });
+        assert_eq!(t.at(1.0).gps, glitch, "default offset 50 m east");
+        assert_eq!(t.at(2.5).gps, Some(GpsFault::Dropout), "the later one wins");
+        assert_eq!(t.at(3.0).gps, Some(GpsFault::Dropout));
+        assert_eq!(t.at(4.0), FaultsNow::default(), "ends at at_s + duration_s");
+        assert!(t.at(5.5).stalled && !t.at(6.0).stalled);
+        assert!(!t.at(6.99).reboot);
+        assert!(t.at(7.5).reboot, "due at the first instant past at_s");
+        assert!(!t.at(7.6).reboot && !t.at(100.0).reboot, "once");
+        let mut b = FaultTimeline::for_agent(&faults, "b");
+        assert!(!b.has_reboot());
+        assert_eq!(b.at(9.0).gps, Some(GpsFault::FixLoss));
+        assert_eq!(
+            FaultTimeline::for_agent(&faults, "c").at(5.5),
+            FaultsNow::default()
+        );
     }
 
     #[test]

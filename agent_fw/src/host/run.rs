@@ -6,6 +6,11 @@
 //! the Hello), the wrong-key warning (frames from the base that all fail
 //! authentication), and a clean stop on SIGINT/SIGTERM or a simulator `Shutdown`
 //! (motors stopped, NV record flushed).
+//!
+//! The firmware's fault counters (GPS fixes refused as outliers, relocations,
+//! failed navigation attempts and goal-adjustment retries) are logged as an
+//! `onboard counts` line whenever one changes, so they survive a power cut:
+//! `hil_sim --processes` reads them back from the log for its report.
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
@@ -24,6 +29,7 @@ use super::robot::{
 };
 use super::sensors::SensorSpec;
 use crate::agent::{Agent, AgentError, LIGHT_MPPI_SAMPLES, PersistRecord, SensorInputs};
+use crate::executor::runner::NavCounts;
 use crate::nav::mppi::{MPPI_HORIZON, MPPI_SAMPLES};
 use crate::perception::map::GRID_DIM;
 use crate::types::MotorCommand;
@@ -108,7 +114,16 @@ struct Loop<const GW: usize, const GH: usize, const K: usize, const T: usize> {
     warned_key: bool,
     warned_handshake: bool,
     link_state: LinkState,
+    onboard: OnboardCounts,
     rx: Vec<u8>,
+}
+
+/// The firmware's fault counters, as last logged (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+struct OnboardCounts {
+    gps_rejected: u32,
+    gps_relocations: u32,
+    nav: NavCounts,
 }
 
 fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
@@ -149,6 +164,7 @@ fn run_with<const GW: usize, const GH: usize, const K: usize, const T: usize>(
         warned_key: false,
         warned_handshake: false,
         link_state: LinkState::Lost,
+        onboard: OnboardCounts::default(),
         rx: vec![0u8; 4096],
     };
     let mut now_ms = 0u64;
@@ -333,6 +349,25 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Loop<GW, 
         if state != self.link_state {
             tracing::info!("link {}", state);
             self.link_state = state;
+        }
+        let e = self.agent.estimator().stats();
+        let onboard = OnboardCounts {
+            gps_rejected: e.gps_rejected,
+            gps_relocations: e.gps_relocations,
+            nav: self.agent.runner().nav_counts(),
+        };
+        if onboard != self.onboard {
+            self.onboard = onboard;
+            let n = onboard.nav;
+            tracing::info!(
+                gps_rejected = onboard.gps_rejected,
+                gps_relocations = onboard.gps_relocations,
+                nav_no_path = n.no_path,
+                nav_stalled = n.stalled,
+                nav_timeout = n.timeout,
+                nav_retries = n.retries,
+                "onboard counts"
+            );
         }
         Ok(())
     }

@@ -1,7 +1,10 @@
 //! The child processes of a process run: finding the shipped binaries, and a guard
 //! that kills and reaps a child when it is dropped, so an error, a panic or Ctrl-C
-//! never leaves an orphaned `base_daemon` or `agent_fw` behind.
+//! never leaves an orphaned `base_daemon` or `agent_fw` behind; and how one
+//! robot's `agent_fw` is started (its first boot and, on a `reboot` fault, the
+//! next ones).
 
+use std::net::SocketAddr;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
 use std::time::{Duration, Instant};
@@ -144,15 +147,49 @@ impl ChildGuard {
         log: &Path,
         pipe_stdout: bool,
     ) -> Result<ChildGuard, ProcessError> {
+        let err = std::fs::File::create(log).map_err(|source| ProcessError::Write {
+            path: log.to_path_buf(),
+            source,
+        })?;
+        Self::spawn_logging_to(name, bin, args, log, err, pipe_stdout)
+    }
+
+    /// [`ChildGuard::spawn`] with stderr appended to `log` after a line `note`
+    /// (a restarted child keeps the log of its earlier runs).
+    pub fn spawn_appending(
+        name: &str,
+        bin: &Path,
+        args: &[String],
+        log: &Path,
+        note: &str,
+    ) -> Result<ChildGuard, ProcessError> {
+        use std::io::Write;
+        let write_err = |source| ProcessError::Write {
+            path: log.to_path_buf(),
+            source,
+        };
+        let mut err = std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(log)
+            .map_err(write_err)?;
+        writeln!(err, "{note}").map_err(write_err)?;
+        Self::spawn_logging_to(name, bin, args, log, err, false)
+    }
+
+    fn spawn_logging_to(
+        name: &str,
+        bin: &Path,
+        args: &[String],
+        log: &Path,
+        err: std::fs::File,
+        pipe_stdout: bool,
+    ) -> Result<ChildGuard, ProcessError> {
         let spawn_err = |source| ProcessError::Spawn {
             name: name.into(),
             bin: bin.to_path_buf(),
             source,
         };
-        let err = std::fs::File::create(log).map_err(|source| ProcessError::Write {
-            path: log.to_path_buf(),
-            source,
-        })?;
         let mut cmd = Command::new(bin);
         die_with_parent(&mut cmd);
         let child = cmd
@@ -223,6 +260,51 @@ impl ChildGuard {
     }
 }
 
+/// How one robot's `agent_fw` is started: everything but its config file,
+/// which differs between the first boot and a reboot.
+#[derive(Clone, Debug)]
+pub struct AgentLaunch {
+    /// The child's name in errors, e.g. `agent_fw (husky)`.
+    pub name: String,
+    pub bin: PathBuf,
+    /// The pseudo-terminal slave of its radio.
+    pub link_port: String,
+    /// Where the simulator serves its sensors.
+    pub sensors: SocketAddr,
+    pub key: PathBuf,
+    pub nv: PathBuf,
+    /// Its stderr, over all its boots.
+    pub log: PathBuf,
+}
+
+impl AgentLaunch {
+    /// The command line with config file `config`.
+    pub fn args(&self, config: &Path) -> Vec<String> {
+        vec![
+            "--config".to_string(),
+            config.display().to_string(),
+            "--link".into(),
+            format!("serial:{}@{}", self.link_port, super::PTY_BAUD),
+            "--sensors".into(),
+            format!("sim:{}", self.sensors),
+            "--key".into(),
+            self.key.display().to_string(),
+            "--nv".into(),
+            self.nv.display().to_string(),
+        ]
+    }
+
+    /// The first boot: a fresh log.
+    pub fn spawn(&self, config: &Path) -> Result<ChildGuard, ProcessError> {
+        ChildGuard::spawn(&self.name, &self.bin, &self.args(config), &self.log, false)
+    }
+
+    /// A later boot: the log is appended to, after the line `note`.
+    pub fn respawn(&self, config: &Path, note: &str) -> Result<ChildGuard, ProcessError> {
+        ChildGuard::spawn_appending(&self.name, &self.bin, &self.args(config), &self.log, note)
+    }
+}
+
 impl Drop for ChildGuard {
     fn drop(&mut self) {
         self.kill();
@@ -258,6 +340,27 @@ mod tests {
             "{msg}"
         );
         assert!(msg.contains("OUTRIDER_TEST_NEVER_SET"), "{msg}");
+    }
+
+    #[test]
+    fn a_restarted_child_appends_to_its_log_after_a_note() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let log = dir.path().join("echo.log");
+        let sh = Path::new("/bin/sh");
+        let args = ["-c".to_string(), "echo run >&2".to_string()];
+        let mut g = ChildGuard::spawn("sh", sh, &args, &log, false).expect("spawn");
+        assert!(g.wait_or_kill(Duration::from_secs(10)).is_some());
+        let mut g =
+            ChildGuard::spawn_appending("sh", sh, &args, &log, "--- boot 2").expect("again");
+        assert!(g.wait_or_kill(Duration::from_secs(10)).is_some());
+        assert_eq!(read(&log), "run\n--- boot 2\nrun\n");
+        let mut g = ChildGuard::spawn("sh", sh, &args, &log, false).expect("fresh");
+        assert!(g.wait_or_kill(Duration::from_secs(10)).is_some());
+        assert_eq!(read(&log), "run\n", "a first boot starts a fresh log");
+    }
+
+    fn read(p: &Path) -> String {
+        std::fs::read_to_string(p).expect("log")
     }
 
     #[test]

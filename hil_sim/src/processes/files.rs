@@ -1,6 +1,7 @@
 //! The files a process run hands its children: per-agent `agent.toml` (the same
 //! `AgentConfig` the lockstep runner flashes, written in `agent_fw`'s config
-//! format), the link keys (`KEY_DIR/<agent>.key` for the daemon, the same key for
+//! format, and `agent-reboot.toml`, the same without the initial pose: after a
+//! power cycle the robot knows only what GPS tells it), the link keys (`KEY_DIR/<agent>.key` for the daemon, the same key for
 //! the agent) and a fresh journal path.
 
 use std::fmt::Write as _;
@@ -16,6 +17,8 @@ use super::ProcessError;
 #[derive(Clone, Debug)]
 pub struct AgentFiles {
     pub config: PathBuf,
+    /// The config of a boot after a power cycle (no initial pose).
+    pub reboot_config: PathBuf,
     pub key: PathBuf,
     pub nv: PathBuf,
 }
@@ -99,7 +102,7 @@ fn mkdir(path: &Path) -> Result<(), ProcessError> {
     })
 }
 
-/// Writes agent `name`'s config and key under `dir/<name>/` and the daemon's copy
+/// Writes agent `name`'s configs (first boot, reboot) and key under `dir/<name>/` and the daemon's copy
 /// of the key as `key_dir/<name>.key`.
 pub fn write_agent(
     dir: &Path,
@@ -132,8 +135,18 @@ pub fn write_agent(
         &config,
         &agent_toml(cfg, kind, "link.key", "nv", time_scale),
     )?;
+    let reboot_config = adir.join("agent-reboot.toml");
+    let rebooted = AgentConfig {
+        initial_pose: None,
+        ..*cfg
+    };
+    write(
+        &reboot_config,
+        &agent_toml(&rebooted, kind, "link.key", "nv", time_scale),
+    )?;
     Ok(AgentFiles {
         config,
+        reboot_config,
         key: key_path,
         nv,
     })
@@ -174,5 +187,45 @@ mod tests {
         assert_eq!(a.degraded_after_ms, 2 * b.degraded_after_ms);
         assert_eq!(a.lost_after_ms, 2 * b.lost_after_ms);
         assert_eq!(key_hex(&[0xab; 32]).len(), 64);
+    }
+
+    #[test]
+    fn the_reboot_config_is_the_first_without_the_initial_pose() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let mut cfg = AgentConfig::new(
+            AgentId(1),
+            VehicleClass::Scout,
+            GeoPoint::from_degrees(42.0, -71.0),
+            NodeId(0),
+        );
+        cfg.initial_pose = Some(agent_fw::types::Pose {
+            x: 0.0,
+            y: 0.0,
+            yaw: 1.0,
+        });
+        let f = write_agent(
+            dir.path(),
+            &dir.path().join("keys"),
+            "a",
+            &cfg,
+            VehicleClass::Scout,
+            &[7; 32],
+            1.0,
+        )
+        .expect("written");
+        let load = |p: &Path| {
+            let text = std::fs::read_to_string(p).expect("config");
+            agent_fw::host::config::parse(&text, p, dir.path().join("a").as_path()).expect("parses")
+        };
+        let (first, reboot) = (load(&f.config), load(&f.reboot_config));
+        assert_eq!(first.agent.initial_pose, cfg.initial_pose);
+        assert_eq!(reboot.agent.initial_pose, None);
+        let mut same = reboot.agent;
+        same.initial_pose = cfg.initial_pose;
+        assert_eq!(same, first.agent, "nothing else differs");
+        assert_eq!(
+            (reboot.key_file, reboot.nv_path),
+            (first.key_file, first.nv_path)
+        );
     }
 }

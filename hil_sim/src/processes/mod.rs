@@ -6,6 +6,13 @@
 //! and sensor stand-ins the lockstep runner uses (see [`robot`]), and ends when the
 //! daemon exits.
 //!
+//! Faults: the scenario's whole timeline, with the lockstep runner's meaning.
+//! Radio faults (loss, latency, `link_outage`…) are applied in the bridge on
+//! simulated time; the hardware faults (GPS glitch, dropout and fix loss, motor
+//! stall, and a reboot, which kills `agent_fw` and starts it again from its NV
+//! store) by [`faults`], one call per robot per tick. The firmware's fault
+//! counters (`onboard` in the report) are read back from the agents' logs.
+//!
 //! Clocks: the daemon runs on the wall clock, the agents on the simulated clock of
 //! the ticks. Simulated time advances at `time_scale` × real time (default 1.0), or
 //! slower when the agents cannot keep up (each tick waits for every agent's motor
@@ -18,6 +25,7 @@
 
 pub mod bridge;
 pub mod children;
+pub mod faults;
 pub mod files;
 pub mod robot;
 
@@ -38,9 +46,11 @@ use crate::hardware::{Hardware, Measured};
 use crate::lockstep::{
     self, AgentReport, GOAL_TRUTH_TOLERANCE_M, RunReport, TICK_MS, Timing, Track, round3,
 };
+use crate::scenario::FaultTimeline;
 use crate::setup::Setup;
 use bridge::Bridge;
-use children::{ChildGuard, find_or_build_children};
+use children::{AgentLaunch, ChildGuard, find_or_build_children};
+use faults::RobotFaults;
 use robot::{SensorLink, encode_tick};
 
 /// Default ratio of simulated to wall time.
@@ -142,6 +152,7 @@ struct Robot {
     route: Vec<usize>,
     trajectory: Track,
     commands: u32,
+    faults: RobotFaults,
 }
 
 /// Checks that no agent process has exited.
@@ -192,7 +203,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
     let frame = LocalFrame::new(m.graph.datum);
     let clock = Arc::new(AtomicU64::new(0));
 
-    // Robots: files, radio bridge, sensor listener, hardware.
+    // Robots: files, radio bridge, sensor listener, fault timeline, hardware.
     let mut pending = Vec::new();
     for (i, spec) in m.agents.iter().enumerate() {
         let kind = setup
@@ -217,10 +228,24 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
             agent: spec.id.clone(),
             why: format!("cannot listen on 127.0.0.1: {e}"),
         })?;
+        let launch = AgentLaunch {
+            name: format!("agent_fw ({})", spec.id),
+            bin: agent_bin.clone(),
+            link_port: bridge.agent_port.clone(),
+            sensors: listener.local_addr().map_err(|e| ProcessError::Protocol {
+                agent: spec.id.clone(),
+                why: e.to_string(),
+            })?,
+            key: f.key.clone(),
+            nv: f.nv.clone(),
+            log: logs.join(format!("agent_fw-{}.log", spec.id)),
+        };
+        let timeline = FaultTimeline::for_agent(faults, &spec.id);
+        let robot_faults = RobotFaults::new(&spec.id, cfg.agent.0, timeline, listener, launch, &f)?;
         let start = m.graph.node(spec.start).enu;
         let yaw = cfg.initial_pose.map_or(0.0, |p| f64::from(p.yaw));
         let hw = Hardware::new(params, (start.0, start.1, yaw), frame, seed, stream);
-        pending.push((cfg, f, bridge, listener, hw, start));
+        pending.push((cfg, f, bridge, robot_faults, hw, start));
     }
 
     // The daemon, then the agents.
@@ -271,34 +296,12 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         s
     });
     let mut agents = Vec::new();
-    for (spec, p) in m.agents.iter().zip(&pending) {
-        let addr = p.3.local_addr().map_err(|e| ProcessError::Protocol {
-            agent: spec.id.clone(),
-            why: e.to_string(),
-        })?;
-        let args = vec![
-            "--config".to_string(),
-            p.1.config.display().to_string(),
-            "--link".into(),
-            format!("serial:{}@{PTY_BAUD}", p.2.agent_port),
-            "--sensors".into(),
-            format!("sim:{addr}"),
-            "--key".into(),
-            p.1.key.display().to_string(),
-            "--nv".into(),
-            p.1.nv.display().to_string(),
-        ];
-        agents.push(ChildGuard::spawn(
-            &format!("agent_fw ({})", spec.id),
-            &agent_bin,
-            &args,
-            &logs.join(format!("agent_fw-{}.log", spec.id)),
-            false,
-        )?);
+    for p in &pending {
+        agents.push(p.3.launch().spawn(&p.1.config)?);
     }
     let mut robots = Vec::new();
-    for (spec, (cfg, _, bridge, listener, hw, start)) in m.agents.iter().zip(pending) {
-        let link = SensorLink::accept(&listener, &spec.id, cfg.agent.0, || {
+    for (spec, (cfg, _, bridge, faults, hw, start)) in m.agents.iter().zip(pending) {
+        let link = SensorLink::accept(faults.listener(), &spec.id, cfg.agent.0, || {
             if let Some(s) = daemon.try_wait() {
                 return Err(exited(&daemon, s.to_string()));
             }
@@ -316,6 +319,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
             route: vec![spec.start.0 as usize],
             trajectory: Track::new(start),
             commands: 0,
+            faults,
         });
     }
 
@@ -335,9 +339,10 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
             break None;
         }
         clock.store(now, Ordering::Relaxed);
-        for r in robots.iter_mut() {
+        for (r, agent) in robots.iter_mut().zip(agents.iter_mut()) {
+            let gps = r.faults.tick(now, &mut r.hw, &mut r.link, agent)?;
             let out = r.link.outbox();
-            encode_tick(&mut r.hw, now, dt, &setup.world, &mut r.measured, out).map_err(
+            encode_tick(&mut r.hw, now, dt, &setup.world, gps, &mut r.measured, out).map_err(
                 |e| match e {
                     ProcessError::Protocol { why, .. } => ProcessError::Protocol {
                         agent: r.name.clone(),
@@ -498,7 +503,9 @@ fn build_report(
                 effective_speed_mps: round3(speed.speed_mps()),
                 speed,
                 // The firmware runs in its own process: its counters are in its log.
-                onboard: Default::default(),
+                onboard: faults::onboard_from_log(
+                    &std::fs::read_to_string(r.faults.log()).unwrap_or_default(),
+                ),
             }
         })
         .collect();

@@ -3,9 +3,10 @@
 //! sensor protocol (`agent_fw::host::simproto`): each tick the sensor data, then
 //! `Tick`; the agent's `Motor` answer drives the vehicle.
 //!
-//! The physics-and-sensors step is the lockstep runner's ([`crate::hardware`]);
-//! the scenario's hardware fault timeline is not applied here (radio faults are,
-//! in the bridge).
+//! The physics-and-sensors step is the lockstep runner's ([`crate::hardware`]),
+//! measured under the tick's GPS fault; the rest of the hardware fault timeline
+//! (motor stalls, reboots) is applied by [`super::faults`], radio faults in the
+//! bridge.
 
 use std::io::{ErrorKind, Read};
 use std::net::{TcpListener, TcpStream};
@@ -15,6 +16,7 @@ use agent_fw::host::simproto::{AgentToSim, FrameDecoder, SimToAgent, encode};
 use agent_fw::types::MotorCommand;
 
 use crate::hardware::{Hardware, Measured};
+use crate::sensors::gps::GpsFault;
 use crate::world::World;
 
 use super::ProcessError;
@@ -32,17 +34,18 @@ pub struct SensorLink {
     out: Vec<u8>,
 }
 
-/// Moves `hw` one tick and encodes what its sensors measured at `now`, followed by
-/// `Tick`, into `out` (the simulator sensor protocol).
+/// Moves `hw` one tick and encodes what its sensors measured at `now` (under
+/// `gps_fault`), followed by `Tick`, into `out` (the simulator sensor protocol).
 pub fn encode_tick(
     hw: &mut Hardware,
     now: u64,
     dt_s: f64,
     world: &World,
+    gps_fault: Option<GpsFault>,
     measured: &mut Measured,
     out: &mut Vec<u8>,
 ) -> Result<(), ProcessError> {
-    hw.step(now, dt_s, world, None, measured);
+    hw.step(now, dt_s, world, gps_fault, measured);
     let mut put = |m: &SimToAgent| -> Result<(), ProcessError> {
         out.extend_from_slice(&encode(m).map_err(|e| ProcessError::Protocol {
             agent: String::new(),

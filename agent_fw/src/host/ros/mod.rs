@@ -25,6 +25,8 @@ pub mod ros1;
 pub mod ros2;
 
 /// ROS time now (wall clock), ns since the epoch; 0 if the clock is before it.
+/// (Only the transports read it.)
+#[cfg(any(feature = "ros1", feature = "ros2"))]
 pub(crate) fn wall_ns() -> i64 {
     std::time::SystemTime::now()
         .duration_since(std::time::UNIX_EPOCH)
