@@ -16,7 +16,7 @@
 //!   connection replaces the old one; its log goes on in the same file, after a
 //!   `--- hil_sim: power cycle …` line. The daemon sees a new Hello. A robot
 //!   with a reboot on its timeline has its radio's serial port held open by
-//!   the simulator from the start (see [`PortUnlocker`]).
+//!   the simulator from the start (see `PortUnlocker`).
 //!
 //! `link_outage` is the radio's: the bridge applies it (see [`super::bridge`]).
 //!

@@ -13,7 +13,8 @@
 //! calm runs refuse no fix); a motor stall longer than the navigator's stall
 //! monitor fails an attempt, which is retried (the calm runs stall none); a
 //! reboot kills the scout's `agent_fw` and starts it again from its NV store,
-//! and the mission completes with no command executed twice.
+//! and the mission completes with no command executed twice; a link outage
+//! (the radio's fault) drops frames and the husky's link degrades and recovers.
 
 use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
@@ -322,6 +323,10 @@ fn run_mission(blocked: bool) {
         let on = r.onboard(id);
         assert_eq!(on, OnboardCounts::default(), "{id}: {on:?}\n{context}");
     }
+    assert_eq!(
+        r.run["radio_dropped"], 0,
+        "a calm radio drops nothing\n{context}"
+    );
 
     // The report: the journal's summary and the simulated vehicles agree.
     let run = &r.run;
@@ -559,5 +564,30 @@ fn a_reboot_restarts_the_real_scout_which_resumes_and_nothing_runs_twice() {
         "only the scout rebooted"
     );
     assert_arrived_once(&r, "jackal", "J2");
+    assert_arrived_once(&r, "husky", "H1");
+}
+
+/// The husky's radio goes dead for 8 s while it drives (the bridge's outage,
+/// on simulated time): frames are dropped, the real `agent_fw` sees its link
+/// degrade (after 6 s: 3 s stretched by the time scale) and recover, and the
+/// mission completes.
+#[test]
+fn a_link_outage_drops_the_real_husky_frames_and_its_link_recovers() {
+    let dir = tempfile::tempdir().expect("tempdir");
+    let outage = fault("link_outage", "husky", 3.0, 8.0);
+    let r = run_processes(dir.path(), &write_mission(dir.path(), false, &outage));
+    let dropped = r.run["radio_dropped"].as_u64().unwrap_or(0);
+    assert!(dropped > 0, "the outage dropped no frames\n{}", r.context);
+    let log = r.log("agent_fw-husky.log");
+    let degraded = log.find("link degraded");
+    let back = degraded.and_then(|at| log[at..].find("link ok"));
+    assert!(
+        degraded.is_some() && back.is_some(),
+        "the husky's link did not degrade and recover:\n{log}"
+    );
+    assert!(
+        !r.log("agent_fw-jackal.log").contains("link degraded"),
+        "the scout's radio had no outage"
+    );
     assert_arrived_once(&r, "husky", "H1");
 }
