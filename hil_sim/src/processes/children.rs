@@ -1,6 +1,8 @@
 //! The child processes of a process run: finding the shipped binaries, and a guard
 //! that kills and reaps a child when it is dropped, so an error, a panic or Ctrl-C
-//! never leaves an orphaned `base_daemon` or `agent_fw` behind.
+//! never leaves an orphaned `base_daemon` or `agent_fw` behind; and how one
+//! robot's `agent_fw` is started (its first boot and, on a `reboot` fault, the
+//! next ones).
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, ExitStatus, Stdio};
@@ -133,6 +135,23 @@ pub struct ChildGuard {
     pub name: String,
     pub log: PathBuf,
     child: Option<Child>,
+    /// The child leads a process group of its own, killed whole.
+    group: bool,
+}
+
+/// How [`ChildGuard::spawn_with`] starts a child.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct SpawnOptions<'a> {
+    /// Its stdout piped to the caller (else discarded).
+    pub pipe_stdout: bool,
+    /// Append its stderr to the log after this line (else a fresh log).
+    pub append_after: Option<&'a str>,
+    /// Added to its environment.
+    pub env: &'a [(String, String)],
+    /// Its own process group, killed whole: for a child that starts
+    /// children of its own (`roscore` starts `rosmaster` and `rosout`, which
+    /// would outlive it).
+    pub own_group: bool,
 }
 
 impl ChildGuard {
@@ -144,38 +163,74 @@ impl ChildGuard {
         log: &Path,
         pipe_stdout: bool,
     ) -> Result<ChildGuard, ProcessError> {
-        Self::spawn_env(name, bin, args, log, pipe_stdout, &[])
+        let opts = SpawnOptions {
+            pipe_stdout,
+            ..SpawnOptions::default()
+        };
+        Self::spawn_with(name, bin, args, log, &opts)
     }
 
-    /// [`Self::spawn`] with `env` added to the child's environment.
-    pub fn spawn_env(
+    /// [`ChildGuard::spawn`] with stderr appended to `log` after a line `note`
+    /// (a restarted child keeps the log of its earlier runs).
+    pub fn spawn_appending(
         name: &str,
         bin: &Path,
         args: &[String],
         log: &Path,
-        pipe_stdout: bool,
-        env: &[(String, String)],
+        note: &str,
     ) -> Result<ChildGuard, ProcessError> {
+        let opts = SpawnOptions {
+            append_after: Some(note),
+            ..SpawnOptions::default()
+        };
+        Self::spawn_with(name, bin, args, log, &opts)
+    }
+
+    /// Spawns `bin args…` with stdin closed and stderr to `log`, as `opts` say.
+    pub fn spawn_with(
+        name: &str,
+        bin: &Path,
+        args: &[String],
+        log: &Path,
+        opts: &SpawnOptions<'_>,
+    ) -> Result<ChildGuard, ProcessError> {
+        use std::io::Write;
+        let write_err = |source| ProcessError::Write {
+            path: log.to_path_buf(),
+            source,
+        };
+        let err = match opts.append_after {
+            Some(note) => {
+                let mut f = std::fs::OpenOptions::new()
+                    .create(true)
+                    .append(true)
+                    .open(log)
+                    .map_err(write_err)?;
+                writeln!(f, "{note}").map_err(write_err)?;
+                f
+            }
+            None => std::fs::File::create(log).map_err(write_err)?,
+        };
         let spawn_err = |source| ProcessError::Spawn {
             name: name.into(),
             bin: bin.to_path_buf(),
             source,
         };
-        let err = std::fs::File::create(log).map_err(|source| ProcessError::Write {
-            path: log.to_path_buf(),
-            source,
-        })?;
         let mut cmd = Command::new(bin);
         die_with_parent(&mut cmd);
+        if opts.own_group {
+            use std::os::unix::process::CommandExt;
+            cmd.process_group(0);
+        }
         let child = cmd
             .args(args)
             .env(
                 "RUST_LOG",
                 std::env::var("RUST_LOG").unwrap_or_else(|_| "info".into()),
             )
-            .envs(env.iter().map(|(k, v)| (k, v)))
+            .envs(opts.env.iter().map(|(k, v)| (k, v)))
             .stdin(Stdio::null())
-            .stdout(if pipe_stdout {
+            .stdout(if opts.pipe_stdout {
                 Stdio::piped()
             } else {
                 Stdio::null()
@@ -187,6 +242,7 @@ impl ChildGuard {
             name: name.into(),
             log: log.to_path_buf(),
             child: Some(child),
+            group: opts.own_group,
         })
     }
 
@@ -239,14 +295,79 @@ impl ChildGuard {
         (hz > 0).then(|| ticks as f64 / hz as f64)
     }
 
-    /// Kills (SIGKILL) and reaps the child if it still runs.
+    /// Kills (SIGKILL) and reaps the child if it still runs (with its whole
+    /// process group if it leads one: then even after it exited).
     pub fn kill(&mut self) {
         if let Some(mut c) = self.child.take() {
+            if self.group
+                && let Ok(pid) = libc::pid_t::try_from(c.id())
+            {
+                // SAFETY: kill(2) with a negative pid signals the process group
+                // the child leads (`process_group(0)`); it touches no memory.
+                unsafe { libc::kill(-pid, libc::SIGKILL) };
+            }
             if c.try_wait().ok().flatten().is_none() {
                 let _ = c.kill();
             }
             let _ = c.wait();
         }
+    }
+}
+
+/// How one robot's `agent_fw` is started: everything but its config file,
+/// which differs between the first boot and a reboot.
+#[derive(Clone, Debug)]
+pub struct AgentLaunch {
+    /// The child's name in errors, e.g. `agent_fw (husky)`.
+    pub name: String,
+    pub bin: PathBuf,
+    /// The pseudo-terminal slave of its radio.
+    pub link_port: String,
+    /// Its `--robot`: `sim:ADDR` (where the simulator serves its sensors),
+    /// `ros1:URL` or `ros2:DOMAIN`.
+    pub robot: String,
+    pub key: PathBuf,
+    pub nv: PathBuf,
+    /// Its stderr, over all its boots.
+    pub log: PathBuf,
+    /// Added to its environment (over ROS: loopback only).
+    pub env: Vec<(String, String)>,
+}
+
+impl AgentLaunch {
+    /// The command line with config file `config`.
+    pub fn args(&self, config: &Path) -> Vec<String> {
+        vec![
+            "--config".to_string(),
+            config.display().to_string(),
+            "--link".into(),
+            format!("serial:{}@{}", self.link_port, super::PTY_BAUD),
+            "--robot".into(),
+            self.robot.clone(),
+            "--key".into(),
+            self.key.display().to_string(),
+            "--nv".into(),
+            self.nv.display().to_string(),
+        ]
+    }
+
+    /// The first boot: a fresh log.
+    pub fn spawn(&self, config: &Path) -> Result<ChildGuard, ProcessError> {
+        self.start(config, None)
+    }
+
+    /// A later boot: the log is appended to, after the line `note`.
+    pub fn respawn(&self, config: &Path, note: &str) -> Result<ChildGuard, ProcessError> {
+        self.start(config, Some(note))
+    }
+
+    fn start(&self, config: &Path, note: Option<&str>) -> Result<ChildGuard, ProcessError> {
+        let opts = SpawnOptions {
+            append_after: note,
+            env: &self.env,
+            ..SpawnOptions::default()
+        };
+        ChildGuard::spawn_with(&self.name, &self.bin, &self.args(config), &self.log, &opts)
     }
 }
 
@@ -285,6 +406,27 @@ mod tests {
             "{msg}"
         );
         assert!(msg.contains("OUTRIDER_TEST_NEVER_SET"), "{msg}");
+    }
+
+    #[test]
+    fn a_restarted_child_appends_to_its_log_after_a_note() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let log = dir.path().join("echo.log");
+        let sh = Path::new("/bin/sh");
+        let args = ["-c".to_string(), "echo run >&2".to_string()];
+        let mut g = ChildGuard::spawn("sh", sh, &args, &log, false).expect("spawn");
+        assert!(g.wait_or_kill(Duration::from_secs(10)).is_some());
+        let mut g =
+            ChildGuard::spawn_appending("sh", sh, &args, &log, "--- boot 2").expect("again");
+        assert!(g.wait_or_kill(Duration::from_secs(10)).is_some());
+        assert_eq!(read(&log), "run\n--- boot 2\nrun\n");
+        let mut g = ChildGuard::spawn("sh", sh, &args, &log, false).expect("fresh");
+        assert!(g.wait_or_kill(Duration::from_secs(10)).is_some());
+        assert_eq!(read(&log), "run\n", "a first boot starts a fresh log");
+    }
+
+    fn read(p: &Path) -> String {
+        std::fs::read_to_string(p).expect("log")
     }
 
     #[test]

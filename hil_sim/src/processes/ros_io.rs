@@ -31,6 +31,7 @@ use agent_fw::types::MotorCommand;
 use crate::hardware::Measured;
 
 use super::ProcessError;
+use super::children::{ChildGuard, SpawnOptions};
 
 /// How long the base controller keeps obeying the last twist (a Husky's
 /// `cmd_vel` timeout is 0.5 s).
@@ -153,7 +154,7 @@ pub fn loopback_env() -> Vec<(String, String)> {
 /// A roscore started for the run (stopped with it), or a master given.
 pub struct Master {
     pub url: String,
-    _roscore: Option<super::children::ChildGuard>,
+    _roscore: Option<ChildGuard>,
 }
 
 /// The ROS 1 master of a run: `given`, or a `roscore` started on a free
@@ -174,13 +175,18 @@ pub fn master(given: Option<&str>, logs: &Path) -> Result<Master, ProcessError> 
         "ROS_HOME".into(),
         logs.join("ros_home").display().to_string(),
     ));
-    let mut core = super::children::ChildGuard::spawn_env(
+    // Its own process group: roscore's rosmaster and rosout go with it.
+    let opts = SpawnOptions {
+        env: &env,
+        own_group: true,
+        ..SpawnOptions::default()
+    };
+    let mut core = ChildGuard::spawn_with(
         "roscore",
         Path::new("roscore"),
         &["-p".to_string(), port.to_string()],
         &logs.join("roscore.log"),
-        false,
-        &env,
+        &opts,
     )
     .map_err(|e| match e {
         ProcessError::Spawn { source, .. } if source.kind() == std::io::ErrorKind::NotFound => {
