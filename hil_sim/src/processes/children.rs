@@ -117,12 +117,17 @@ pub fn find_or_build_children() -> Result<(PathBuf, PathBuf), ProcessError> {
 /// Asks the kernel to SIGKILL the child when the thread that started it dies, so
 /// even a SIGKILLed simulator (whose guards cannot run) leaves no orphans.
 pub fn die_with_parent(cmd: &mut Command) {
+    die_with_parent_by(cmd, libc::SIGKILL);
+}
+
+/// [`die_with_parent`] with `signal` instead of SIGKILL.
+pub fn die_with_parent_by(cmd: &mut Command, signal: libc::c_int) {
     use std::os::unix::process::CommandExt;
     // SAFETY: the closure runs in the forked child before exec and only calls
     // `prctl`, which is async-signal-safe; it allocates nothing and takes no locks.
     unsafe {
-        cmd.pre_exec(|| {
-            if libc::prctl(libc::PR_SET_PDEATHSIG, libc::SIGKILL) != 0 {
+        cmd.pre_exec(move || {
+            if libc::prctl(libc::PR_SET_PDEATHSIG, signal) != 0 {
                 return Err(std::io::Error::last_os_error());
             }
             Ok(())
@@ -135,8 +140,8 @@ pub struct ChildGuard {
     pub name: String,
     pub log: PathBuf,
     child: Option<Child>,
-    /// The child leads a process group of its own, killed whole.
-    group: bool,
+    /// Interrupted (SIGINT) first, and given this long to stop.
+    grace: Option<Duration>,
 }
 
 /// How [`ChildGuard::spawn_with`] starts a child.
@@ -148,10 +153,11 @@ pub struct SpawnOptions<'a> {
     pub append_after: Option<&'a str>,
     /// Added to its environment.
     pub env: &'a [(String, String)],
-    /// Its own process group, killed whole: for a child that starts
-    /// children of its own (`roscore` starts `rosmaster` and `rosout`, which
-    /// would outlive it).
-    pub own_group: bool,
+    /// Stopped with SIGINT first, SIGKILL only after this long (and SIGINT
+    /// as its parent-death signal): for a child that must stop children of
+    /// its own (`roscore` stops the `rosmaster` and `rosout` it started, in
+    /// sessions of their own, on SIGINT; a SIGKILL would orphan them).
+    pub interrupt_first: Option<Duration>,
 }
 
 impl ChildGuard {
@@ -217,11 +223,11 @@ impl ChildGuard {
             source,
         };
         let mut cmd = Command::new(bin);
-        die_with_parent(&mut cmd);
-        if opts.own_group {
-            use std::os::unix::process::CommandExt;
-            cmd.process_group(0);
-        }
+        let death = match opts.interrupt_first {
+            Some(_) => libc::SIGINT,
+            None => libc::SIGKILL,
+        };
+        die_with_parent_by(&mut cmd, death);
         let child = cmd
             .args(args)
             .env(
@@ -242,7 +248,7 @@ impl ChildGuard {
             name: name.into(),
             log: log.to_path_buf(),
             child: Some(child),
-            group: opts.own_group,
+            grace: opts.interrupt_first,
         })
     }
 
@@ -295,19 +301,23 @@ impl ChildGuard {
         (hz > 0).then(|| ticks as f64 / hz as f64)
     }
 
-    /// Kills (SIGKILL) and reaps the child if it still runs (with its whole
-    /// process group if it leads one: then even after it exited).
+    /// Kills (SIGKILL) and reaps the child if it still runs; one spawned
+    /// with [`SpawnOptions::interrupt_first`] is interrupted first and given
+    /// its grace to stop.
     pub fn kill(&mut self) {
         if let Some(mut c) = self.child.take() {
-            if self.group
-                && let Ok(pid) = libc::pid_t::try_from(c.id())
-            {
-                // SAFETY: kill(2) with a negative pid signals the process group
-                // the child leads (`process_group(0)`); it touches no memory.
-                unsafe { libc::kill(-pid, libc::SIGKILL) };
-            }
             if c.try_wait().ok().flatten().is_none() {
-                let _ = c.kill();
+                if let (Some(grace), Ok(pid)) = (self.grace, libc::pid_t::try_from(c.id())) {
+                    // SAFETY: kill(2) only sends a signal to our own child.
+                    unsafe { libc::kill(pid, libc::SIGINT) };
+                    let until = Instant::now() + grace;
+                    while Instant::now() < until && c.try_wait().ok().flatten().is_none() {
+                        std::thread::sleep(Duration::from_millis(20));
+                    }
+                }
+                if c.try_wait().ok().flatten().is_none() {
+                    let _ = c.kill();
+                }
             }
             let _ = c.wait();
         }
@@ -446,5 +456,40 @@ mod tests {
         // Reaped: the pid no longer names our child.
         let status = std::fs::read_to_string(format!("/proc/{pid}/status")).unwrap_or_default();
         assert!(!status.contains("State:\tS"), "still sleeping: {status}");
+    }
+
+    #[test]
+    fn a_child_to_interrupt_first_gets_sigint_and_its_grace_before_sigkill() {
+        let dir = tempfile::tempdir().expect("tempdir");
+        let log = dir.path().join("trap.log");
+        // Stands in for roscore: on SIGINT it stops what it started, says so, exits.
+        let script =
+            "sleep 30 & trap 'kill $!; echo interrupted >&2; exit 0' INT; echo ready >&2; wait";
+        let opts = SpawnOptions {
+            interrupt_first: Some(Duration::from_secs(5)),
+            ..SpawnOptions::default()
+        };
+        let mut g = ChildGuard::spawn_with(
+            "trap",
+            Path::new("/bin/sh"),
+            &["-c".to_string(), script.to_string()],
+            &log,
+            &opts,
+        )
+        .expect("spawn sh");
+        let until = Instant::now() + Duration::from_secs(10);
+        while !std::fs::read_to_string(&log)
+            .unwrap_or_default()
+            .contains("ready")
+        {
+            assert!(Instant::now() < until, "the script never got ready");
+            std::thread::sleep(Duration::from_millis(10));
+        }
+        g.kill();
+        let text = std::fs::read_to_string(&log).unwrap_or_default();
+        assert!(
+            text.contains("interrupted"),
+            "not interrupted first: {text:?}"
+        );
     }
 }

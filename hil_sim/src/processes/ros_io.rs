@@ -33,6 +33,8 @@ use crate::hardware::Measured;
 use super::ProcessError;
 use super::children::{ChildGuard, SpawnOptions};
 
+/// How long a roscore gets to stop its master and rosout once interrupted.
+pub const ROSCORE_GRACE: std::time::Duration = std::time::Duration::from_secs(5);
 /// How long the base controller keeps obeying the last twist (a Husky's
 /// `cmd_vel` timeout is 0.5 s).
 pub const BASE_TIMEOUT_MS: u64 = 500;
@@ -175,10 +177,10 @@ pub fn master(given: Option<&str>, logs: &Path) -> Result<Master, ProcessError> 
         "ROS_HOME".into(),
         logs.join("ros_home").display().to_string(),
     ));
-    // Its own process group: roscore's rosmaster and rosout go with it.
+    // Interrupted, roscore stops the rosmaster and rosout it started.
     let opts = SpawnOptions {
         env: &env,
-        own_group: true,
+        interrupt_first: Some(ROSCORE_GRACE),
         ..SpawnOptions::default()
     };
     let mut core = ChildGuard::spawn_with(
