@@ -173,7 +173,7 @@ pub struct RobotLog {
 
 impl RobotLog {
     /// The robot's true track as a Markdown table, a row every `every_s`
-    /// seconds (and the last), with the distance to `goal` (shown by
+    /// seconds from its first pose (and the last), with the distance to `goal` (shown by
     /// `--nocapture`: the track into the goal region, in the closing note).
     pub fn track(&self, every_s: f64, goal: (f64, f64)) -> String {
         let mut s = String::from(
@@ -181,11 +181,13 @@ impl RobotLog {
         );
         let mut next = f64::NEG_INFINITY;
         let last = self.poses.len().saturating_sub(1);
+        let t0 = self.poses.first().map_or(0.0, |p| p.0);
         for (i, &(t, x, y, v)) in self.poses.iter().enumerate() {
             if t >= next || i == last {
+                let t = t - t0;
                 let d = (x - goal.0).hypot(y - goal.1);
                 s += &format!("| {t:.1} | {x:.2} | {y:.2} | {v:.2} | {d:.2} |\n");
-                next = t + every_s;
+                next = t0 + t + every_s;
             }
         }
         s
