@@ -171,6 +171,15 @@ fn main() -> ExitCode {
                 return ExitCode::from(2);
             }
             let scale = time_scale.unwrap_or(hil_sim::processes::DEFAULT_TIME_SCALE);
+            if robot_io.is_ros() {
+                // The robots' drivers run in this process: they stay on
+                // loopback too unless the environment chose otherwise.
+                for (k, v) in hil_sim::processes::ros_io::loopback_env() {
+                    // SAFETY: no other thread runs yet (nothing has been
+                    // spawned; tracing's subscriber starts none).
+                    unsafe { std::env::set_var(k, v) };
+                }
+            }
             return run_processes(&common, planner, scale, robot_io);
         }
         Cmd::Run {

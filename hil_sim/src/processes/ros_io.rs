@@ -11,7 +11,9 @@
 //! `ros1` alone hil_sim starts a `roscore` of its own on a free loopback port;
 //! `ros1:http://HOST:PORT` uses a running master. Everything is told to stay
 //! on loopback (`ROS_IP=127.0.0.1`, `ROS_LOCALHOST_ONLY=1`) unless the
-//! environment already says otherwise.
+//! environment already says otherwise: the children through their
+//! environment, the drivers (in this process) through the `hil_sim` binary's,
+//! which it sets before it starts a thread. A library caller sets its own.
 
 use std::path::Path;
 use std::str::FromStr;
