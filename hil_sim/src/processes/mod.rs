@@ -261,7 +261,10 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
         let key = lockstep::link_key(seed, cfg.agent.0);
         let f = files::write_agent(work.path(), &key_dir, &spec.id, &cfg, kind, &key, scale)?;
         if io.is_ros() {
-            files::append(&f.config, &ros_io::agent_ros_table(&spec.id))?;
+            // Both boots' configs: a rebooted agent drives the same robot.
+            for c in [&f.config, &f.reboot_config] {
+                files::append(c, &ros_io::agent_ros_table(&spec.id))?;
+            }
         }
         let stream = 100 * (i as u64 + 1);
         let faults = &setup.scenario.faults;

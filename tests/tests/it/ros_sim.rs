@@ -11,7 +11,9 @@
 //! loaded machine took: the daemon completes the mission, both simulated
 //! vehicles end inside their goal regions, the scout's LIDAR found the blocked
 //! edge (it detoured over J3), and the traffic went over ROS (the drivers
-//! published every sensor and received the agents' twists).
+//! published every sensor and received the agents' twists). Over ROS 1 the
+//! scout is also power-cycled mid-drive (`examples/tiny/reboot.toml`): every
+//! boot of every agent joins its own robot's namespace.
 
 use std::path::Path;
 use std::process::Command;
@@ -20,6 +22,7 @@ use base_core::coordinator::MissionOutcome;
 use base_core::speeds::SpeedModel;
 use base_recorder::peer::gate;
 use hil_sim::processes::{self, ProcessSettings, RobotIoKind};
+use hil_sim::scenario::FaultKind;
 use hil_sim::setup::Setup;
 
 use crate::netns;
@@ -42,11 +45,13 @@ fn namespace() -> Option<()> {
     gate(netns::available().map_err(|why| format!("hil_sim over ROS 2 is tested in {why}")))
 }
 
-/// Runs the tiny mission, J1-J2 blocked, with the robots on `io`, and checks
-/// the outcome (see the module doc); `connected`: what each agent logs once
-/// its ROS robot is up.
-fn runs_the_team_mission_over(io: RobotIoKind, connected: &str) {
-    let scenario = Path::new(env!("CARGO_MANIFEST_DIR")).join("../examples/tiny/blocked.toml");
+/// Runs the tiny mission `scenario` (J1-J2 blocked) with the robots on `io`,
+/// and checks the outcome (see the module doc); `connected`: what each agent
+/// logs once its ROS robot is up, at each of its boots.
+fn runs_the_team_mission_over(io: RobotIoKind, scenario: &str, connected: &str) {
+    let scenario = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../examples/tiny")
+        .join(scenario);
     let setup = Setup::load(Some(&scenario), None, None).expect("examples/tiny loads");
     let dir = tempfile::tempdir().expect("tempdir");
     let logs = dir.path().join("logs");
@@ -100,17 +105,42 @@ fn runs_the_team_mission_over(io: RobotIoKind, connected: &str) {
         assert!(l.cmd_vel > 0, "{name} never received a twist\n{context}");
         assert!(l.cpu_s.is_some(), "{name}'s CPU was not measured");
         let log = read(&format!("agent_fw-{name}.log"));
-        assert!(log.contains(connected), "{name}: no `{connected}`\n{log}");
+        // Every boot drives its own robot: the one in its namespace.
+        let boots = log.matches("agent booted").count();
+        let node = format!("node=\"outrider_{name}\"");
+        let joined = log
+            .lines()
+            .filter(|l| l.contains(connected) && l.contains(&node))
+            .count();
+        let reboots = setup
+            .scenario
+            .faults
+            .iter()
+            .filter(|f| f.agent == name && f.kind == FaultKind::Reboot)
+            .count();
+        assert_eq!(boots, 1 + reboots, "{name}'s boots\n{log}");
+        assert_eq!(
+            joined, boots,
+            "{name}: {boots} boots, {joined} joined as {node}\n{log}"
+        );
     }
 }
 
+/// With the scout power-cycled 5 s in: its drivers stay, the restarted agent
+/// joins its own robot again and the mission completes.
 #[test]
-fn the_team_mission_runs_end_to_end_with_its_robots_on_ros1() {
+fn the_team_mission_runs_end_to_end_with_its_robots_on_ros1_through_a_reboot() {
     netns::in_private_network(
-        "ros_sim::the_team_mission_runs_end_to_end_with_its_robots_on_ros1",
+        "ros_sim::the_team_mission_runs_end_to_end_with_its_robots_on_ros1_through_a_reboot",
         &[("ROS_IP", "127.0.0.1")],
         ros1_master,
-        || runs_the_team_mission_over(RobotIoKind::Ros1(None), "ROS 1 robot connected"),
+        || {
+            runs_the_team_mission_over(
+                RobotIoKind::Ros1(None),
+                "reboot.toml",
+                "ROS 1 robot connected",
+            )
+        },
     );
 }
 
@@ -120,6 +150,12 @@ fn the_team_mission_runs_end_to_end_with_its_robots_on_ros2() {
         "ros_sim::the_team_mission_runs_end_to_end_with_its_robots_on_ros2",
         &[("ROS_LOCALHOST_ONLY", "1")],
         namespace,
-        || runs_the_team_mission_over(RobotIoKind::Ros2(9), "ROS 2 robot connected"),
+        || {
+            runs_the_team_mission_over(
+                RobotIoKind::Ros2(9),
+                "blocked.toml",
+                "ROS 2 robot connected",
+            )
+        },
     );
 }
