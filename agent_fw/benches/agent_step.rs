@@ -17,7 +17,7 @@ use shared_msgs::geo::LocalFrame;
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::nvstore::RamStore;
 use shared_msgs::schema::SCHEMA_HASH;
-use shared_msgs::session::{Session, SessionConfig};
+use shared_msgs::session::{LINK_WINDOW, Session, SessionConfig};
 use shared_msgs::{
     AgentId, CommandId, EdgeId, Enu, Epoch, GeoPoint, MacroAction, MacroKind, Message, NodeId,
     PROTOCOL_VERSION, PathNode, VehicleClass, Welcome,
@@ -56,7 +56,7 @@ fn inputs(now: u64, gps: bool) -> SensorInputs<'static> {
 /// Hands the agent a GoToGoal 30 m east through a base session.
 fn start_goto(agent: &mut FlightAgent, now: u64) {
     let frame = LocalFrame::new(GeoPoint::from_degrees(42.3601, -71.0942));
-    let mut base = Session::<8>::new(
+    let mut base = Session::<LINK_WINDOW>::new(
         SessionConfig::new(AgentId::BASE, AgentId(1)),
         LinkKey::new([1; 32]),
         [9; 32],

@@ -43,7 +43,7 @@ use std::collections::{HashMap, HashSet};
 use shared_msgs::frame::{self, Acks, AeadKey, Expect, Header, MacKey, Width, Widths};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::msg::{HandshakeInit, HandshakeResponse};
-use shared_msgs::session::{Event, FrameKind, SendError, Session, SessionConfig};
+use shared_msgs::session::{Event, FrameKind, LINK_WINDOW, SendError, Session, SessionConfig};
 use shared_msgs::{AgentId, Message, MessageTag, TrafficClass};
 
 use crate::input::Input;
@@ -97,7 +97,7 @@ pub fn run(data: &[u8]) {
     let sealed = mode & 1 == 1;
     let establish = sealed || mode & 4 == 4;
     if mode & 2 == 0 {
-        Harness::<8>::new(sealed, entropy).run(&mut inp, establish);
+        Harness::<LINK_WINDOW>::new(sealed, entropy).run(&mut inp, establish);
     } else {
         Harness::<2>::new(sealed, entropy).run(&mut inp, establish);
     }
@@ -719,7 +719,7 @@ mod tests {
         s = recv(s, MessageTag::Ack, 0, &[]); // syncs the receive stream
         s = recv(s, MessageTag::Control, 8, &control()); // rseq = the peer's base
         s = s.u8(op::REPLAY).u8(2); // a replay is refused
-        let mut h = Harness::<8>::new(true, [9; 32]);
+        let mut h = Harness::<LINK_WINDOW>::new(true, [9; 32]);
         h.run(&mut Input::new(&s.0), true);
         assert_eq!(h.delivered, 1);
         assert_eq!(h.reliable_sent.len(), 1);
@@ -746,7 +746,7 @@ mod tests {
             .u32(2);
         s = recv(s, MessageTag::Control, 8, &control());
         s = s.u8(op::REPLAY).u8(0); // the first Init again: answered, harmless
-        let mut h = Harness::<8>::new(true, [9; 32]);
+        let mut h = Harness::<LINK_WINDOW>::new(true, [9; 32]);
         h.run(&mut Input::new(&s.0), true);
         assert_eq!(h.sessions.len(), 3);
         assert_eq!(h.s.session_id(), Some(h.sessions[2].id));

@@ -6,7 +6,8 @@
 //! the simulation itself. The transfer starts once the session is
 //! established (the handshake retries on its own 1 s timer; a second table
 //! for the deployed window includes it, as the figures of #16 did). Also
-//! prints the RAM of one session, and the same table for windows of 16 and 32.
+//! prints the RAM of one session, and the same table for the window deployed
+//! before (8: the "before" of BENCHMARKS.md, same run) and for 32.
 //!
 //! `cargo bench -p shared_msgs --bench goodput -- --warm-up-time 1 --measurement-time 3`
 
@@ -16,13 +17,16 @@ use criterion::{BenchmarkId, Criterion};
 use shared_msgs::fault::{BITS_PER_BYTE, FaultConfig};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::linksim::{GoodputReport, LinkSim, bulk_transfer, establish};
-use shared_msgs::session::{Session, SessionConfig, entropy};
+use shared_msgs::session::{LINK_WINDOW, Session, SessionConfig, entropy};
 use shared_msgs::{
     AgentId, CommandId, EdgeId, Epoch, GeoPoint, MacroAction, MacroKind, Message, NodeId, PathNode,
     SenseTarget,
 };
 
-const WINDOW: usize = 8;
+/// The deployed window.
+const WINDOW: usize = LINK_WINDOW;
+/// The window deployed before the goodput row of #16 (for the comparison).
+const PREVIOUS_WINDOW: usize = 8;
 const BAUD: u32 = 57_600;
 const MESSAGES: u32 = 300;
 const SEEDS: u64 = 5;
@@ -136,7 +140,8 @@ fn print_figures() {
     );
     table::<WINDOW>(true);
     table::<WINDOW>(false);
-    table::<16>(true);
+    table::<PREVIOUS_WINDOW>(true);
+    table::<PREVIOUS_WINDOW>(false);
     table::<32>(true);
 }
 

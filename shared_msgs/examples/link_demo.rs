@@ -17,7 +17,9 @@ use shared_msgs::frame::{LinkKey, RejectReason};
 use shared_msgs::linksim::{LinkSim, Side, SimApp, bulk_transfer};
 use shared_msgs::nvstore::{RamStore, next_session};
 use shared_msgs::schema::{SCHEMA_HASH, check_hello, check_welcome};
-use shared_msgs::session::{Event, LinkState, Session, SessionConfig, SessionStats, entropy};
+use shared_msgs::session::{
+    Event, LINK_WINDOW, LinkState, Session, SessionConfig, SessionStats, entropy,
+};
 use shared_msgs::{
     AgentId, AgentState, CommandId, EdgeId, Enu, Epoch, EstimatorHealth, GeoPoint, Hello,
     Interrupt, MacroAction, MacroKind, MacroResult, Message, MessageTag, NodeId, Observation,
@@ -25,7 +27,8 @@ use shared_msgs::{
     Welcome,
 };
 
-const WINDOW: usize = 8;
+/// The deployed window.
+const WINDOW: usize = LINK_WINDOW;
 const AGENT: AgentId = AgentId(1);
 /// Macro-actions the base hands out.
 const COMMANDS: u32 = 6;

@@ -48,7 +48,7 @@ use shared_msgs::frame::{LinkKey, RejectReason};
 use shared_msgs::geo::LocalFrame;
 use shared_msgs::nvstore::{NvBlobStore, NvKey, SessionIdError, next_session};
 use shared_msgs::schema::{HandshakeError, SCHEMA_HASH, check_welcome};
-use shared_msgs::session::{Event, LinkState, SendError, Session, SessionStats};
+use shared_msgs::session::{Event, LINK_WINDOW, LinkState, SendError, Session, SessionStats};
 use shared_msgs::{
     AgentId, CommandId, Enu, Hello, MacroAction, MacroResult, Message, PROTOCOL_VERSION,
     PrimitiveKind, Telemetry,
@@ -66,13 +66,11 @@ use crate::perception::gps::GpsReceiver;
 use crate::perception::map::GRID_DIM;
 use crate::types::{MotorCommand, Pose};
 
-/// Reliable window of the agent's link session (messages in flight each way).
-pub const AGENT_LINK_WINDOW: usize = 8;
 /// Results waiting for a free reliable slot before they go to the session.
 pub const RESULT_OUTBOX: usize = MAX_PENDING_RESULTS + 1;
 
-/// The agent's link session type.
-pub type AgentSession = Session<AGENT_LINK_WINDOW>;
+/// The agent's link session type, with the deployed window ([`LINK_WINDOW`]).
+pub type AgentSession = Session<LINK_WINDOW>;
 
 /// The flight configuration: 200 × 200 grid, 2000 × 56 MPPI batch.
 pub type FlightAgent = Agent<GRID_DIM, GRID_DIM, MPPI_SAMPLES, MPPI_HORIZON>;
@@ -417,7 +415,7 @@ impl<const GW: usize, const GH: usize, const K: usize, const T: usize> Agent<GW,
 
     fn drain_events(&mut self, now_ms: u64) {
         // Bounded: the session holds at most a window of messages plus a few events.
-        for _ in 0..(4 * AGENT_LINK_WINDOW + shared_msgs::session::EVENT_CAPACITY) {
+        for _ in 0..(4 * LINK_WINDOW + shared_msgs::session::EVENT_CAPACITY) {
             let Some(event) = self.session.poll_event() else {
                 break;
             };

@@ -12,7 +12,7 @@ use agent_fw::host::run::{HEALTH_FILE_ENV, NO_ANSWER_WARNING};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::schema::SCHEMA_HASH;
-use shared_msgs::session::{Event, Session, SessionConfig};
+use shared_msgs::session::{Event, LINK_WINDOW, Session, SessionConfig};
 use shared_msgs::{AgentId, Epoch, Message, PROTOCOL_VERSION, Welcome};
 
 const BIN: &str = env!("CARGO_BIN_EXE_agent_fw");
@@ -233,7 +233,7 @@ fn bad_config_and_unavailable_sensors_exit_nonzero() {
 /// A base on a UDP socket, answering the Hello with a Welcome.
 struct UdpBase {
     socket: UdpSocket,
-    session: Session<8>,
+    session: Session<LINK_WINDOW>,
     agent_addr: Option<std::net::SocketAddr>,
     hellos: u32,
     start: Instant,

@@ -48,7 +48,7 @@ use base_core::journal::{CorruptPolicy, Journal, JournalError};
 use base_core::load::LoadError;
 use base_core::monitor::{Level, MonitorSink, describe_output};
 use base_core::plan::{Plan, PlanError, TeamPlanner};
-use base_core::station::{BaseLink, Output, Station, WINDOW};
+use base_core::station::{BaseLink, LINK_WINDOW, Output, Station};
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::nvstore::{FileStore, next_session};
 use tokio::sync::mpsc;
@@ -324,7 +324,7 @@ pub async fn run(mut cfg: RunConfig) -> Result<MissionSummary, RunError> {
             }
         }
         let entropy = shared_msgs::session::entropy::os().map_err(RunError::Entropy)?;
-        links.push(BaseLink::<WINDOW>::new(
+        links.push(BaseLink::<LINK_WINDOW>::new(
             agent,
             key,
             entropy,

@@ -8,7 +8,7 @@ use base_core::planner::baseline::Baseline;
 use base_core::station::{BaseLink, Input, LinkNote, Output, Station};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::limits::MAX_WIRE_FRAME;
-use shared_msgs::session::{Event, Session, SessionConfig};
+use shared_msgs::session::{Event, LINK_WINDOW, Session, SessionConfig};
 use shared_msgs::{
     AgentId, CommandId, Enu, EstimatorHealth, MacroResult, Message, NodeId, Outcome,
     PROTOCOL_VERSION, PrimitiveKind, Telemetry, VehicleClass,
@@ -151,7 +151,7 @@ fn an_operator_stop_overtakes_a_plan_in_flight() {
 /// An agent's end of a real link.
 struct FakeAgent {
     id: AgentId,
-    session: Session<8>,
+    session: Session<LINK_WINDOW>,
     hello_sent: bool,
     inbox: Vec<Message>,
 }

@@ -16,7 +16,8 @@
 //!   header, RFC 6298 RTO ([`rtt`]) with per-message exponential backoff and
 //!   Karn's rule, fast retransmit (RFC 9002 packet and time thresholds), a
 //!   probe timeout for the message holding up a full window and for the tail
-//!   (the first re-probes not backed off), immediate acks while the receiver
+//!   (the first re-probes not backed off, the backoff capped while the peer
+//!   is heard), immediate acks while the receiver
 //!   holds a hole, and one echo of every pure Ack with news. Delivered IN ORDER and
 //!   exactly once per peer incarnation. Interrupts jump the queue.
 //! - Telemetry: latest value only; never retransmitted; sent only when no
@@ -65,6 +66,23 @@ pub use link::{LinkMonitor, LinkState};
 pub use reliable::{Payload, RxWindow, TxWindow};
 pub use rtt::RttEstimator;
 pub use stats::{LossEstimator, SessionStats};
+
+/// The reliable window deployed on every link (agent firmware, base station,
+/// simulators): messages in flight each way, and the const parameter of
+/// [`Session`] both ends use (the receiver places only what lies within its
+/// own window of its cumulative ack, so both ends must agree).
+///
+/// Sized to the recovery, not only the bandwidth-delay product: at 57600 baud
+/// the round trip (a ~140 B frame, 2 × 20 ms latency, the ack) is about 3.5
+/// frame times, and a lost message holds the window's base for about two
+/// more round trips (SACK-driven detection, then the retransmission's own
+/// round trip; longer when that is lost too). With 8 the sender stalls on
+/// every loss at 30 % frame loss (83 % of the limit `(1 − p) ×` loss-free);
+/// 16 covers it (≥ 95 %), see BENCHMARKS.md. Each slot costs a payload both
+/// ways (~206 B), `Session<16>` ≈ 9.2 KiB. The wire carries it as is: rseq
+/// and ack go truncated to one byte (±128 around the expected value) and the
+/// selective-ack bitmap has [`reliable::ACK_BITS`] bits, both ≥ 2 × 16.
+pub const LINK_WINDOW: usize = 16;
 
 /// Control events (link state changes) held until polled; beyond this the oldest is dropped and counted.
 pub const EVENT_CAPACITY: usize = 4;
@@ -401,6 +419,17 @@ impl<const W: usize> Session<W> {
         self.received
     }
 
+    /// The probe timer: backed off without the cap only once the peer has
+    /// fallen silent ([`LinkState::Ok`] no longer holds).
+    fn probe_timer(&self) -> reliable::ProbeTimer {
+        let pto = self.pto_ms();
+        if self.link.state() == LinkState::Ok {
+            reliable::ProbeTimer::heard(pto)
+        } else {
+            reliable::ProbeTimer::silent(pto)
+        }
+    }
+
     /// Probe timeout for a window-blocking message: the peer delays acks by up
     /// to its `ack_delay_ms` (assumed equal to ours).
     fn pto_ms(&self) -> u64 {
@@ -725,7 +754,8 @@ impl<const W: usize> Session<W> {
             .min();
         [
             handshake,
-            self.tx.next_deadline(self.clock, &self.rtt, self.pto_ms()),
+            self.tx
+                .next_deadline(self.clock, &self.rtt, self.probe_timer()),
             Some(self.next_heartbeat),
             ack,
             self.link.next_change(),
@@ -744,7 +774,7 @@ impl<const W: usize> Session<W> {
             }
             return;
         }
-        let expired = self.tx.on_timeout(now, &self.rtt, self.pto_ms());
+        let expired = self.tx.on_timeout(now, &self.rtt, self.probe_timer());
         self.stats.timeouts = self.stats.timeouts.saturating_add(expired);
         if let Some(state) = self.link.update(now) {
             self.push_event(state);

@@ -19,7 +19,10 @@
 //! timer `last_sent + RTO·2^timeouts` (RFC 6298 backoff, per message), plus a
 //! fast retransmit (RFC 9002 §6.1): a message is declared lost as soon as a
 //! later transmission is acknowledged and either [`LOSS_THRESHOLD`] reliable
-//! transmissions came after it or it was sent more than 9/8 RTT ago.
+//! transmissions came after it or it was sent more than 9/8 RTT ago. The
+//! message holding up a full window (and every one at the tail) uses the
+//! shorter probe timer ([`ProbeTimer`]), whose backoff is capped while the
+//! peer is heard.
 //!
 //! Sequence arithmetic wraps (serial-number comparison), so a long session never
 //! misorders at `u32::MAX`.
@@ -47,6 +50,12 @@ pub const LOSS_THRESHOLD: u32 = 3;
 /// holding up the window go at the probe interval (RFC 9002 backs off from the
 /// first; the RTO of messages not probed still does).
 pub const PROBE_RETRIES_UNBACKED: u8 = 2;
+/// Doublings of the probe timeout of one message while the peer is heard
+/// ([`ProbeTimer::heard`]): its frames arrive, so the radio works and a
+/// run of lost probes is bad luck, not an outage. Without the cap, a message
+/// whose probes the radio lost nine times in a row (it happens at 30 % loss)
+/// held a full window for 13 s of a live link.
+pub const PROBE_BACKOFF_LINK_OK: u8 = 2;
 /// Width of the selective-ack bitmap carried in every header.
 pub const ACK_BITS: u32 = 64;
 
@@ -155,6 +164,47 @@ struct TxSlot {
     state: TxState,
     urgent: bool,
     payload: Payload,
+}
+
+/// The probe timeout for the messages it applies to ([`TxWindow::next_deadline`]):
+/// `pto_ms`, doubled per probe after the first [`PROBE_RETRIES_UNBACKED`],
+/// at most `max_backoff` times (and never beyond the backed-off RTO).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ProbeTimer {
+    pub pto_ms: u64,
+    pub max_backoff: u8,
+}
+
+impl ProbeTimer {
+    /// Backed off like the RTO (the peer is not heard: the link may be down).
+    pub const fn silent(pto_ms: u64) -> Self {
+        ProbeTimer {
+            pto_ms,
+            max_backoff: u8::MAX,
+        }
+    }
+
+    /// Backed off at most [`PROBE_BACKOFF_LINK_OK`] times (the peer is heard).
+    pub const fn heard(pto_ms: u64) -> Self {
+        ProbeTimer {
+            pto_ms,
+            max_backoff: PROBE_BACKOFF_LINK_OK,
+        }
+    }
+
+    /// The probe interval after `timeouts` expiries of one message.
+    fn after(self, timeouts: u8, rtt: &RttEstimator) -> u64 {
+        let shift = timeouts
+            .saturating_sub(PROBE_RETRIES_UNBACKED)
+            .min(self.max_backoff);
+        rtt.backed_off_from(self.pto_ms, shift)
+    }
+}
+
+impl From<u64> for ProbeTimer {
+    fn from(pto_ms: u64) -> Self {
+        ProbeTimer::silent(pto_ms)
+    }
 }
 
 /// The window is full: the message was not queued (nothing was dropped).
@@ -456,19 +506,20 @@ impl<const W: usize> TxWindow<W> {
     }
 
     /// The retransmission timer of one message: RTO·2^timeouts, except that the
-    /// message blocking a full window uses the probe timeout `pto_ms` (QUIC
-    /// style: SRTT + 4·RTTVAR + ack delay, no RFC 6298 floor) with the same backoff.
+    /// message blocking a full window uses the probe timer (QUIC style:
+    /// SRTT + 4·RTTVAR + ack delay, no RFC 6298 floor; its backoff capped
+    /// while the peer is heard).
     fn timer_ms(
         &self,
         rseq: u32,
         timeouts: u8,
         rtt: &RttEstimator,
-        pto_ms: u64,
+        pto: ProbeTimer,
         probe: Option<Probe>,
     ) -> u64 {
         let rto = rtt.backed_off(timeouts);
         if probe == Some(Probe::All) || probe == Some(Probe::Base(rseq)) {
-            rto.min(rtt.backed_off_from(pto_ms, timeouts.saturating_sub(PROBE_RETRIES_UNBACKED)))
+            rto.min(pto.after(timeouts, rtt))
         } else {
             rto
         }
@@ -487,7 +538,13 @@ impl<const W: usize> TxWindow<W> {
 
     /// Earliest retransmission deadline (an instant at or after `now`) of a
     /// message not already marked for resend.
-    pub fn next_deadline(&self, now: u64, rtt: &RttEstimator, pto_ms: u64) -> Option<u64> {
+    pub fn next_deadline(
+        &self,
+        now: u64,
+        rtt: &RttEstimator,
+        pto: impl Into<ProbeTimer>,
+    ) -> Option<u64> {
+        let pto = pto.into();
         let blocked = self.blocked_base();
         self.slots
             .iter()
@@ -500,7 +557,7 @@ impl<const W: usize> TxWindow<W> {
                     ..
                 } => Some(
                     now.saturating_add(
-                        self.timer_ms(rseq, timeouts, rtt, pto_ms, blocked)
+                        self.timer_ms(rseq, timeouts, rtt, pto, blocked)
                             .saturating_sub(elapsed(now, last_sent)),
                     ),
                 ),
@@ -511,7 +568,8 @@ impl<const W: usize> TxWindow<W> {
 
     /// Marks every message whose timer expired at `now` for resend (backing its
     /// timer off); returns how many expired.
-    pub fn on_timeout(&mut self, now: u64, rtt: &RttEstimator, pto_ms: u64) -> u32 {
+    pub fn on_timeout(&mut self, now: u64, rtt: &RttEstimator, pto: impl Into<ProbeTimer>) -> u32 {
+        let pto = pto.into();
         let blocked = self.blocked_base();
         let mut expired = 0;
         for i in 0..W {
@@ -525,7 +583,7 @@ impl<const W: usize> TxWindow<W> {
             else {
                 continue;
             };
-            if elapsed(now, last_sent) < self.timer_ms(rseq, timeouts, rtt, pto_ms, blocked) {
+            if elapsed(now, last_sent) < self.timer_ms(rseq, timeouts, rtt, pto, blocked) {
                 continue;
             }
             if let TxState::InFlight { timeouts, mark, .. } = &mut self.slots[i].state {
@@ -864,6 +922,54 @@ mod tests {
         assert_eq!(tx.base(), 5);
     }
 
+    /// The packet threshold alone (acks come back well within 9/8 RTT of
+    /// the hole's transmission, so the time threshold never applies): a hole
+    /// is declared lost once a message [`LOSS_THRESHOLD`] transmissions after
+    /// it is selectively acknowledged, not before, and only once.
+    #[test]
+    fn fast_retransmit_fires_after_the_packet_threshold_and_not_before() {
+        let mut tx: TxWindow<8> = TxWindow::new();
+        let mut rtt = RttEstimator::new(10, 1000, 8000);
+        for i in 0..6 {
+            let _ = tx.enqueue(p(i), false);
+            let s = tx.next().map_or(99, |p| p.slot);
+            tx.mark_sent(s, u64::from(i), u32::from(i));
+        }
+        // rseq 0 is missing; 1, 2, 3, … arrive one by one.
+        let mut bits = 0u64;
+        for later in 1..=5u32 {
+            bits |= 1 << (later - 1);
+            let out = tx.on_ack(100 + u64::from(later), 0, bits, &mut rtt);
+            assert_eq!(out.newly_acked, 1);
+            assert_eq!(
+                out.fast_lost,
+                u32::from(later == LOSS_THRESHOLD),
+                "after {later} later acks"
+            );
+            let resend = tx.next().filter(|p| p.retransmit);
+            assert_eq!(resend.is_some(), later >= LOSS_THRESHOLD);
+        }
+        assert!(rtt.srtt_ms().is_some_and(|s| s * 9 / 8 > 105));
+    }
+
+    /// Loss-free, in-order acks never declare anything lost.
+    #[test]
+    fn in_order_acks_declare_nothing_lost() {
+        let mut tx: TxWindow<4> = TxWindow::new();
+        let mut rtt = RttEstimator::new(10, 1000, 8000);
+        for i in 0..40u32 {
+            let _ = tx.enqueue(p(i as u8), false);
+            let s = tx.next().map_or(99, |p| p.slot);
+            tx.mark_sent(s, u64::from(i) * 20, i);
+            if i >= 3 {
+                // The ack of rseq i − 3 arrives 65 ms after it was sent.
+                let out = tx.on_ack(u64::from(i) * 20 + 5, i - 2, 0, &mut rtt);
+                assert_eq!((out.newly_acked, out.fast_lost), (1, 0), "at {i}");
+            }
+            assert!(tx.next().is_none_or(|p| !p.retransmit));
+        }
+    }
+
     #[test]
     fn selectively_acked_messages_are_resent_after_a_peer_restart() {
         let mut tx: TxWindow<4> = TxWindow::new();
@@ -965,6 +1071,41 @@ mod tests {
             Some(210 + 140),
             "then backed off"
         );
+    }
+
+    /// A full window's base whose probes are all lost: while the peer is
+    /// heard its probe interval stops doubling after
+    /// [`PROBE_BACKOFF_LINK_OK`] doublings; once it is silent it backs off
+    /// like the RTO, up to the maximum.
+    #[test]
+    fn probe_backoff_is_capped_while_the_peer_is_heard() {
+        let mut rtt = RttEstimator::new(200, 1000, 8000);
+        rtt.on_sample(40);
+        let intervals = |pto: ProbeTimer| {
+            let mut tx: TxWindow<1> = TxWindow::new();
+            let _ = tx.enqueue(p(0), true);
+            tx.mark_sent(0, 0, 0);
+            assert!(tx.blocked());
+            let mut now = 0;
+            let mut out = heapless::Vec::<u64, 12>::new();
+            for _ in 0..12 {
+                let due = tx.next_deadline(now, &rtt, pto).unwrap_or(u64::MAX);
+                assert_eq!(tx.on_timeout(due - 1, &rtt, pto), 0, "not before");
+                assert_eq!(tx.on_timeout(due, &rtt, pto), 1);
+                let _ = out.push(due - now);
+                now = due;
+                tx.mark_sent(0, now, 0);
+            }
+            out
+        };
+        let heard = intervals(ProbeTimer::heard(100));
+        let cap = 100 << PROBE_BACKOFF_LINK_OK;
+        assert_eq!(&heard[..4], &[100, 100, 100, 200]);
+        assert!(heard.iter().all(|&i| i <= cap), "{heard:?}");
+        assert_eq!(heard.last(), Some(&cap));
+        let silent = intervals(ProbeTimer::silent(100));
+        assert_eq!(&silent[..4], &heard[..4]);
+        assert_eq!(silent.last(), Some(&8000), "{silent:?}");
     }
 
     #[test]

@@ -6,7 +6,9 @@ use shared_msgs::frame::{
     self, AeadKey, FrameAuth, Header, RejectReason, WIRE_VERSION, Width, Widths, WireHeader,
 };
 use shared_msgs::limits::MAX_WIRE_FRAME;
-use shared_msgs::session::{ACK_REPEATS, Event, LinkState, Received, SendError, Session};
+use shared_msgs::session::{
+    ACK_REPEATS, Event, LINK_WINDOW, LinkState, Received, SendError, Session,
+};
 use shared_msgs::{Ack, AgentId, Message, MessageTag, TrafficClass};
 
 fn drain_events(s: &mut Session<WINDOW>) -> Vec<Event> {
@@ -630,9 +632,12 @@ fn silence_degrades_then_loses_the_link_and_a_frame_restores_it() {
 }
 
 #[test]
-fn a_session_with_a_window_of_8_fits_in_6_kib() {
-    let size = core::mem::size_of::<Session<8>>();
-    assert!(size <= 6144, "Session<8> is {size} bytes");
+fn a_session_with_the_deployed_window_fits_in_10_kib() {
+    let size = core::mem::size_of::<Session<LINK_WINDOW>>();
+    assert!(size <= 10 * 1024, "Session<{LINK_WINDOW}> is {size} bytes");
+    // What a window slot costs: a payload each way, nothing else grows.
+    let per_slot = (size - core::mem::size_of::<Session<1>>()) / (LINK_WINDOW - 1);
+    assert!(per_slot <= 2 * 230, "{per_slot} bytes per slot");
 }
 
 #[test]

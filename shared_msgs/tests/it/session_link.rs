@@ -241,10 +241,19 @@ fn bulk(
     seeds: std::ops::Range<u64>,
     n: u32,
 ) -> Vec<shared_msgs::linksim::GoodputReport> {
+    bulk_with::<WINDOW>(loss, seeds, n)
+}
+
+/// [`bulk`] with a window of `W`.
+fn bulk_with<const W: usize>(
+    loss: f32,
+    seeds: std::ops::Range<u64>,
+    n: u32,
+) -> Vec<shared_msgs::linksim::GoodputReport> {
     use shared_msgs::linksim::{bulk_transfer, establish};
     seeds
         .map(|seed| {
-            let mut sim = sim(&faulty(seed, loss, 0.0, 0.0, 0.0));
+            let mut sim = sim_with::<W>(&faulty(seed, loss, 0.0, 0.0, 0.0));
             assert!(establish(&mut sim, DEADLINE_MS), "no session (seed {seed})");
             let r = bulk_transfer(&mut sim, &action(1), n, DEADLINE_MS);
             assert!(r.finished && r.delivered == n, "seed {seed}: {r:?}");
@@ -311,4 +320,32 @@ fn thirty_percent_loss_keeps_spurious_retransmissions_rare() {
         assert!(r.retransmits >= 150 * 3 / 10, "{r:?}");
         assert!(r.fast_retransmits > 0 && r.timeouts > 0, "{r:?}");
     }
+}
+
+/// Mean goodput (simulated time) of [`bulk_with`] and its spurious retransmissions.
+fn goodput<const W: usize>(loss: f32, n: u32) -> (f64, u32) {
+    let rs = bulk_with::<W>(loss, 0..4, n);
+    let rate = rs.iter().map(|r| r.payload_bytes_per_s()).sum::<f64>() / rs.len() as f64;
+    (rate, rs.iter().map(|r| r.spurious).sum())
+}
+
+/// The deployed window is sized to the recovery time at 30 % loss (the
+/// bandwidth-delay product plus about two round trips), where the window of
+/// 8 deployed before stalled: at 30 % loss it gains more than 10 % of the
+/// limit `(1 − p) × loss-free` over 8 and makes fewer spurious
+/// retransmissions; loss-free the window changes nothing. (These 72-byte
+/// messages: 8 → 0.78, 16 → 0.90, 32 → 0.94 of the limit; the bench's
+/// 101-byte ones reach 0.95 with 16, BENCHMARKS.md.)
+#[test]
+fn the_deployed_window_recovers_what_a_window_of_8_lost_to_stalls() {
+    const N: u32 = 200;
+    let (clean, _) = goodput::<WINDOW>(0.0, N);
+    assert_eq!(goodput::<8>(0.0, N).0, clean, "loss-free: same goodput");
+    let share = |rate: f64| rate / (0.7 * clean);
+    let (deployed, spurious) = goodput::<WINDOW>(0.3, N);
+    let (eight, spurious_eight) = goodput::<8>(0.3, N);
+    let (deployed, eight) = (share(deployed), share(eight));
+    assert!(deployed >= eight + 0.1, "{deployed:.3} vs {eight:.3}");
+    assert!(deployed >= 0.88, "{deployed:.3} of the limit");
+    assert!(spurious < spurious_eight, "{spurious} vs {spurious_eight}");
 }

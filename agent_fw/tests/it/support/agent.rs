@@ -10,7 +10,7 @@ use shared_msgs::geo::LocalFrame;
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::nvstore::{NvBlobStore, NvKey, RamStore};
 use shared_msgs::schema::SCHEMA_HASH;
-use shared_msgs::session::{Event, Session, SessionConfig};
+use shared_msgs::session::{Event, LINK_WINDOW, Session, SessionConfig};
 use shared_msgs::{
     AgentId, CommandId, EdgeId, Enu, Epoch, GeoPoint, Hello, MacroAction, MacroKind, MacroResult,
     Message, NodeId, PROTOCOL_VERSION, PathNode, Telemetry, VehicleClass, Welcome,
@@ -81,7 +81,7 @@ pub fn welcome(result_accepted: Option<CommandId>) -> Welcome {
 
 /// The base's end of the link and everything it received.
 pub struct Base {
-    pub session: Session<8>,
+    pub session: Session<LINK_WINDOW>,
     pub hellos: Vec<Hello>,
     pub results: Vec<MacroResult>,
     pub telemetry: Vec<Telemetry>,

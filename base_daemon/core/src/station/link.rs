@@ -113,7 +113,7 @@ pub enum LinkEvent {
 }
 
 /// One agent's link. See the module documentation.
-pub struct BaseLink<const W: usize = { super::WINDOW }> {
+pub struct BaseLink<const W: usize = { super::LINK_WINDOW }> {
     agent: AgentId,
     session: Session<W>,
     backlog: VecDeque<Message>,
@@ -251,7 +251,7 @@ mod tests {
     use super::*;
     use shared_msgs::{CommandId, Control, ControlKind, Epoch, Interrupt, MacroAction, MacroKind};
 
-    fn link() -> BaseLink<8> {
+    fn link() -> BaseLink {
         BaseLink::new(AgentId(1), LinkKey::new([7; 32]), [1; 32], 0, 0)
     }
 
@@ -273,7 +273,7 @@ mod tests {
         })
     }
 
-    fn order(l: &BaseLink<8>) -> Vec<String> {
+    fn order(l: &BaseLink) -> Vec<String> {
         l.backlog
             .iter()
             .map(|m| match m {
@@ -314,14 +314,15 @@ mod tests {
     #[test]
     fn the_backlog_moves_into_the_session_only_as_the_window_has_room() {
         let mut l = link();
-        for i in 0..12 {
+        let n = super::super::LINK_WINDOW as u32 + 4;
+        for i in 0..n {
             l.enqueue(command(i)).unwrap();
         }
         let mut buf = [0u8; shared_msgs::limits::MAX_WIRE_FRAME];
         // No session yet: nothing but handshake traffic may leave, the window fills.
         while l.poll_transmit(0, &mut buf).is_some() {}
-        assert_eq!(l.session().pending_reliable(), 8);
+        assert_eq!(l.session().pending_reliable(), super::super::LINK_WINDOW);
         assert_eq!(l.backlog.len(), 4);
-        assert_eq!(l.pending(), 12);
+        assert_eq!(l.pending(), n as usize);
     }
 }

@@ -45,8 +45,8 @@ pub use link::{
     BaseLink, DropReason, Input, LINK_SEND_LIMIT, LinkEvent, LinkNote, WARN_INTERVAL_MS,
 };
 
-/// Reliable window of each base-side link session.
-pub const WINDOW: usize = 8;
+/// Reliable window of each base-side link session: the deployed one.
+pub use shared_msgs::session::LINK_WINDOW;
 
 /// What the driver must do or may report, in order.
 #[derive(Clone, Debug, PartialEq)]
@@ -123,7 +123,7 @@ enum Queued {
 }
 
 /// The base station. See the module documentation.
-pub struct Station<const W: usize = WINDOW> {
+pub struct Station<const W: usize = LINK_WINDOW> {
     coord: Coordinator,
     links: Vec<BaseLink<W>>,
     out: VecDeque<Queued>,

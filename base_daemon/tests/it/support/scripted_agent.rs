@@ -18,7 +18,7 @@ use serialport::{SerialPort, TTYPort};
 use shared_msgs::frame::LinkKey;
 use shared_msgs::limits::MAX_WIRE_FRAME;
 use shared_msgs::schema::SCHEMA_HASH;
-use shared_msgs::session::{Event, Session, SessionConfig};
+use shared_msgs::session::{Event, LINK_WINDOW, Session, SessionConfig};
 use shared_msgs::{
     AgentId, AgentState, CommandId, ControlKind, Failure, FailureReason, Hello, MacroAction,
     MacroResult, Message, NodeId, Outcome, VehicleClass, Welcome,
@@ -117,7 +117,7 @@ pub fn spawn(script: AgentScript, port: impl Port) -> AgentThread {
 fn run(sc: AgentScript, mut port: impl Port, log: Arc<Mutex<AgentLog>>, stop: Arc<AtomicBool>) {
     let t0 = Instant::now();
     let now = || t0.elapsed().as_millis() as u64;
-    let mut session: Session<8> = Session::new(
+    let mut session: Session<LINK_WINDOW> = Session::new(
         SessionConfig {
             boot_hint: sc.boot,
             ..SessionConfig::new(sc.id, AgentId::BASE)

@@ -5,14 +5,15 @@ use heapless::Vec as HVec;
 use shared_msgs::fault::FaultConfig;
 use shared_msgs::frame::LinkKey;
 use shared_msgs::linksim::{LinkSim, Side, SimApp};
-use shared_msgs::session::{Event, LinkState, Session, SessionConfig};
+use shared_msgs::session::{Event, LINK_WINDOW, LinkState, Session, SessionConfig};
 use shared_msgs::{
     AgentId, CommandId, EdgeId, Enu, Epoch, EstimatorHealth, GeoPoint, Interrupt, MacroAction,
     MacroKind, MacroResult, Message, NodeId, Observation, Outcome, PathNode, PrimitiveKind,
     SenseTarget, Telemetry,
 };
 
-pub const WINDOW: usize = 8;
+/// The deployed window.
+pub const WINDOW: usize = LINK_WINDOW;
 pub type Sim = LinkSim<WINDOW, 64>;
 pub const AGENT: AgentId = AgentId(1);
 
@@ -76,9 +77,16 @@ pub fn handshake(base: &mut Session<WINDOW>, agent: &mut Session<WINDOW>, now: u
 
 /// Base (A) ⇄ agent (B), the same faults both ways (different seeds).
 pub fn sim(faults: &FaultConfig) -> Sim {
+    sim_with(faults)
+}
+
+/// [`sim`] with sessions of any window `W` (comparisons with the deployed one).
+pub fn sim_with<const W: usize>(faults: &FaultConfig) -> LinkSim<W, 64> {
     let mut back = faults.clone();
     back.seed = faults.seed ^ 0x9e37_79b9_7f4a_7c15;
-    LinkSim::new(0, base(1, 0), agent(1, 0), faults.clone(), back)
+    let base = Session::new(base_config(), key(), entropy(0xBA, 1), 0);
+    let agent = Session::new(agent_config(), key(), entropy(0xA6, 1), 0);
+    LinkSim::new(0, base, agent, faults.clone(), back)
 }
 
 /// A 4-node GoToGoal macro-action with one sense target (a typical size).
