@@ -17,5 +17,7 @@ fn agent_sizes_stay_within_budget() {
     // MPPI samples are rolled out one at a time: the batch costs time, not RAM.
     assert!(light <= flight);
     assert!(flight < 1 << 20, "FlightAgent {flight} B exceeds 1 MiB");
-    assert!(session <= 8 * 1024, "agent link session {session} B");
+    // The deployed window of 16 (`LINK_WINDOW`, sized to the recovery at
+    // 30 % loss: ARCHITECTURE.md, goodput) costs 448 B a slot: 9 376 B.
+    assert!(session <= 10 * 1024, "agent link session {session} B");
 }
