@@ -22,8 +22,10 @@ MODULES=(
   "executor|agent_fw|agent_fw/src/executor/**|agent_fw|--test it --lib"
   "sense|agent_fw|agent_fw/src/nav/sense.rs|agent_fw|--test it --lib"
   # The coordinator's and the journal's tests live in base_daemon's `it`
-  # binary beside the process tests; these filters keep the in-process ones.
-  "coordinator|base_core|base_daemon/core/src/coordinator/**|base_daemon|--test it -- coordinator journal station planner_sim monitor"
+  # binary beside the process tests; these filters keep the in-process ones
+  # (the coordinator's skips the daemon-process tests `journal` also matches:
+  # they took 25 of its 26 s).
+  "coordinator|base_core|base_daemon/core/src/coordinator/**|base_daemon|--test it -- coordinator journal station planner_sim monitor --skip run_journal:: --skip run_serial:: --skip record::"
   "journal|base_core|base_daemon/core/src/journal.rs|base_daemon|--test it -- journal coordinator_replay"
 )
 
