@@ -14,55 +14,10 @@ use shared_msgs::{
 };
 
 use crate::support::exec::Weather;
+use crate::support::fig7::{HUSKY, JACKAL, fig7_harness, fig7_with, replans, sends_to};
 use crate::support::harness::{Harness, hello, sim_config};
 use crate::support::planners::{Scripted, path};
 use crate::support::{fig7_mission, graph, mission};
-
-const JACKAL: AgentId = AgentId(1);
-const HUSKY: AgentId = AgentId(2);
-
-fn sends_to(actions: &[Output], to: AgentId) -> Vec<Message> {
-    actions
-        .iter()
-        .filter_map(|a| match a {
-            Output::Sent { agent, message } if *agent == to => Some(message.clone()),
-            _ => None,
-        })
-        .collect()
-}
-
-fn replans(actions: &[Output]) -> Vec<Epoch> {
-    actions
-        .iter()
-        .filter_map(|a| match a {
-            Output::Replanned { epoch, .. } => Some(*epoch),
-            _ => None,
-        })
-        .collect()
-}
-
-type Asked = std::sync::Arc<std::sync::Mutex<Vec<crate::support::planners::Asked>>>;
-
-/// Fig. 7: the Husky senses C-D from C (A → B → C); the Jackal does `jackal_first`.
-fn fig7_harness(jackal_first: PlannedAction) -> (Harness, Asked) {
-    fig7_with(
-        jackal_first,
-        PlannedAction::Sense {
-            path: path(&[0, 1, 2]),
-            edge: EdgeId(2),
-        },
-    )
-}
-
-fn fig7_with(jackal_first: PlannedAction, husky_first: PlannedAction) -> (Harness, Asked) {
-    let m = fig7_mission();
-    let weather = Weather::with_blocked(&m.graph, &[2]);
-    let (planner, asked) = Scripted::new(vec![vec![jackal_first, husky_first]]);
-    (
-        Harness::new(m, Box::new(planner), weather, sim_config()),
-        asked,
-    )
-}
 
 #[test]
 fn fig7_interrupted_between_a_and_b_stops_at_b() {
@@ -223,6 +178,25 @@ fn failure_marks_the_edge_blocked_and_replans() {
 
 #[test]
 fn goal_unreachable_agent_is_finished_while_the_others_continue() {
+    // Neither failure says anything of the edge it names (here C-D, unknown).
+    for edge in [None, Some(EdgeId(2))] {
+        for (reason, finish) in [
+            (
+                FailureReason::GoalUnreachable,
+                FinishReason::GoalUnreachable,
+            ),
+            (FailureReason::Aborted, FinishReason::Aborted),
+        ] {
+            a_failure_finishes_the_agent_alone(reason, edge, finish);
+        }
+    }
+}
+
+fn a_failure_finishes_the_agent_alone(
+    reason: FailureReason,
+    edge: Option<EdgeId>,
+    finish: FinishReason,
+) {
     let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
         path: path(&[5, 6]),
     });
@@ -237,32 +211,34 @@ fn goal_unreachable_agent_is_finished_while_the_others_continue() {
         elapsed_ms: 10,
         waited_ms: 0,
         distance_dm: 0,
-        failure: Some(Failure {
-            reason: FailureReason::GoalUnreachable,
-            edge: None,
-        }),
+        failure: Some(Failure { reason, edge }),
     };
     h.now = 10;
     h.finish_agent(0, res);
     assert_eq!(h.coord().stale_results() + h.coord().duplicate_results(), 0);
-    assert_eq!(
-        h.coord().agent_finished(JACKAL),
-        Some(FinishReason::GoalUnreachable)
-    );
+    assert_eq!(h.coord().agent_finished(JACKAL), Some(finish));
     assert!(h.actions.iter().any(|a| matches!(
         a,
         Output::Mission(MissionEvent::AgentFinished {
             agent: JACKAL,
-            reason: FinishReason::GoalUnreachable
-        })
+            reason,
+        }) if *reason == finish
     )));
+    assert_eq!(h.coord().belief().state(EdgeId(2)), EdgeState::Unknown);
+    assert!(
+        !h.actions.iter().any(|a| matches!(
+            a,
+            Output::Mission(MissionEvent::EdgeBlocked { .. } | MissionEvent::EdgeSuspect { .. })
+        )),
+        "{reason:?} on {edge:?}"
+    );
     assert!(!h.coord().is_complete());
     assert!(h.run(100));
     let s = h.coord().summary();
     assert_eq!(s.outcome, MissionOutcome::Completed);
-    assert_eq!(s.agents[0].finish, Some(FinishReason::GoalUnreachable));
+    assert_eq!(s.agents[0].finish, Some(finish));
     assert_eq!(s.agents[1].finish, Some(FinishReason::AtGoal));
-    assert!(s.to_string().contains("goal unreachable"));
+    assert!(s.to_string().contains(&finish.to_string()));
 }
 
 #[test]
@@ -283,6 +259,80 @@ fn planner_idle_unreachable_finishes_the_agent() {
     assert!(h.coord().outstanding(JACKAL).is_some());
     assert!(h.run(10));
     assert_eq!(h.coord().agent_finished(JACKAL), Some(FinishReason::AtGoal));
+}
+
+/// A plan that moves nobody: with every agent present the idle ones have no
+/// plan and are finished; with one away (absent, still executing) they wait
+/// for its news instead.
+#[test]
+fn an_empty_plan_finishes_the_idle_only_when_nobody_is_away() {
+    let idle = || PlannedAction::Idle {
+        goal_unreachable: false,
+    };
+    let (h, _) = fig7_with(idle(), idle());
+    assert!(h.coord().is_complete());
+    assert_eq!(h.coord().agent_finished(JACKAL), Some(FinishReason::NoPlan));
+    assert_eq!(h.coord().agent_finished(HUSKY), Some(FinishReason::NoPlan));
+
+    let m = fig7_mission();
+    let weather = Weather::with_blocked(&m.graph, &[2]);
+    let (planner, asked) = Scripted::new(vec![
+        vec![
+            PlannedAction::Wait { max_s: 2.0 },
+            PlannedAction::Sense {
+                path: path(&[0, 1, 2]),
+                edge: EdgeId(2),
+            },
+        ],
+        vec![idle(), idle()],
+    ]);
+    let mut h = Harness::new(m, Box::new(planner), weather, sim_config());
+    h.now = 1000;
+    h.disconnect(1);
+    assert!(h.step()); // the Jackal's wait ends at 2 s
+    assert!(h.step()); // the Husky is absent at 6 s: the team is replanned without it
+    assert_eq!(h.now, 6000);
+    assert_eq!(asked.lock().unwrap().len(), 2);
+    let asked_at: Vec<f64> = h
+        .actions
+        .iter()
+        .filter_map(|a| match a {
+            Output::Plan(job) => Some(job.now_s),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(asked_at, vec![0.0, 6.0], "mission time of each decision");
+    assert_eq!(h.coord().epoch(), Epoch(2));
+    assert_eq!(
+        h.coord().agent_finished(JACKAL),
+        None,
+        "waits for the Husky"
+    );
+    assert!(!h.coord().is_complete());
+
+    // Only the idle agent is finished, not the one already at its goal.
+    let m = fig7_mission();
+    let weather = Weather::with_blocked(&m.graph, &[2]);
+    let (planner, _) = Scripted::new(vec![
+        vec![
+            PlannedAction::GoToGoal {
+                path: path(&[5, 6]),
+            },
+            idle(),
+        ],
+        vec![idle(), idle()],
+    ]);
+    let mut h = Harness::new(m, Box::new(planner), weather, sim_config());
+    assert!(h.step()); // the Jackal at its goal: the Husky's empty plan
+    let finished: Vec<Vec<(AgentId, FinishReason)>> = h
+        .journal
+        .iter()
+        .filter_map(|r| match r {
+            Record::Plan { finished, .. } => Some(finished.clone()),
+            _ => None,
+        })
+        .collect();
+    assert_eq!(finished, vec![vec![], vec![(HUSKY, FinishReason::NoPlan)]]);
 }
 
 #[test]
@@ -448,6 +498,82 @@ fn stop_defers_the_replan_until_resume_and_abort_ends_the_mission() {
     );
 }
 
+/// A stop while stopped, or a resume while running, changes nothing: no
+/// record, no control message, no event.
+#[test]
+fn a_second_stop_and_a_resume_while_running_are_ignored() {
+    let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    h.now = 1;
+    let caused = |h: &mut Harness, command: OperatorCommand| {
+        let n = h.actions.len();
+        h.operator(command);
+        h.actions[n..].to_vec()
+    };
+    assert_eq!(caused(&mut h, OperatorCommand::Resume), vec![]);
+    let stop = caused(&mut h, OperatorCommand::Stop);
+    assert!(stop.contains(&Output::Mission(MissionEvent::Stopped)));
+    assert_eq!(caused(&mut h, OperatorCommand::Stop), vec![]);
+    assert!(h.coord().status(1).stopped);
+}
+
+/// A lost agent is absent once its link timeout has passed (not a
+/// millisecond before) and journaled absent once; it is given up at the
+/// abandon time.
+#[test]
+fn a_lost_agent_is_absent_at_the_link_timeout_and_given_up_at_the_abandon_time() {
+    let m = fig7_mission();
+    let weather = Weather::with_blocked(&m.graph, &[2]);
+    let (planner, _) = Scripted::new(vec![vec![
+        PlannedAction::GoToGoal {
+            path: path(&[5, 6]),
+        },
+        PlannedAction::GoToGoal {
+            path: path(&[0, 1]),
+        },
+    ]]);
+    let config = base_core::coordinator::CoordinatorConfig {
+        abandon_after_ms: Some(8_000),
+        ..sim_config()
+    };
+    let mut h = Harness::new(m, Box::new(planner), weather, config);
+    h.now = 1_000;
+    h.disconnect(1);
+    let absent_records = |h: &Harness| {
+        h.journal
+            .iter()
+            .filter(|r| matches!(r, Record::AgentAbsent { agent: HUSKY, .. }))
+            .count()
+    };
+    let at = |h: &mut Harness, t: u64| {
+        h.now = t;
+        h.station.poll(t);
+        h.pump();
+    };
+    assert_eq!(h.station.poll_timeout(), Some(6_000), "lost at 1 s + 5 s");
+    at(&mut h, 5_999);
+    assert_eq!(absent_records(&h), 0);
+    assert!(!h.coord().status(5_999).agents[1].absent);
+    at(&mut h, 6_000);
+    assert_eq!(absent_records(&h), 1);
+    assert!(h.coord().status(6_000).agents[1].absent);
+    assert_eq!(
+        h.station.poll_timeout(),
+        Some(9_000),
+        "given up 8 s after the loss"
+    );
+    at(&mut h, 8_999);
+    assert_eq!(absent_records(&h), 1, "absent once");
+    assert_eq!(h.coord().agent_finished(HUSKY), None);
+    at(&mut h, 9_000);
+    assert_eq!(
+        h.coord().agent_finished(HUSKY),
+        Some(FinishReason::LinkLost)
+    );
+    assert_eq!(absent_records(&h), 1);
+}
+
 #[test]
 fn hello_checks_refuse_version_unknown_agent_and_impostor() {
     let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
@@ -591,9 +717,16 @@ fn a_late_result_of_a_superseded_command_still_settles_what_it_saw() {
         assert_eq!(c.belief().state(EdgeId(2)), EdgeState::Unknown);
     }
 
-    // The husky's own superseded command: its observation settles the edge.
-    c.handle_result(40, HUSKY, result_seeing(first.command, 2, false))
+    // The husky's own superseded command: its observation settles the edge
+    // (and one of an edge past the graph's last, e7, is dropped).
+    let mut late = result_seeing(first.command, 2, false);
+    late.observations
+        .push(shared_msgs::Observation {
+            edge: EdgeId(7),
+            traversable: true,
+        })
         .unwrap();
+    c.handle_result(40, HUSKY, late).unwrap();
     let acts: Vec<Action> = std::iter::from_fn(|| c.poll_action()).collect();
     let observed = Record::Observed {
         agent: HUSKY,
@@ -699,6 +832,42 @@ fn a_stall_makes_the_edge_suspect_not_blocked() {
     );
 }
 
+/// A failure that names no edge is the robot's: three in a row (the
+/// default `max_consecutive_failures`) finish it as failed; a result that
+/// went as commanded starts the count again.
+#[test]
+fn three_failures_naming_no_edge_in_a_row_finish_the_agent() {
+    let g = short_and_long_way();
+    let m = mission("lost", g, &[("husky", 1.0, 0, 2)]);
+    let (planner, _) = Scripted::new(vec![]);
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(planner),
+        Weather::all_open(&m.graph),
+        sim_config(),
+    );
+    let husky = AgentId(1);
+    let report = |h: &mut Harness, outcome: Outcome, at: u16| {
+        let (_, mut res) = h.finish_of(0).expect("driving");
+        res.outcome = outcome;
+        res.final_node = NodeId(at);
+        res.failure = None;
+        h.finish_agent(0, res);
+    };
+    report(&mut h, Outcome::Failed, 0);
+    report(&mut h, Outcome::Failed, 0);
+    report(&mut h, Outcome::Interrupted, 1);
+    report(&mut h, Outcome::Failed, 1);
+    report(&mut h, Outcome::Failed, 1);
+    assert_eq!(h.coord().agent_finished(husky), None);
+    report(&mut h, Outcome::Failed, 1);
+    assert_eq!(
+        h.coord().agent_finished(husky),
+        Some(FinishReason::Failed(FailureReason::NavigationFailed))
+    );
+    assert!(h.coord().is_complete());
+}
+
 /// A barrier in the map on every attempt blocks the edge for good.
 #[test]
 fn a_barrier_in_the_map_blocks_the_edge() {
@@ -739,6 +908,12 @@ fn a_barrier_in_the_map_blocks_the_edge() {
 /// nothing is indexed out of range.
 #[test]
 fn a_result_with_out_of_range_ids_keeps_only_its_valid_parts() {
+    out_of_range_ids_are_dropped(NodeId(999), EdgeId(999), EdgeId(u16::MAX));
+    // One past the last node and edge (Fig. 7 has 8 nodes, 7 edges).
+    out_of_range_ids_are_dropped(NodeId(8), EdgeId(7), EdgeId(7));
+}
+
+fn out_of_range_ids_are_dropped(node: NodeId, edge: EdgeId, failure_edge: EdgeId) {
     let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
         path: path(&[5, 6]),
     });
@@ -748,10 +923,10 @@ fn a_result_with_out_of_range_ids_keeps_only_its_valid_parts() {
         command: husky_cmd,
         epoch: Epoch(1),
         outcome: Outcome::Failed,
-        final_node: NodeId(999),
+        final_node: node,
         observations: heapless::Vec::from_slice(&[
             shared_msgs::Observation {
-                edge: EdgeId(999),
+                edge,
                 traversable: false,
             },
             shared_msgs::Observation {
@@ -765,7 +940,7 @@ fn a_result_with_out_of_range_ids_keeps_only_its_valid_parts() {
         distance_dm: 0,
         failure: Some(Failure {
             reason: FailureReason::PathBlocked,
-            edge: Some(EdgeId(u16::MAX)),
+            edge: Some(failure_edge),
         }),
     };
     h.now = 5;
@@ -802,6 +977,35 @@ fn a_result_with_out_of_range_ids_keeps_only_its_valid_parts() {
     assert_eq!(journaled.observations.len(), 1);
     assert_eq!(journaled.failure.and_then(|f| f.edge), None);
     assert!(h.run(100), "the mission goes on");
+}
+
+/// A node or an edge out of range is enough to announce the result invalid;
+/// a result with every id in range is not.
+#[test]
+fn each_out_of_range_part_alone_makes_the_result_invalid() {
+    // Fig. 7 has 8 nodes and 7 edges.
+    for (node, edge, invalid) in [
+        (NodeId(8), EdgeId(2), true),
+        (NodeId(1), EdgeId(7), true),
+        (NodeId(1), EdgeId(2), false),
+    ] {
+        let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+            path: path(&[5, 6]),
+        });
+        let husky_cmd = h.coord().outstanding(HUSKY).unwrap().command;
+        let mut res = result_seeing(husky_cmd, edge.0, false);
+        res.final_node = node;
+        h.now = 5;
+        let out = h.result(1, res);
+        let announced = out.iter().any(|o| {
+            matches!(
+                o,
+                Output::Mission(MissionEvent::InvalidResult { agent: HUSKY, command })
+                    if *command == husky_cmd
+            )
+        });
+        assert_eq!(announced, invalid, "node {node}, edge {edge}");
+    }
 }
 
 /// Table I's waits: the planned Wait duration, and the measured standing

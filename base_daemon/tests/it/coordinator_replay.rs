@@ -2,10 +2,12 @@
 //! mission's journal replays to the live state, and a crash after any record
 //! resumes to the same final belief with no command executed twice.
 
-use base_core::coordinator::{Coordinator, FinishReason, ResumeError};
+use base_core::coordinator::{Coordinator, FinishReason, Phase, Record, Replay, ResumeError};
 use base_core::plan::TeamPlanner;
 use base_core::planner::baseline::Baseline;
 use base_core::planner::collab::Collab;
+use base_core::speeds::SpeedPrior;
+use shared_msgs::{AgentId, Epoch, NodeId};
 
 use crate::support::exec::Weather;
 use crate::support::harness::{Harness, sim_config};
@@ -179,4 +181,124 @@ fn a_journal_of_another_mission_is_refused() {
         .err()
         .expect("refused");
     assert_eq!(e, ResumeError::NoStart);
+}
+
+#[test]
+fn a_journal_record_naming_an_agent_not_in_the_mission_is_refused() {
+    let (m, w) = weathers().remove(0);
+    let mut h = harness(&m, &w);
+    assert!(h.run(1000));
+    let result = h
+        .journal
+        .iter()
+        .find_map(|r| match r {
+            Record::Result { result, .. } => Some(result.clone()),
+            _ => None,
+        })
+        .expect("a result");
+    let action = h
+        .journal
+        .iter()
+        .find_map(|r| match r {
+            Record::Plan { commands, .. } => commands.first().map(|c| c.1.clone()),
+            _ => None,
+        })
+        .expect("a command");
+    // Fig. 7 has agents 1 and 2; 0 is the base.
+    for ghost in [AgentId(0), AgentId(3)] {
+        let plan = |commands, finished| Record::Plan {
+            epoch: Epoch(9),
+            now_ms: 1,
+            expected_makespan_ms: None,
+            commands,
+            finished,
+        };
+        let naming_it = [
+            Record::Result {
+                agent: ghost,
+                result: result.clone(),
+                now_ms: 1,
+            },
+            Record::AgentAt {
+                agent: ghost,
+                node: NodeId(0),
+            },
+            Record::AgentAbsent {
+                agent: ghost,
+                now_ms: 1,
+            },
+            Record::AgentPresent {
+                agent: ghost,
+                now_ms: 1,
+            },
+            Record::AgentFinished {
+                agent: ghost,
+                reason: FinishReason::AtGoal,
+                now_ms: 1,
+            },
+            Record::Observed {
+                agent: ghost,
+                command: action.command,
+                observations: Vec::new(),
+                now_ms: 1,
+            },
+            Record::SpeedPriors {
+                priors: vec![(
+                    ghost,
+                    SpeedPrior {
+                        speed_mps: 1.0,
+                        weight_m: 100.0,
+                    },
+                )],
+            },
+            plan(vec![(ghost, action.clone())], Vec::new()),
+            plan(Vec::new(), vec![(ghost, FinishReason::NoPlan)]),
+        ];
+        let refused = ResumeError::UnknownAgent {
+            index: 1,
+            agent: ghost,
+        };
+        for rec in naming_it {
+            let journal = [h.journal[0].clone(), rec];
+            let e = Coordinator::open(m.clone(), "baseline", sim_config(), &journal, 0)
+                .err()
+                .unwrap_or_else(|| panic!("{:?} is refused", journal[1]));
+            assert_eq!(e, refused, "{:?}", journal[1]);
+            let mut r = Replay::new(m.clone());
+            r.apply(&journal[0]).unwrap();
+            assert_eq!(r.apply(&journal[1]), Err(refused.clone()));
+            assert_eq!(r.applied(), 1, "a refused record is not applied");
+        }
+    }
+}
+
+/// An interrupt record of another epoch (only a damaged journal holds one)
+/// leaves the round as it is; the current epoch's starts the gathering.
+#[test]
+fn only_the_current_epochs_interrupt_record_starts_the_gathering() {
+    let (m, w) = weathers().remove(0);
+    let h = harness(&m, &w);
+    let upto_plan = h
+        .journal
+        .iter()
+        .position(|r| matches!(r, Record::Plan { .. }))
+        .expect("the first plan");
+    let mut r = Replay::new(m.clone());
+    for rec in &h.journal[..=upto_plan] {
+        r.apply(rec).unwrap();
+    }
+    assert_eq!(r.coordinator().phase(), Phase::Executing);
+    assert_eq!(r.coordinator().epoch(), Epoch(1));
+    r.apply(&Record::InterruptsSent {
+        epoch: Epoch(2),
+        now_ms: 1,
+    })
+    .unwrap();
+    assert_eq!(r.coordinator().phase(), Phase::Executing);
+    r.apply(&Record::InterruptsSent {
+        epoch: Epoch(1),
+        now_ms: 1,
+    })
+    .unwrap();
+    assert_eq!(r.coordinator().phase(), Phase::Gathering);
 }

@@ -4,7 +4,7 @@
 
 use base_core::belief::EdgeState;
 use base_core::coordinator::{
-    CoordError, Coordinator, FinishReason, MissionEvent, OperatorCommand, Phase, Record,
+    CoordError, Coordinator, FinishReason, MissionEvent, OperatorCommand, Phase, Record, Replay,
 };
 use base_core::graph::Mission;
 use base_core::planner::baseline::Baseline;
@@ -235,10 +235,22 @@ fn a_report_replays_from_the_journal_and_a_crash_after_it_resumes_the_round() {
 fn a_journal_naming_an_edge_not_in_the_graph_replays_without_it() {
     let (h, _) = detour_harness();
     let mut records = h.journal.clone();
-    records.push(Record::Operator {
-        command: report(EdgeId(77), false),
-        now_ms: 5,
-    });
+    // The detour has edges 0..=3: e4 is one past the last.
+    for edge in [EdgeId(77), EdgeId(4)] {
+        records.push(Record::Operator {
+            command: report(edge, false),
+            now_ms: 5,
+        });
+        records.push(Record::Observed {
+            agent: ROVER,
+            command: h.coord().outstanding(ROVER).unwrap().command,
+            observations: vec![shared_msgs::Observation {
+                edge,
+                traversable: false,
+            }],
+            now_ms: 5,
+        });
+    }
     let c = Coordinator::open(detour(), "baseline", sim_config(), &records, 5)
         .expect("a bad edge is skipped, not a panic");
     assert_eq!(c.belief(), h.coord().belief());
@@ -247,6 +259,36 @@ fn a_journal_naming_an_edge_not_in_the_graph_replays_without_it() {
         Phase::Executing,
         "nothing changed: no interrupts"
     );
+    // A result of the rover's command seeing, and failing on, only an edge
+    // out of range.
+    let command = h.coord().outstanding(ROVER).unwrap().command;
+    records.push(Record::Result {
+        agent: ROVER,
+        result: shared_msgs::MacroResult {
+            command,
+            epoch: Epoch(1),
+            outcome: shared_msgs::Outcome::Failed,
+            final_node: NodeId(0),
+            observations: heapless::Vec::from_slice(&[shared_msgs::Observation {
+                edge: EdgeId(4),
+                traversable: false,
+            }])
+            .unwrap(),
+            elapsed_ms: 1,
+            waited_ms: 0,
+            distance_dm: 0,
+            failure: Some(shared_msgs::Failure {
+                reason: shared_msgs::FailureReason::PathBlocked,
+                edge: Some(EdgeId(4)),
+            }),
+        },
+        now_ms: 5,
+    });
+    let mut replay = Replay::new(detour());
+    for r in &records {
+        replay.apply(r).unwrap();
+    }
+    assert_eq!(replay.coordinator().belief(), h.coord().belief());
 }
 
 #[test]
@@ -276,8 +318,26 @@ fn a_report_overtakes_a_plan_in_flight_which_is_asked_for_again() {
         "{after:?}"
     );
     assert_eq!(again.belief.state(A_T), EdgeState::Blocked);
+    // Under a ticket of its own: the old answer, offered again, is refused.
+    assert_ne!(again.ticket, job.ticket);
+    let refused = station.handle_plan(3, job.ticket, job.run(&mut Baseline));
+    assert_eq!(
+        refused,
+        Err(StationError::Coordinator(CoordError::UnexpectedPlan(
+            job.ticket
+        )))
+    );
+    assert_eq!(
+        refused.unwrap_err().to_string(),
+        format!(
+            "plan #{} was not asked for (or was already answered)",
+            job.ticket.0
+        )
+    );
+    assert!(station.coordinator().is_planning());
     let outcome = again.run(&mut Baseline);
     station.handle_plan(3, again.ticket, outcome).unwrap();
+    assert!(!station.coordinator().is_planning());
     let a = station
         .coordinator()
         .outstanding(ROVER)

@@ -88,6 +88,25 @@ fn wait_and_idle_convert() {
         to_wire(&m.graph, &belief, NodeId(1), &idle, CommandId(1), Epoch(1)),
         Ok(None)
     );
+    let wait = |max_s: f64| {
+        to_wire(
+            &m.graph,
+            &belief,
+            NodeId(1),
+            &PlannedAction::Wait { max_s },
+            CommandId(1),
+            Epoch(1),
+        )
+        .unwrap()
+        .map(|w| w.action.wait_ms)
+    };
+    // No wait at all: nothing to send.
+    for nothing in [0.0, -3.0, f64::NAN, f64::INFINITY] {
+        assert_eq!(wait(nothing), None, "{nothing}");
+    }
+    // Rounded to the millisecond, at most what the wire holds.
+    assert_eq!(wait(0.0016), Some(2));
+    assert_eq!(wait(5.0e6), Some(u32::MAX));
 }
 
 #[test]

@@ -6,6 +6,7 @@ mod coordinator_planners;
 mod coordinator_replay;
 mod coordinator_report;
 mod coordinator_speeds;
+mod coordinator_status;
 mod coordinator_to_wire;
 mod deploy_unit;
 mod exit_codes;

@@ -5,6 +5,7 @@
 #![allow(dead_code)]
 
 pub mod exec;
+pub mod fig7;
 pub mod harness;
 pub mod planners;
 

@@ -23,6 +23,8 @@ pub struct Scripted {
     pub asked: Arc<Mutex<Vec<Asked>>>,
     /// When set, every plan fails with this message.
     pub fail: Option<String>,
+    /// The expected makespan the scripted plans give (s).
+    pub makespan_s: Option<f64>,
 }
 
 impl Scripted {
@@ -33,6 +35,7 @@ impl Scripted {
                 script: script.into(),
                 asked: asked.clone(),
                 fail: None,
+                makespan_s: Some(100.0),
             },
             asked,
         )
@@ -58,7 +61,7 @@ impl TeamPlanner for Scripted {
         match self.script.pop_front() {
             Some(actions) => Ok(Plan {
                 actions,
-                expected_makespan_s: Some(100.0),
+                expected_makespan_s: self.makespan_s,
             }),
             None => Baseline.plan(req),
         }
