@@ -1043,3 +1043,62 @@ fn waits_are_reported_planned_and_measured() {
     );
     assert!(s.to_string().contains("| 4.0 / "), "{s}");
 }
+
+/// A planner that fails, or whose plan cannot be sent as it stands, ends the
+/// mission: the failure is journaled, every agent is told to stop, nothing of
+/// the bad plan is sent, and the summary says why.
+#[test]
+fn a_failed_or_unsendable_plan_stops_the_team_and_ends_the_mission() {
+    let go = |nodes: &[u16]| PlannedAction::GoToGoal { path: path(nodes) };
+    let cases: [(Option<&str>, Vec<PlannedAction>, String); 3] = [
+        (
+            Some("no luck"),
+            vec![],
+            "planner `scripted` cannot handle this problem: no luck".to_string(),
+        ),
+        (
+            None,
+            vec![go(&[5, 6])],
+            "planner `scripted` returned 1 actions for 2 agents".to_string(),
+        ),
+        (
+            None,
+            vec![go(&[5, 6]), go(&[1, 2])],
+            "planner `scripted` gave agent `husky` an action that cannot be sent: \
+             planned path starts at node 1 but the agent is at node 0"
+                .to_string(),
+        ),
+    ];
+    for (fail, plan, message) in cases {
+        let m = fig7_mission();
+        let weather = Weather::with_blocked(&m.graph, &[2]);
+        let (mut planner, _) = Scripted::new(vec![plan]);
+        planner.fail = fail.map(str::to_string);
+        let h = Harness::new(m, Box::new(planner), weather, sim_config());
+        assert!(h.coord().is_complete(), "{message}");
+        assert!(
+            h.journal.contains(&Record::PlannerFailed {
+                message: message.clone(),
+                now_ms: 0,
+            }),
+            "{:?}",
+            h.journal
+        );
+        for agent in [JACKAL, HUSKY] {
+            let sent = sends_to(&h.actions, agent);
+            assert!(
+                sent.iter().all(|m| !matches!(m, Message::MacroAction(_))),
+                "{message}: {sent:?}"
+            );
+            assert!(
+                sent.iter()
+                    .any(|m| matches!(m, Message::Control(c) if c.kind == ControlKind::Stop))
+            );
+        }
+        let s = h.coord().summary();
+        assert_eq!(s.outcome, MissionOutcome::PlannerFailed(message.clone()));
+        assert!(s.to_string().starts_with(&format!(
+            "Mission `fig7` with planner `scripted`: planner failed: {message}\n"
+        )));
+    }
+}

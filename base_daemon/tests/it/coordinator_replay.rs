@@ -2,7 +2,9 @@
 //! mission's journal replays to the live state, and a crash after any record
 //! resumes to the same final belief with no command executed twice.
 
-use base_core::coordinator::{Coordinator, FinishReason, Phase, Record, Replay, ResumeError};
+use base_core::coordinator::{
+    Coordinator, FinishReason, Phase, Record, Replay, ResumeError, mission_fingerprint,
+};
 use base_core::plan::TeamPlanner;
 use base_core::planner::baseline::Baseline;
 use base_core::planner::collab::Collab;
@@ -301,4 +303,19 @@ fn only_the_current_epochs_interrupt_record_starts_the_gathering() {
     })
     .unwrap();
     assert_eq!(r.coordinator().phase(), Phase::Gathering);
+}
+
+/// Journals on disk carry their mission's fingerprint: FNV-1a (64-bit) over
+/// the node count (u64), the node names (each 0-terminated), the edges (ends
+/// as u16, length and prior as f64 bits, all little-endian) and the agents
+/// (id 0-terminated, start and goal). Fig. 7's value below was computed
+/// outside base_core (a few lines of Python over that layout); if it changed,
+/// no journal written before could be resumed.
+#[test]
+fn the_mission_fingerprint_is_fnv1a_over_the_mission_and_stays_put() {
+    let m = fig7_mission();
+    assert_eq!(mission_fingerprint(&m), 0x45a3_67b6_a6a6_0d74);
+    let mut moved = m.clone();
+    moved.agents[1].goal = NodeId(7);
+    assert_ne!(mission_fingerprint(&moved), mission_fingerprint(&m));
 }

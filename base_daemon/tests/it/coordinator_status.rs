@@ -5,14 +5,18 @@
 use base_core::belief::Belief;
 use base_core::coordinator::{
     AgentSummary, CoordinatorConfig, FinishReason, LinkStatus, MissionOutcome, MissionSummary,
-    Phase, Record,
+    OperatorCommand, Phase, Record,
 };
 use base_core::plan::PlannedAction;
 use base_core::speeds::SpeedEstimate;
-use shared_msgs::{AgentId, AgentState, Epoch, MacroKind, NodeId};
+use shared_msgs::schema::SCHEMA_HASH;
+use shared_msgs::{
+    AgentId, AgentState, Control, ControlKind, Epoch, Interrupt, MacroKind, Message, NodeId,
+    PROTOCOL_VERSION, Welcome,
+};
 
 use crate::support::exec::Weather;
-use crate::support::fig7::{HUSKY, JACKAL, fig7_harness};
+use crate::support::fig7::{HUSKY, JACKAL, fig7_harness, sends_to};
 use crate::support::harness::{Harness, hello, sim_config};
 use crate::support::planners::{Scripted, path};
 use crate::support::{fig7_mission, graph};
@@ -236,4 +240,63 @@ fn only_a_finite_non_negative_expected_makespan_is_kept() {
             kept_ms.map(|ms| ms as f64 / 1000.0)
         );
     }
+}
+
+/// A Hello is answered with a Welcome and what the agent should hold: the
+/// stop, its command, the interrupt of its command while the team gathers;
+/// once the mission is over, with the Welcome alone.
+#[test]
+fn a_hello_is_answered_with_what_the_agent_should_hold() {
+    let (mut h, _) = fig7_harness(PlannedAction::GoToGoal {
+        path: path(&[5, 6]),
+    });
+    let husky_cmd = h.coord().outstanding(HUSKY).unwrap().clone();
+    let answer = |h: &mut Harness| {
+        let n = h.actions.len();
+        assert_eq!(h.hello_on(HUSKY, hello(HUSKY, None)), None);
+        sends_to(&h.actions[n..], HUSKY)
+    };
+    let welcome = |epoch: Epoch| {
+        Message::Welcome(Welcome {
+            protocol_version: PROTOCOL_VERSION,
+            schema_hash: SCHEMA_HASH,
+            epoch,
+            result_accepted: None,
+        })
+    };
+    let stop = Message::Control(Control {
+        kind: ControlKind::Stop,
+    });
+    h.now = 1;
+    assert_eq!(
+        answer(&mut h),
+        vec![welcome(Epoch(1)), Message::MacroAction(husky_cmd.clone())]
+    );
+    h.operator(OperatorCommand::Stop);
+    assert_eq!(
+        answer(&mut h),
+        vec![
+            welcome(Epoch(1)),
+            stop.clone(),
+            Message::MacroAction(husky_cmd.clone())
+        ]
+    );
+    // The Jackal at its goal: the team gathers.
+    assert!(h.step());
+    assert_eq!(h.coord().phase(), Phase::Gathering);
+    assert_eq!(
+        answer(&mut h),
+        vec![
+            welcome(Epoch(1)),
+            stop,
+            Message::MacroAction(husky_cmd.clone()),
+            Message::Interrupt(Interrupt {
+                epoch: Epoch(1),
+                command: husky_cmd.command,
+            }),
+        ]
+    );
+    h.operator(OperatorCommand::Abort);
+    assert!(h.coord().is_complete());
+    assert_eq!(answer(&mut h), vec![welcome(Epoch(1))]);
 }

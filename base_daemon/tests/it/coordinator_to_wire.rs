@@ -266,3 +266,42 @@ fn a_long_edge_is_probed_20_m_along_it() {
     assert!((d - 20.0).abs() < 0.1, "probe {d} m from N2");
     assert!(g.edges[e].length_m > 25.0);
 }
+
+/// A node with more unknown edges than a path node's sense list holds: the
+/// sense target comes first, the rest fill the list, the others are counted
+/// as dropped.
+#[test]
+fn unknown_edges_beyond_the_sense_list_are_counted_dropped() {
+    use shared_msgs::limits::MAX_SENSE_PER_NODE;
+    // A hub with six unknown spokes.
+    let spokes = MAX_SENSE_PER_NODE + 2;
+    let mut nodes = vec![("hub".to_string(), 0.0, 0.0)];
+    let mut edges = Vec::new();
+    for k in 0..spokes {
+        let a = k as f64 * std::f64::consts::TAU / spokes as f64;
+        nodes.push((format!("s{k}"), 50.0 * a.cos(), 50.0 * a.sin()));
+        edges.push((0, k + 1, 0.3));
+    }
+    let named: Vec<(&str, f64, f64)> = nodes.iter().map(|(n, e, x)| (n.as_str(), *e, *x)).collect();
+    let g = graph(&named, &edges);
+    let belief = Belief::prior(&g);
+    let target = EdgeId(3);
+    let w = to_wire(
+        &g,
+        &belief,
+        NodeId(0),
+        &PlannedAction::Sense {
+            path: path(&[0]),
+            edge: target,
+        },
+        CommandId(1),
+        Epoch(1),
+    )
+    .unwrap()
+    .expect("something to sense");
+    let sensed: Vec<EdgeId> = w.action.path[0].sense.iter().map(|s| s.edge).collect();
+    assert_eq!(sensed.len(), MAX_SENSE_PER_NODE);
+    assert_eq!(sensed[0], target);
+    assert_eq!(w.sense_dropped, spokes - MAX_SENSE_PER_NODE);
+    assert_eq!(w.action.sense_target, Some(target));
+}
