@@ -59,8 +59,10 @@ for row in "${MODULES[@]}"; do
   [ -n "${SHARD:-}" ] && shard=(--shard "$SHARD" --sharding round-robin)
   # cargo-mutants runs its unmutated baseline with the mutated package's own
   # tests; when they live in another package, skip it (the suite passes on
-  # main) and give the timeouts by hand.
-  [ "$tpkg" != "$pkg" ] && shard+=(--baseline skip --timeout 600 --build-timeout 1200)
+  # main) and give the timeouts by hand (MUTANTS_TIMEOUT: the test timeout,
+  # s; the coordinator's filtered suite takes under a second, and a mutant
+  # that loops forever costs the whole timeout).
+  [ "$tpkg" != "$pkg" ] && shard+=(--baseline skip --timeout "${MUTANTS_TIMEOUT:-600}" --build-timeout 1200)
   # shellcheck disable=SC2086
   cargo mutants --no-shuffle -j "${JOBS:-1}" -p "$pkg" -f "$files" --test-package "$tpkg" \
     --output "$out" "${shard[@]}" -- $targs || true # exit 2: mutants missed, reported below
