@@ -854,8 +854,10 @@ fn three_failures_naming_no_edge_in_a_row_finish_the_agent() {
         res.failure = None;
         h.finish_agent(0, res);
     };
-    report(&mut h, Outcome::Failed, 0);
-    report(&mut h, Outcome::Failed, 0);
+    // Failed on the way (at X, 50 m from S): no evidence of its pace either.
+    report(&mut h, Outcome::Failed, 1);
+    assert_eq!(h.coord().summary().agents[0].speed.samples(), 0);
+    report(&mut h, Outcome::Failed, 1);
     report(&mut h, Outcome::Interrupted, 1);
     report(&mut h, Outcome::Failed, 1);
     report(&mut h, Outcome::Failed, 1);
@@ -866,6 +868,66 @@ fn three_failures_naming_no_edge_in_a_row_finish_the_agent() {
         Some(FinishReason::Failed(FailureReason::NavigationFailed))
     );
     assert!(h.coord().is_complete());
+}
+
+/// A barrier found is progress, not the robot failing: an agent that finds
+/// three of them in a row (one per route) is not finished, and takes the
+/// fourth route to its goal.
+#[test]
+fn barriers_found_one_after_another_do_not_finish_the_agent() {
+    // S(0) to G(1) over four middle nodes M1..M4, every edge known open.
+    let g = graph(
+        &[
+            ("S", 0.0, 0.0),
+            ("G", 100.0, 0.0),
+            ("M1", 50.0, 10.0),
+            ("M2", 50.0, -20.0),
+            ("M3", 50.0, 30.0),
+            ("M4", 50.0, -40.0),
+        ],
+        &[
+            (0, 2, 0.0),
+            (2, 1, 0.0),
+            (0, 3, 0.0),
+            (3, 1, 0.0),
+            (0, 4, 0.0),
+            (4, 1, 0.0),
+            (0, 5, 0.0),
+            (5, 1, 0.0),
+        ],
+    );
+    let m = mission("barriers", g, &[("husky", 1.0, 0, 1)]);
+    let (planner, _) = Scripted::new(vec![]);
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(planner),
+        Weather::all_open(&m.graph),
+        sim_config(),
+    );
+    let husky = AgentId(1);
+    let mut blocked = Vec::new();
+    for _ in 0..3 {
+        // Blocked on the last edge of the route, at the node before the goal.
+        let a = h.coord().outstanding(husky).expect("a route").clone();
+        let last = a.path.len() - 1;
+        let edge = a.path[last].via.expect("driven");
+        let (_, mut res) = h.finish_of(0).expect("driving");
+        res.outcome = Outcome::Failed;
+        res.final_node = a.path[last - 1].node;
+        res.failure = Some(Failure {
+            reason: FailureReason::PathBlocked,
+            edge: Some(edge),
+        });
+        h.finish_agent(0, res);
+        blocked.push(edge);
+        assert_eq!(h.coord().belief().state(edge), EdgeState::Blocked);
+    }
+    blocked.sort();
+    blocked.dedup();
+    assert_eq!(blocked.len(), 3, "three routes tried");
+    assert_eq!(h.coord().agent_finished(husky), None);
+    assert!(h.run(100));
+    assert_eq!(h.coord().agent_finished(husky), Some(FinishReason::AtGoal));
 }
 
 /// A barrier in the map on every attempt blocks the edge for good.

@@ -66,6 +66,9 @@ pub struct Harness {
     config: CoordinatorConfig,
 }
 
+/// More outputs than any event causes (a livelock if reached).
+pub const MAX_OUTPUTS_PER_PUMP: usize = 10_000;
+
 /// The harness's default: agents start connected (no Hello round).
 pub fn sim_config() -> CoordinatorConfig {
     CoordinatorConfig {
@@ -153,8 +156,16 @@ impl Harness {
     /// Drains the station's outputs (delivering sends, running plans); returns them.
     pub fn pump(&mut self) -> Vec<Output> {
         let mut drained = Vec::new();
+        let mut polled = 0usize;
         loop {
             while let Some(o) = self.station.poll_output() {
+                // One event causes a handful of outputs; a station that never
+                // settles is a bug to report, not a test to hang.
+                polled += 1;
+                assert!(
+                    polled <= MAX_OUTPUTS_PER_PUMP,
+                    "the station produced {polled} outputs without settling (last: {o:?})"
+                );
                 if self.crashed {
                     continue;
                 }
