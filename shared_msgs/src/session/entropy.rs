@@ -46,6 +46,16 @@ mod tests {
     }
 
     #[test]
+    fn every_seed_bit_changes_every_endpoints_entropy() {
+        for (endpoint, boot) in [(1, 1), (2, 7), (u32::MAX, u32::MAX)] {
+            let base = simulated(0, endpoint, boot);
+            for bit in 0..64 {
+                assert_ne!(simulated(1 << bit, endpoint, boot), base, "bit {bit}");
+            }
+        }
+    }
+
+    #[test]
     fn simulated_entropy_is_splitmix64() {
         // Seed, endpoint and boot 0 start SplitMix64 at state 0, whose first
         // outputs are the reference values of Steele, Lea and Flood's generator.

@@ -294,6 +294,23 @@ fn a_pure_ack_with_news_is_echoed_once_an_ack_delay_later() {
     assert_eq!((b.stats().acks_sent, b.stats().ack_echoes), (2, 1));
 }
 
+/// News arriving after a pure ack: its ack falls due when the echo of the
+/// first does, and goes out once, counted as an ack with news, not an echo.
+#[test]
+fn an_ack_with_news_due_with_the_echo_is_no_echo() {
+    let (mut a, mut b) = connected();
+    owe_an_ack(&mut a, &mut b, 1);
+    let delay = u64::from(b.config().ack_delay_ms);
+    assert_eq!(headers(&drain_tx(&mut b, 1 + delay)).len(), 1);
+    owe_an_ack(&mut a, &mut b, 1 + delay);
+    let both = headers(&drain_tx(&mut b, 1 + 2 * delay));
+    assert_eq!(
+        both.iter().map(|h| h.tag).collect::<Vec<_>>(),
+        [MessageTag::Ack]
+    );
+    assert_eq!((b.stats().acks_sent, b.stats().ack_echoes), (2, 0));
+}
+
 #[test]
 fn an_ack_carried_by_a_data_frame_is_not_echoed() {
     let (mut a, mut b) = connected();
