@@ -303,3 +303,50 @@ fn handshake_requests_are_rate_limited() {
         .collect();
     assert_eq!(requests, [1, 0, 0, 1]);
 }
+
+/// A restarted base asks the agent for a handshake, the agent's Init is lost,
+/// and more frames of the old session make the base ask again: the Init is
+/// retried on its backoff, not hurried by every request.
+#[test]
+fn a_repeated_request_does_not_hurry_an_unanswered_init() {
+    let mut agent = agent(1, 0);
+    handshake(&mut base(1, 0), &mut agent, 0);
+    let mut restarted = base(2, 0);
+    let retry = u64::from(agent.config().handshake_retry_ms);
+    let gap = u64::from(restarted.config().handshake_retry_ms / 4);
+    assert!(gap < retry);
+    // Inits the agent sends at `now` after a frame of its old session reached
+    // the restarted base and the base's answer (a request) reached the agent.
+    let mut inits_after_a_request = |now: u64| {
+        assert_eq!(agent.send(now, telemetry(1)), Ok(()));
+        restarted.handle_bytes(now, &drain_tx(&mut agent, now).concat());
+        let requests = drain_tx(&mut restarted, now);
+        assert_eq!(requests.len(), 1, "one request at {now}");
+        let refused = agent.stats().rejects.get(RejectReason::Handshake);
+        agent.handle_bytes(now, &requests[0]);
+        assert_eq!(
+            agent.stats().rejects.get(RejectReason::Handshake),
+            refused,
+            "a fresh request"
+        );
+        drain_tx(&mut agent, now)
+            .iter()
+            .filter(|f| header(f).tag == MessageTag::HandshakeInit)
+            .count()
+    };
+    assert_eq!(inits_after_a_request(10), 1, "at once");
+    assert_eq!(
+        inits_after_a_request(10 + gap),
+        0,
+        "the Init is outstanding"
+    );
+    let retried = drain_tx(&mut agent, 10 + retry);
+    assert_eq!(
+        retried
+            .iter()
+            .filter(|f| header(f).tag == MessageTag::HandshakeInit)
+            .count(),
+        1,
+        "retried one backoff after the first"
+    );
+}
