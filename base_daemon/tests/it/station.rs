@@ -16,7 +16,7 @@ use shared_msgs::{
 
 use crate::support::exec::Weather;
 use crate::support::fig7_mission;
-use crate::support::harness::{Harness, hello, sim_config};
+use crate::support::harness::{Harness, MAX_OUTPUTS_PER_PUMP, hello, sim_config};
 
 const JACKAL: AgentId = AgentId(1);
 const HUSKY: AgentId = AgentId(2);
@@ -204,7 +204,13 @@ fn run_linked(
             }
         }
         station.poll(t);
+        let mut polled = 0;
         while let Some(o) = station.poll_output() {
+            polled += 1;
+            assert!(
+                polled <= MAX_OUTPUTS_PER_PUMP,
+                "the station never settles at {t} ms (last: {o:?})"
+            );
             if let Output::Plan(job) = &o {
                 let outcome = job.run(planner.as_mut());
                 station.handle_plan(t, job.ticket, outcome).unwrap();
