@@ -333,6 +333,27 @@ fn an_empty_plan_finishes_the_idle_only_when_nobody_is_away() {
         })
         .collect();
     assert_eq!(finished, vec![vec![], vec![(HUSKY, FinishReason::NoPlan)]]);
+
+    // Away without a command: the Husky never said Hello.
+    let m = fig7_mission();
+    let weather = Weather::with_blocked(&m.graph, &[2]);
+    let (planner, asked) = Scripted::new(vec![vec![idle(), idle()]]);
+    let config = base_core::coordinator::CoordinatorConfig {
+        wait_for_hello: true,
+        ..sim_config()
+    };
+    let mut h = Harness::new(m, Box::new(planner), weather, config);
+    assert_eq!(h.hello_on(JACKAL, hello(JACKAL, None)), None);
+    h.now = 5_000;
+    h.station.poll(5_000);
+    h.pump();
+    assert_eq!(asked.lock().unwrap().len(), 1, "planned without the Husky");
+    assert_eq!(h.coord().outstanding(HUSKY), None);
+    assert_eq!(
+        h.coord().agent_finished(JACKAL),
+        None,
+        "waits for the Husky"
+    );
 }
 
 #[test]
