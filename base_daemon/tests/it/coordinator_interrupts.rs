@@ -891,6 +891,50 @@ fn three_failures_naming_no_edge_in_a_row_finish_the_agent() {
     assert!(h.coord().is_complete());
 }
 
+/// A stall on an edge with a prior: each suspect failure keeps half of its
+/// chance to be open, `1 - (1 - p0) / 2^k`, up to 0.95.
+#[test]
+fn a_suspect_edge_keeps_half_its_chance_to_be_open_per_stall() {
+    let g = graph(
+        &[("S", 0.0, 0.0), ("G", 100.0, 0.0), ("Y", 50.0, 80.0)],
+        &[(0, 1, 0.2), (0, 2, 0.0), (2, 1, 0.0)],
+    );
+    let m = mission("prior", g, &[("husky", 1.0, 0, 1)]);
+    let (planner, _) = Scripted::new(vec![]);
+    let mut h = Harness::new(
+        m.clone(),
+        Box::new(planner),
+        Weather::all_open(&m.graph),
+        sim_config(),
+    );
+    let mut seen = Vec::new();
+    for _ in 0..5 {
+        let (_, mut res) = h.finish_of(0).expect("driving");
+        res.outcome = Outcome::Failed;
+        res.final_node = NodeId(0);
+        res.observations.clear();
+        res.failure = Some(Failure {
+            reason: FailureReason::Stalled,
+            edge: Some(EdgeId(0)),
+        });
+        h.finish_agent(0, res);
+        seen.extend(h.actions.iter().filter_map(|a| match a {
+            Output::Mission(MissionEvent::EdgeSuspect { p_blocked, .. }) => Some(*p_blocked),
+            _ => None,
+        }));
+        h.actions.clear();
+        if h.coord().is_complete() {
+            break;
+        }
+    }
+    // Three suspect failures in a row finish the agent: three events.
+    let want = [1.0 - 0.8 / 2.0, 1.0 - 0.8 / 4.0, 1.0 - 0.8 / 8.0];
+    assert_eq!(seen.len(), want.len(), "{seen:?}");
+    for (got, want) in seen.iter().zip(want) {
+        assert!((got - want).abs() < 1e-12, "{seen:?}");
+    }
+}
+
 /// A barrier found is progress, not the robot failing: an agent that finds
 /// three of them in a row (one per route) is not finished, and takes the
 /// fourth route to its goal.
