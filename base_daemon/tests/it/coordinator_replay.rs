@@ -51,7 +51,9 @@ fn every_journal_prefix_replays_to_the_live_state() {
     for (m, w) in weathers() {
         let mut h = harness(&m, &w);
         let mut checked = 0;
-        loop {
+        // These missions complete in a few dozen events; a bound turns one
+        // that never does into a failure, not a hang.
+        for _ in 0..500 {
             let replayed =
                 Coordinator::open(m.clone(), "baseline", sim_config(), &h.journal, h.now).unwrap();
             assert_eq!(replayed.belief(), h.coord().belief());
