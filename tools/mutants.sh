@@ -22,8 +22,10 @@ MODULES=(
   "executor|agent_fw|agent_fw/src/executor/**|agent_fw|--test it --lib"
   "sense|agent_fw|agent_fw/src/nav/sense.rs|agent_fw|--test it --lib"
   # The coordinator's and the journal's tests live in base_daemon's `it`
-  # binary beside the process tests; these filters keep the in-process ones.
-  "coordinator|base_core|base_daemon/core/src/coordinator/**|base_daemon|--test it -- coordinator journal station planner_sim monitor"
+  # binary beside the process tests; these filters keep the in-process ones
+  # (the coordinator's skips the daemon-process tests `journal` also matches:
+  # they took 25 of its 26 s).
+  "coordinator|base_core|base_daemon/core/src/coordinator/**|base_daemon|--test it -- coordinator journal station planner_sim monitor --skip run_journal:: --skip run_serial:: --skip record::"
   "journal|base_core|base_daemon/core/src/journal.rs|base_daemon|--test it -- journal coordinator_replay"
 )
 
@@ -57,8 +59,10 @@ for row in "${MODULES[@]}"; do
   [ -n "${SHARD:-}" ] && shard=(--shard "$SHARD" --sharding round-robin)
   # cargo-mutants runs its unmutated baseline with the mutated package's own
   # tests; when they live in another package, skip it (the suite passes on
-  # main) and give the timeouts by hand.
-  [ "$tpkg" != "$pkg" ] && shard+=(--baseline skip --timeout 600 --build-timeout 1200)
+  # main) and give the timeouts by hand (MUTANTS_TIMEOUT: the test timeout,
+  # s; the coordinator's filtered suite takes under a second, and a mutant
+  # that loops forever costs the whole timeout).
+  [ "$tpkg" != "$pkg" ] && shard+=(--baseline skip --timeout "${MUTANTS_TIMEOUT:-600}" --build-timeout 1200)
   # shellcheck disable=SC2086
   cargo mutants --no-shuffle -j "${JOBS:-1}" -p "$pkg" -f "$files" --test-package "$tpkg" \
     --output "$out" "${shard[@]}" -- $targs || true # exit 2: mutants missed, reported below

@@ -88,6 +88,25 @@ fn wait_and_idle_convert() {
         to_wire(&m.graph, &belief, NodeId(1), &idle, CommandId(1), Epoch(1)),
         Ok(None)
     );
+    let wait = |max_s: f64| {
+        to_wire(
+            &m.graph,
+            &belief,
+            NodeId(1),
+            &PlannedAction::Wait { max_s },
+            CommandId(1),
+            Epoch(1),
+        )
+        .unwrap()
+        .map(|w| w.action.wait_ms)
+    };
+    // No wait at all: nothing to send.
+    for nothing in [0.0, -3.0, f64::NAN, f64::INFINITY] {
+        assert_eq!(wait(nothing), None, "{nothing}");
+    }
+    // Rounded to the millisecond, at most what the wire holds.
+    assert_eq!(wait(0.0016), Some(2));
+    assert_eq!(wait(5.0e6), Some(u32::MAX));
 }
 
 #[test]
@@ -246,4 +265,43 @@ fn a_long_edge_is_probed_20_m_along_it() {
     let d = ((probe.e as f64) - n2.0).hypot((probe.n as f64) - n2.1);
     assert!((d - 20.0).abs() < 0.1, "probe {d} m from N2");
     assert!(g.edges[e].length_m > 25.0);
+}
+
+/// A node with more unknown edges than a path node's sense list holds: the
+/// sense target comes first, the rest fill the list, the others are counted
+/// as dropped.
+#[test]
+fn unknown_edges_beyond_the_sense_list_are_counted_dropped() {
+    use shared_msgs::limits::MAX_SENSE_PER_NODE;
+    // A hub with six unknown spokes.
+    let spokes = MAX_SENSE_PER_NODE + 2;
+    let mut nodes = vec![("hub".to_string(), 0.0, 0.0)];
+    let mut edges = Vec::new();
+    for k in 0..spokes {
+        let a = k as f64 * std::f64::consts::TAU / spokes as f64;
+        nodes.push((format!("s{k}"), 50.0 * a.cos(), 50.0 * a.sin()));
+        edges.push((0, k + 1, 0.3));
+    }
+    let named: Vec<(&str, f64, f64)> = nodes.iter().map(|(n, e, x)| (n.as_str(), *e, *x)).collect();
+    let g = graph(&named, &edges);
+    let belief = Belief::prior(&g);
+    let target = EdgeId(3);
+    let w = to_wire(
+        &g,
+        &belief,
+        NodeId(0),
+        &PlannedAction::Sense {
+            path: path(&[0]),
+            edge: target,
+        },
+        CommandId(1),
+        Epoch(1),
+    )
+    .unwrap()
+    .expect("something to sense");
+    let sensed: Vec<EdgeId> = w.action.path[0].sense.iter().map(|s| s.edge).collect();
+    assert_eq!(sensed.len(), MAX_SENSE_PER_NODE);
+    assert_eq!(sensed[0], target);
+    assert_eq!(w.sense_dropped, spokes - MAX_SENSE_PER_NODE);
+    assert_eq!(w.action.sense_target, Some(target));
 }
