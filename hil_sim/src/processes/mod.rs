@@ -439,7 +439,7 @@ pub fn run(setup: &Setup, settings: &ProcessSettings) -> Result<ProcessRun, Proc
                 Port::Ros(ros) => {
                     r.hw.step(now, dt, &setup.world, gps, &mut r.measured);
                     let stamp = agent_fw::host::ros::wall_ns();
-                    ros.publish(&r.name, now, stamp, dt, &r.measured)?;
+                    ros.publish(&r.name, now, stamp, &r.measured)?;
                 }
             }
         }

@@ -234,6 +234,8 @@ pub fn master(given: Option<&str>, logs: &Path) -> Result<Master, ProcessError> 
 pub struct RosRobot {
     driver: Box<dyn RobotDriver>,
     odom: OdomOut,
+    /// When the last odometry sample was taken (simulated ms).
+    odom_t_ms: Option<u64>,
     gps: GpsReceiver,
     uere_m: f32,
     /// The newest twist and when it came (simulated ms).
@@ -276,20 +278,20 @@ impl RosRobot {
         Ok(RosRobot {
             driver,
             odom: OdomOut::default(),
+            odom_t_ms: None,
             gps: GpsReceiver::new(),
             uere_m,
             last_cmd: None,
         })
     }
 
-    /// Publishes what the sensors measured at `now_ms` (`dt_s` since the
-    /// last tick), stamped `wall_ns`.
+    /// Publishes what the sensors measured at `now_ms`, stamped `wall_ns`;
+    /// the odometry's pose integrates its twists over their own sample times.
     pub fn publish(
         &mut self,
         name: &str,
         now_ms: u64,
         wall_ns: i64,
-        dt_s: f64,
         m: &Measured,
     ) -> Result<(), ProcessError> {
         let mut fix = None;
@@ -298,6 +300,8 @@ impl RosRobot {
             .push_bytes_each(now_ms, &m.gps, |g| fix = Some(fix_of_gps(g, uere)));
         if let Some(o) = m.odom {
             let (v, w) = (f64::from(o.v), f64::from(o.omega));
+            let since = self.odom_t_ms.replace(o.t_ms).unwrap_or(o.t_ms);
+            let dt_s = o.t_ms.saturating_sub(since) as f64 / 1000.0;
             let p = &mut self.odom;
             p.x += v * p.yaw.cos() * dt_s;
             p.y += v * p.yaw.sin() * dt_s;
