@@ -802,14 +802,7 @@ fn a_stall_makes_the_edge_suspect_not_blocked() {
     );
     let husky = AgentId(1);
     let stall_on = |h: &mut Harness, edge: u16, at: u16| {
-        let (_, mut res) = h.finish_of(0).expect("driving");
-        res.outcome = Outcome::Failed;
-        res.final_node = NodeId(at);
-        res.failure = Some(Failure {
-            reason: FailureReason::Stalled,
-            edge: Some(EdgeId(edge)),
-        });
-        h.finish_agent(0, res);
+        h.fail_on(0, NodeId(at), FailureReason::Stalled, EdgeId(edge))
     };
     // The first plan drives S → X → G; the husky stalls on X–G.
     stall_on(&mut h, 1, 1);
@@ -909,14 +902,12 @@ fn a_suspect_edge_keeps_half_its_chance_to_be_open_per_stall() {
     );
     let mut seen = Vec::new();
     for _ in 0..5 {
-        let (_, mut res) = h.finish_of(0).expect("driving");
-        res.outcome = Outcome::Failed;
-        res.final_node = NodeId(0);
-        res.observations.clear();
-        res.failure = Some(Failure {
+        let failure = Failure {
             reason: FailureReason::Stalled,
             edge: Some(EdgeId(0)),
-        });
+        };
+        let mut res = h.failed_result(0, NodeId(0), Some(failure));
+        res.observations.clear();
         h.finish_agent(0, res);
         seen.extend(h.actions.iter().filter_map(|a| match a {
             Output::Mission(MissionEvent::EdgeSuspect { p_blocked, .. }) => Some(*p_blocked),
@@ -976,14 +967,7 @@ fn barriers_found_one_after_another_do_not_finish_the_agent() {
         let a = h.coord().outstanding(husky).expect("a route").clone();
         let last = a.path.len() - 1;
         let edge = a.path[last].via.expect("driven");
-        let (_, mut res) = h.finish_of(0).expect("driving");
-        res.outcome = Outcome::Failed;
-        res.final_node = a.path[last - 1].node;
-        res.failure = Some(Failure {
-            reason: FailureReason::PathBlocked,
-            edge: Some(edge),
-        });
-        h.finish_agent(0, res);
+        h.fail_on(0, a.path[last - 1].node, FailureReason::PathBlocked, edge);
         blocked.push(edge);
         assert_eq!(h.coord().belief().state(edge), EdgeState::Blocked);
     }
@@ -1012,14 +996,7 @@ fn a_barrier_in_the_map_blocks_the_edge() {
         Weather::all_open(&m.graph),
         sim_config(),
     );
-    let (_, mut res) = h.finish_of(0).expect("driving");
-    res.outcome = Outcome::Failed;
-    res.final_node = NodeId(1);
-    res.failure = Some(Failure {
-        reason: FailureReason::PathBlocked,
-        edge: Some(EdgeId(1)),
-    });
-    h.finish_agent(0, res);
+    h.fail_on(0, NodeId(1), FailureReason::PathBlocked, EdgeId(1));
     assert_eq!(h.coord().belief().state(EdgeId(1)), EdgeState::Blocked);
     assert!(h.actions.iter().any(|a| matches!(
         a,

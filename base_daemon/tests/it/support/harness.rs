@@ -13,8 +13,8 @@ use base_core::station::{Input, Output, Station, StationError};
 use shared_msgs::schema::SCHEMA_HASH;
 use shared_msgs::session::LinkState;
 use shared_msgs::{
-    AgentId, AgentState, CommandId, Hello, MacroAction, MacroResult, Message, NodeId,
-    PROTOCOL_VERSION, VehicleClass,
+    AgentId, AgentState, CommandId, EdgeId, Failure, FailureReason, Hello, MacroAction,
+    MacroResult, Message, NodeId, Outcome, PROTOCOL_VERSION, VehicleClass,
 };
 
 use super::exec::{Weather, execute};
@@ -297,6 +297,29 @@ impl Harness {
             }
             (None, Some(_)) => unreachable!(),
         }
+    }
+
+    /// Agent `i`'s running action as a failure at `at` for `failure`, with
+    /// what it would have seen on the way.
+    pub fn failed_result(&self, i: usize, at: NodeId, failure: Option<Failure>) -> MacroResult {
+        let (_, mut res) = self.finish_of(i).expect("driving");
+        res.outcome = Outcome::Failed;
+        res.final_node = at;
+        res.failure = failure;
+        res
+    }
+
+    /// Agent `i`'s running action fails at `at`, stopped by `reason` on `edge`.
+    pub fn fail_on(&mut self, i: usize, at: NodeId, reason: FailureReason, edge: EdgeId) {
+        let res = self.failed_result(
+            i,
+            at,
+            Some(Failure {
+                reason,
+                edge: Some(edge),
+            }),
+        );
+        self.finish_agent(i, res);
     }
 
     /// Agent `i` reports `res` (or holds it while disconnected).
